@@ -1,0 +1,55 @@
+//! Per-interval partial sums of the response signals, combined in f64.
+
+/// Sums of the SPEC §3 signals over a set of steps.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Sums {
+    /// Number of steps.
+    pub n: u64,
+    /// Σ r, rectified slope |z3 − z1| [m/m].
+    pub r: f64,
+    /// Σ a_s² [(m/s²)²].
+    pub a2: f64,
+    /// max |a_s| [m/s²].
+    pub a_max: f64,
+    /// Σ f, dynamic tyre load per unit sprung mass [m/s²].
+    pub f: f64,
+    /// Σ f² [(m/s²)²].
+    pub f2: f64,
+    /// Σ (1 + f/((1+mu)g))⁴ [-].
+    pub q4: f64,
+}
+
+impl Sums {
+    /// Adds another set of steps.
+    pub fn merge(&mut self, o: &Sums) {
+        self.n += o.n;
+        self.r += o.r;
+        self.a2 += o.a2;
+        self.a_max = self.a_max.max(o.a_max);
+        self.f += o.f;
+        self.f2 += o.f2;
+        self.q4 += o.q4;
+    }
+
+    /// Mean rectified slope [m/m]; ARS in m/km is 1000× this.
+    pub fn mean_r(&self) -> f64 {
+        self.r / self.n as f64
+    }
+
+    /// RMS sprung acceleration [m/s²].
+    pub fn accel_rms(&self) -> f64 {
+        (self.a2 / self.n as f64).sqrt()
+    }
+
+    /// Standard deviation of the dynamic tyre load per unit sprung mass [m/s²].
+    pub fn load_std(&self) -> f64 {
+        let n = self.n as f64;
+        let mean = self.f / n;
+        (self.f2 / n - mean * mean).max(0.0).sqrt()
+    }
+
+    /// Mean of the fourth-power load term.
+    pub fn mean_q4(&self) -> f64 {
+        self.q4 / self.n as f64
+    }
+}

@@ -1,0 +1,6 @@
+//! TRRI engine: Truck Response to Roughness Index, IRI and ride/load indices
+//! for measured road profiles (see SPEC.md and README.md).
+
+pub mod kernel;
+pub mod model;
+pub mod profile;

@@ -1,0 +1,203 @@
+//! Exact discretisation of the slope-form model: `ST = expm(A·dt)`,
+//! `PR = A⁻¹(ST − I)·B`, in f64.
+//!
+//! PR is taken from the exponential of the augmented matrix `[[A, B], [0, 0]]·dt`
+//! (its top-right column is `∫₀^dt e^{Aτ} dτ · B`), which equals `A⁻¹(ST − I)B`
+//! without inverting A.
+
+use super::Vehicle;
+
+/// Discrete-time model for one vehicle, speed and sample interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Discrete {
+    /// State transition `expm(A·dt)`.
+    pub st: [[f64; 4]; 4],
+    /// Input response to a constant slope over one step.
+    pub pr: [f64; 4],
+    /// Speed [m/s].
+    pub v: f64,
+    /// Sample interval [m].
+    pub dx: f64,
+}
+
+impl Discrete {
+    /// Discretises `vehicle` at speed `v` [m/s] and sample interval `dx` [m].
+    ///
+    /// ```
+    /// use trri::model::{Discrete, Vehicle};
+    /// let d = Discrete::new(&Vehicle::golden_car(), 80.0 / 3.6, 0.25);
+    /// assert!((d.st[0][0] - 0.9966071).abs() < 1e-6);
+    /// ```
+    pub fn new(vehicle: &Vehicle, v: f64, dx: f64) -> Self {
+        let dt = dx / v;
+        let (a, b) = vehicle.state_space();
+        let mut m = [[0.0; 5]; 5];
+        for i in 0..4 {
+            for j in 0..4 {
+                m[i][j] = a[i][j] * dt;
+            }
+            m[i][4] = b[i] * dt;
+        }
+        let e = expm(&m);
+        let mut st = [[0.0; 4]; 4];
+        let mut pr = [0.0; 4];
+        for i in 0..4 {
+            st[i].copy_from_slice(&e[i][..4]);
+            pr[i] = e[i][4];
+        }
+        Discrete { st, pr, v, dx }
+    }
+
+    /// `ST^n` by repeated squaring (used to compose chunk maps).
+    pub fn st_pow(&self, n: usize) -> [[f64; 4]; 4] {
+        mat_pow(&self.st, n)
+    }
+
+    /// Number of steps after which the state's memory of its start is below
+    /// `tol` (∞-norm of ST^n), capped at `cap`. Used to bound the pass-1 work
+    /// of chunked integration: beyond this many steps earlier inputs no longer
+    /// change the end state at f32 precision.
+    pub fn settle_steps(&self, tol: f64, cap: usize) -> usize {
+        let mut n = 1usize;
+        let mut p = self.st;
+        while n < cap {
+            if norm_inf(&p) < tol {
+                return n;
+            }
+            p = mat_mul(&p, &p);
+            n *= 2;
+        }
+        cap
+    }
+}
+
+pub(crate) fn norm_inf<const N: usize>(m: &[[f64; N]; N]) -> f64 {
+    m.iter()
+        .map(|r| r.iter().map(|x| x.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
+pub(crate) fn mat_mul<const N: usize>(a: &[[f64; N]; N], b: &[[f64; N]; N]) -> [[f64; N]; N] {
+    let mut c = [[0.0; N]; N];
+    for i in 0..N {
+        for k in 0..N {
+            for j in 0..N {
+                c[i][j] += a[i][k] * b[k][j];
+            }
+        }
+    }
+    c
+}
+
+pub(crate) fn mat_pow<const N: usize>(m: &[[f64; N]; N], mut n: usize) -> [[f64; N]; N] {
+    let mut result = identity::<N>();
+    let mut base = *m;
+    while n > 0 {
+        if n & 1 == 1 {
+            result = mat_mul(&result, &base);
+        }
+        base = mat_mul(&base, &base);
+        n >>= 1;
+    }
+    result
+}
+
+fn identity<const N: usize>() -> [[f64; N]; N] {
+    let mut m = [[0.0; N]; N];
+    for (i, row) in m.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    m
+}
+
+/// Matrix exponential by scaling and squaring with a diagonal [8/8] Padé
+/// approximant. The matrix is scaled so that its 1-norm is ≤ 0.5, where the
+/// [8/8] approximant's truncation error is far below f64 rounding.
+pub fn expm<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
+    const P: usize = 8;
+    let norm1 = (0..N)
+        .map(|j| (0..N).map(|i| a[i][j].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let s = if norm1 > 0.5 {
+        (norm1 / 0.5).log2().ceil() as i32
+    } else {
+        0
+    };
+    let scale = 0.5f64.powi(s);
+    let mut x = *a;
+    x.iter_mut().flatten().for_each(|v| *v *= scale);
+    // Padé coefficients c_k = (2p−k)! p! / ((2p)! k! (p−k)!).
+    let mut coeff = [0.0; P + 1];
+    coeff[0] = 1.0;
+    for k in 1..=P {
+        coeff[k] = coeff[k - 1] * (P + 1 - k) as f64 / (k * (2 * P + 1 - k)) as f64;
+    }
+    let mut num = identity::<N>();
+    let mut den = identity::<N>();
+    let mut power = identity::<N>();
+    for (k, &ck) in coeff.iter().enumerate().skip(1) {
+        power = mat_mul(&power, &x);
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        for i in 0..N {
+            for j in 0..N {
+                num[i][j] += ck * power[i][j];
+                den[i][j] += sign * ck * power[i][j];
+            }
+        }
+    }
+    let mut r = solve(den, num);
+    for _ in 0..s {
+        r = mat_mul(&r, &r);
+    }
+    r
+}
+
+/// Solves `A·X = B` by Gaussian elimination with partial pivoting.
+fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [[f64; N]; N]) -> [[f64; N]; N] {
+    for col in 0..N {
+        let pivot = (col..N)
+            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
+            .unwrap_or(col);
+        a.swap(col, pivot);
+        b.swap(col, pivot);
+        for row in col + 1..N {
+            let f = a[row][col] / a[col][col];
+            for k in col..N {
+                a[row][k] -= f * a[col][k];
+            }
+            for k in 0..N {
+                b[row][k] -= f * b[col][k];
+            }
+        }
+    }
+    for col in (0..N).rev() {
+        for k in 0..N {
+            let mut v = b[col][k];
+            for j in col + 1..N {
+                v -= a[col][j] * b[j][k];
+            }
+            b[col][k] = v / a[col][col];
+        }
+    }
+    b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn expm_of_rotation_generator_is_rotation() {
+        let t = 2.7;
+        let e = expm(&[[0.0, -t], [t, 0.0]]);
+        assert!((e[0][0] - t.cos()).abs() < 1e-14);
+        assert!((e[1][0] - t.sin()).abs() < 1e-14);
+    }
+
+    #[test]
+    fn expm_of_diagonal_is_elementwise_exp() {
+        let e = expm(&[[-40.0, 0.0], [0.0, 3.0]]);
+        assert!((e[0][0] / (-40.0f64).exp() - 1.0).abs() < 1e-12);
+        assert!((e[1][1] / 3.0f64.exp() - 1.0).abs() < 1e-13);
+    }
+}

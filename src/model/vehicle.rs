@@ -1,0 +1,162 @@
+//! Quarter-vehicle parameters per unit sprung mass and the named presets.
+
+use thiserror::Error;
+
+/// Default sprung mass for force outputs when none is given: the report's
+/// programs use 10 000 lb.
+pub const DEFAULT_MS_KG: f64 = 4535.9;
+
+/// A quarter vehicle, parameters per unit sprung mass (SPEC §3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Vehicle {
+    /// Name used in outputs (`vehicle` column).
+    pub name: String,
+    /// Tyre stiffness kt/ms [s⁻²].
+    pub k1: f64,
+    /// Suspension stiffness ks/ms [s⁻²].
+    pub k2: f64,
+    /// Suspension damping cs/ms [s⁻¹].
+    pub c: f64,
+    /// Unsprung/sprung mass ratio [-].
+    pub mu: f64,
+    /// Sprung mass [kg], only used to turn per-unit-mass forces into newtons.
+    pub ms_kg: f64,
+}
+
+/// Why a vehicle's parameters are impossible.
+#[derive(Debug, Error, PartialEq)]
+pub enum VehicleError {
+    #[error("unknown vehicle preset '{0}' (known presets: {known})", known = preset_names())]
+    UnknownPreset(String),
+    #[error("vehicle '{vehicle}': {key} = {value} is impossible ({why})")]
+    Impossible {
+        vehicle: String,
+        key: &'static str,
+        value: f64,
+        why: &'static str,
+    },
+}
+
+/// (name, k1, k2, c, mu) of each preset, values from the report (SPEC §3 table).
+pub const PRESETS: [(&str, f64, f64, f64, f64); 6] = [
+    ("golden_car", 653.0, 63.3, 6.0, 0.15),
+    ("hsri_car", 667.0, 62.3, 6.0, 0.150),
+    ("bpr_car", 667.0, 133.3, 5.0, 0.167),
+    ("quarter_truck", 755.0, 118.0, 4.7, 0.146),
+    ("trri_truck", 200.0, 118.0, 4.7, 0.146),
+    ("todd_truck", 218.31, 283.80, 0.6549, 0.12994),
+];
+
+fn preset_names() -> String {
+    PRESETS.iter().map(|p| p.0).collect::<Vec<_>>().join(", ")
+}
+
+impl Vehicle {
+    /// A named preset (SPEC §3), with the default sprung mass.
+    ///
+    /// ```
+    /// let car = trri::model::Vehicle::preset("golden_car").unwrap();
+    /// assert_eq!(car.k1, 653.0);
+    /// assert!(trri::model::Vehicle::preset("tank").is_err());
+    /// ```
+    pub fn preset(name: &str) -> Result<Self, VehicleError> {
+        let &(n, k1, k2, c, mu) = PRESETS
+            .iter()
+            .find(|p| p.0 == name)
+            .ok_or_else(|| VehicleError::UnknownPreset(name.to_string()))?;
+        Ok(Vehicle {
+            name: n.to_string(),
+            k1,
+            k2,
+            c,
+            mu,
+            ms_kg: DEFAULT_MS_KG,
+        })
+    }
+
+    /// The IRI reference vehicle (ASTM E1926).
+    pub fn golden_car() -> Self {
+        Self::preset("golden_car").expect("preset exists")
+    }
+
+    /// The TRRI reference vehicle (report Table 3).
+    pub fn trri_truck() -> Self {
+        Self::preset("trri_truck").expect("preset exists")
+    }
+
+    /// Explicit parameters, validated.
+    pub fn new(
+        name: &str,
+        k1: f64,
+        k2: f64,
+        c: f64,
+        mu: f64,
+        ms_kg: f64,
+    ) -> Result<Self, VehicleError> {
+        let v = Vehicle {
+            name: name.to_string(),
+            k1,
+            k2,
+            c,
+            mu,
+            ms_kg,
+        };
+        v.validate()?;
+        Ok(v)
+    }
+
+    /// Rejects parameters no physical vehicle has (and that would make the
+    /// model singular or unstable).
+    pub fn validate(&self) -> Result<(), VehicleError> {
+        let bad = |key, value: f64, why| VehicleError::Impossible {
+            vehicle: self.name.clone(),
+            key,
+            value,
+            why,
+        };
+        for (key, value) in [
+            ("k1", self.k1),
+            ("k2", self.k2),
+            ("mu", self.mu),
+            ("ms_kg", self.ms_kg),
+        ] {
+            if !value.is_finite() || value <= 0.0 {
+                return Err(bad(key, value, "must be a finite number > 0"));
+            }
+        }
+        if !self.c.is_finite() || self.c < 0.0 {
+            return Err(bad("c", self.c, "damping must be a finite number >= 0"));
+        }
+        Ok(())
+    }
+
+    /// Static tyre load per unit sprung mass `(1 + mu)·g` [m/s²].
+    pub fn static_load(&self) -> f64 {
+        (1.0 + self.mu) * super::G
+    }
+
+    /// Continuous-time state matrix A and input vector B of the slope form (SPEC §3).
+    pub fn state_space(&self) -> ([[f64; 4]; 4], [f64; 4]) {
+        let Vehicle { k1, k2, c, mu, .. } = *self;
+        let a = [
+            [0.0, 1.0, 0.0, 0.0],
+            [-k2, -c, k2, c],
+            [0.0, 0.0, 0.0, 1.0],
+            [k2 / mu, c / mu, -(k1 + k2) / mu, -c / mu],
+        ];
+        (a, [0.0, 0.0, 0.0, k1 / mu])
+    }
+}
+
+/// Checks a speed [km/h] for use in a simulation.
+pub fn validate_speed_kmh(vehicle: &str, kmh: f64) -> Result<(), VehicleError> {
+    if !kmh.is_finite() || kmh <= 0.0 {
+        return Err(VehicleError::Impossible {
+            vehicle: vehicle.to_string(),
+            key: "speeds_kmh",
+            value: kmh,
+            why: "speed must be > 0 km/h",
+        });
+    }
+    Ok(())
+}

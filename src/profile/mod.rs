@@ -1,0 +1,11 @@
+//! Profile preparation (SPEC §4): units, uniform resampling, dropouts,
+//! tyre enveloping and lead-in initialisation. All in f64.
+
+pub mod prep;
+pub mod units;
+
+pub use prep::{
+    bridge_dropouts, enveloped_slopes, lead_in_slope, median_spacing, resample_uniform, Dropouts,
+    SubRun, PLAUSIBLE_ELEVATION_M,
+};
+pub use units::LengthUnit;

@@ -1,0 +1,184 @@
+//! Lane kernel vs the f64 reference; chunk-size and thread-count invariance.
+
+use trri::kernel::lane::{integrate_batch_with, Isa, Lane, LaneCoeffs};
+use trri::kernel::{integrate_series, reference, Segment, Sums, Variant};
+use trri::model::{Discrete, Vehicle};
+
+use crate::common::{rel_diff, Rng};
+
+/// Random-walk profile slopes of ISO 8608 class C (white slope spectrum).
+fn class_c_slopes(n: usize, dx: f64, seed: u64) -> Vec<f64> {
+    let gd0 = 256e-6; // m³, class C geometric mean
+    let gs = (2.0 * std::f64::consts::PI * 0.1f64).powi(2) * gd0;
+    let sigma = (gs / (2.0 * dx)).sqrt();
+    let mut rng = Rng::new(seed);
+    (0..n).map(|_| sigma * rng.normal()).collect()
+}
+
+fn fixed_segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
+    let mut segs = Vec::new();
+    let mut t = 0;
+    let mut slot = 0;
+    while t < n {
+        let l = len.min(n - t);
+        segs.push(Segment {
+            len: l as u32,
+            slot,
+        });
+        slot += 1;
+        t += l;
+    }
+    (segs, slot as usize)
+}
+
+fn assert_sums_close(what: &str, a: &Sums, b: &Sums, tol: f64) {
+    assert_eq!(a.n, b.n, "{what}: step counts");
+    for (name, x, y) in [
+        ("r", a.r, b.r),
+        ("a2", a.a2, b.a2),
+        ("a_max", a.a_max, b.a_max),
+        ("f2", a.f2, b.f2),
+        ("q4", a.q4, b.q4),
+    ] {
+        let e = rel_diff(x, y, 1e-7 * a.n as f64);
+        assert!(
+            e < tol,
+            "{what}: {name}: {x} vs {y} (rel {e:.2e} > {tol:.0e})"
+        );
+    }
+    // Σf is a sum of zero-mean terms: compare against the scale of Σ|f| ~ sqrt(n·Σf²).
+    let scale = (a.f2 * a.n as f64).sqrt().max(1e-12);
+    assert!(
+        (a.f - b.f).abs() / scale < tol,
+        "{what}: f: {} vs {}",
+        a.f,
+        b.f
+    );
+}
+
+fn variants(dx: f64, z0: f64) -> (Vec<Vehicle>, Vec<f64>, Vec<Variant>) {
+    let vehicles = vec![
+        Vehicle::golden_car(),
+        Vehicle::trri_truck(),
+        Vehicle::preset("quarter_truck").unwrap(),
+    ];
+    let speeds = vec![80.0 / 3.6, 60.0 / 3.6, 100.0 / 3.6];
+    let vars = vehicles
+        .iter()
+        .zip(&speeds)
+        .map(|(v, &s)| Variant::new(v, &Discrete::new(v, s, dx), [z0, 0.0, z0, 0.0]))
+        .collect();
+    (vehicles, speeds, vars)
+}
+
+#[test]
+fn f32_chunked_kernel_matches_f64_reference() {
+    let dx = 0.25;
+    let slopes = class_c_slopes(100_003, dx, 7);
+    let series: Vec<f32> = slopes.iter().map(|&s| s as f32).collect();
+    let (segs, n_slots) = fixed_segments(slopes.len(), 640);
+    let (vehicles, speeds, vars) = variants(dx, 0.002);
+    let got = integrate_series(&series, &vars, &segs, n_slots, 8192);
+    for (v, vehicle) in vehicles.iter().enumerate() {
+        // The reference sees the same f32-rounded input: this measures the kernel.
+        let input: Vec<f64> = series.iter().map(|&s| s as f64).collect();
+        let (want, _) = reference::simulate(
+            vehicle,
+            &Discrete::new(vehicle, speeds[v], dx),
+            &input,
+            vars[v].z0,
+            &segs,
+        );
+        for (slot, w) in want {
+            assert_sums_close(
+                &format!("{} slot {slot}", vehicle.name),
+                &got[v][slot as usize],
+                &w,
+                1e-4,
+            );
+        }
+    }
+}
+
+#[test]
+fn every_isa_build_agrees() {
+    let dx = 0.1;
+    let slopes = class_c_slopes(5000, dx, 3);
+    let series: Vec<f32> = slopes.iter().map(|&s| s as f32).collect();
+    let car = Vehicle::golden_car();
+    let coeffs = LaneCoeffs::new(&Discrete::new(&car, 22.0, dx), &car);
+    let segs = [
+        Segment { len: 2000, slot: 0 },
+        Segment { len: 3000, slot: 1 },
+    ];
+    let lanes: Vec<Lane> = (0..5)
+        .map(|k| Lane {
+            input: &series[k * 10..k * 10 + 5000.min(series.len() - k * 10)],
+            coeffs: &coeffs,
+            z0: [0.0; 4],
+            segments: &segs[..],
+        })
+        .collect();
+    let lanes: Vec<Lane> = lanes
+        .into_iter()
+        .map(|mut l| {
+            l.input = &l.input[..l.input.len().min(4950)];
+            l
+        })
+        .collect();
+    let segs_short = [
+        Segment { len: 2000, slot: 0 },
+        Segment { len: 2950, slot: 1 },
+    ];
+    let lanes: Vec<Lane> = lanes
+        .into_iter()
+        .map(|mut l| {
+            l.segments = &segs_short;
+            l
+        })
+        .collect();
+    let base = integrate_batch_with(Isa::Portable, &lanes);
+    for isa in [Isa::Avx2, Isa::Avx512] {
+        let other = integrate_batch_with(isa, &lanes);
+        assert_eq!(base.sums.len(), other.sums.len());
+        for (a, b) in base.sums.iter().zip(&other.sums) {
+            assert_eq!((a.0, a.1), (b.0, b.1));
+            assert_sums_close(
+                &format!("{isa:?} lane {} slot {}", a.0, a.1),
+                &a.2,
+                &b.2,
+                1e-5,
+            );
+        }
+    }
+}
+
+#[test]
+fn chunk_size_and_thread_count_do_not_change_results() {
+    let dx = 0.05;
+    let slopes = class_c_slopes(150_000, dx, 11);
+    let series: Vec<f32> = slopes.iter().map(|&s| s as f32).collect();
+    let (segs, n_slots) = fixed_segments(series.len(), 3218);
+    let (_, _, vars) = variants(dx, -0.01);
+    let run = |chunk: usize, threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| integrate_series(&series, &vars, &segs, n_slots, chunk))
+    };
+    let base = run(8192, 2);
+    for (chunk, threads) in [(64, 2), (1000, 1), (8192, 1), (65536, 2), (200_000, 1)] {
+        let got = run(chunk, threads);
+        for v in 0..vars.len() {
+            for s in 0..n_slots {
+                assert_sums_close(
+                    &format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"),
+                    &got[v][s],
+                    &base[v][s],
+                    1e-6,
+                );
+            }
+        }
+    }
+}
