@@ -1,6 +1,9 @@
 //! TRRI engine: Truck Response to Roughness Index, IRI and ride/load indices
 //! for measured road profiles (see SPEC.md and README.md).
 
+pub mod indices;
+pub mod io;
 pub mod kernel;
 pub mod model;
 pub mod profile;
+pub mod spectral;

@@ -1,0 +1,557 @@
+//! Every index of one run, per interval and wheel path: the physics core's
+//! entry point. Input is a uniform profile in metres (NaN = dropout).
+
+use super::intervals::{Interval, Locator};
+use super::iso8608;
+use super::rmsva::{self, VaSums};
+use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
+use crate::kernel::{integrate_series, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
+use crate::model::{Discrete, Vehicle, G};
+use crate::profile::{bridge_dropouts, enveloped_slopes, lead_in_slope, Dropouts, SubRun};
+
+/// Profile-preparation and engine settings (recorded in `trri.config`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Settings {
+    /// Tyre-enveloping base [m]; 0 = off.
+    pub enveloping_base_m: f64,
+    /// Longest dropout bridged linearly [m].
+    pub max_gap_m: f64,
+    /// Lead-in for the initial state [s of travel].
+    pub lead_in_s: f64,
+    /// Below this fraction of measured samples an interval's indices are null.
+    pub min_valid_fraction: f64,
+    /// TRRI time step per 6-in sample [s].
+    pub trri_dt_s: f64,
+    /// RMSVA/MAVA bases [m] (before rounding to whole samples).
+    pub rmsva_bases_m: Vec<f64>,
+    /// Chunk length of the chunked integration [samples].
+    pub chunk: usize,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            enveloping_base_m: 0.25,
+            max_gap_m: 1.0,
+            lead_in_s: 0.5,
+            min_valid_fraction: 0.9,
+            trri_dt_s: super::trri::DT_REF_S,
+            rmsva_bases_m: rmsva::DEFAULT_BASES_M.to_vec(),
+            chunk: DEFAULT_CHUNK,
+        }
+    }
+}
+
+/// A vehicle at one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetEntry {
+    pub vehicle: Vehicle,
+    pub speed_kmh: f64,
+}
+
+impl FleetEntry {
+    pub fn speed_m_s(&self) -> f64 {
+        self.speed_kmh / 3.6
+    }
+    fn same_model(&self, o: &FleetEntry) -> bool {
+        let (a, b) = (&self.vehicle, &o.vehicle);
+        a.k1 == b.k1 && a.k2 == b.k2 && a.c == b.c && a.mu == b.mu && self.speed_kmh == o.speed_kmh
+    }
+}
+
+/// One run's profile on a uniform grid, SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunProfile {
+    pub dx: f64,
+    pub start_station_m: f64,
+    pub left: Option<Vec<f64>>,
+    pub right: Option<Vec<f64>>,
+}
+
+impl RunProfile {
+    pub fn len(&self) -> usize {
+        self.left
+            .as_ref()
+            .or(self.right.as_ref())
+            .map_or(0, Vec::len)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Station of the last sample.
+    pub fn end_station_m(&self) -> f64 {
+        self.start_station_m + self.len().saturating_sub(1) as f64 * self.dx
+    }
+}
+
+/// Wheel path of a response row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PathKind {
+    Left,
+    Right,
+    /// Point-wise mean of the two paths.
+    Mean,
+}
+
+impl PathKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PathKind::Left => "left",
+            PathKind::Right => "right",
+            PathKind::Mean => "mean",
+        }
+    }
+}
+
+/// Interval-level indices (`intervals.parquet`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IntervalResult {
+    pub from_m: f64,
+    pub to_m: f64,
+    pub valid_fraction: f64,
+    pub status: String,
+    /// Comma-separated notes: `single_path`, `trri_interpolated`, `trri_short`, `lead_in_short`.
+    pub flags: String,
+    pub iri_left: Option<f64>,
+    pub iri_right: Option<f64>,
+    pub mri: Option<f64>,
+    pub hri: Option<f64>,
+    pub trri: Option<f64>,
+    pub trri_td: Option<f64>,
+    /// Per base: [left, right].
+    pub rmsva: Vec<[Option<f64>; 2]>,
+    pub mava: Vec<[Option<f64>; 2]>,
+    pub iso_gd_n0: Option<f64>,
+    pub iso_class: Option<&'static str>,
+}
+
+/// One row of `responses.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseRow {
+    pub interval: usize,
+    /// Index into the fleet.
+    pub fleet: usize,
+    pub path: PathKind,
+    pub ars_m_per_km: Option<f64>,
+    pub arv_m_s: Option<f64>,
+    pub accel_rms: Option<f64>,
+    pub accel_peak: Option<f64>,
+    pub dlc: Option<f64>,
+    pub dyn_load_rms_kn: Option<f64>,
+    pub road_stress_factor: Option<f64>,
+}
+
+/// Everything computed for one run.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RunResult {
+    pub intervals: Vec<IntervalResult>,
+    pub responses: Vec<ResponseRow>,
+    /// RMSVA bases actually used [m] (whole samples).
+    pub rmsva_bases_used_m: Vec<f64>,
+    /// Elevation samples read (all paths).
+    pub samples: u64,
+}
+
+/// A wheel path after dropout handling, elevation relative to its first
+/// measured sample (absolute elevations add nothing and cost precision).
+struct PathSeries {
+    y: Vec<f64>,
+    drop: Dropouts,
+}
+
+fn prepare(raw: &[f64], dx: f64, max_gap_m: f64) -> PathSeries {
+    let mut y = raw.to_vec();
+    let mut drop = bridge_dropouts(&mut y, dx, max_gap_m);
+    if let Some(first) = drop.sub_runs.first() {
+        let y0 = y[first.start];
+        y.iter_mut().for_each(|v| *v -= y0);
+    }
+    // A sub-run of one sample has no slope.
+    drop.sub_runs.retain(|r| r.len() >= 2);
+    PathSeries { y, drop }
+}
+
+/// Per variant and slot: the sums, and whether some sub-run in that slot was
+/// too short for the variant's lead-in.
+struct PathSums {
+    sums: Vec<Vec<Sums>>,
+    lead_in_short: Vec<Vec<bool>>,
+}
+
+/// Simulates every variant over every sub-run of a path.
+#[allow(clippy::too_many_arguments)]
+fn simulate_path(
+    p: &PathSeries,
+    dx: f64,
+    x0: f64,
+    base_m: f64,
+    models: &[(Vehicle, Discrete)],
+    lead_in_s: f64,
+    loc: &Locator,
+    n_slots: usize,
+    chunk: usize,
+) -> PathSums {
+    let mut out = PathSums {
+        sums: vec![vec![Sums::default(); n_slots]; models.len()],
+        lead_in_short: vec![vec![false; n_slots]; models.len()],
+    };
+    for r in &p.drop.sub_runs {
+        let y = &p.y[r.start..r.end];
+        let (slopes, ibase) = enveloped_slopes(y, dx, base_m);
+        if slopes.is_empty() {
+            continue;
+        }
+        // Step k's slope spans the base [x_k, x_k+ibase]; its state is reported
+        // half a sample past the base centre (x_k+1 when ibase = 1).
+        let first = x0 + (r.start as f64 + (ibase as f64 + 1.0) / 2.0) * dx;
+        let segments = loc.segments(slopes.len(), first, dx);
+        // A constant slope moves z1 = z3 together and nothing else, so the
+        // sub-run's mean grade is taken out of input and state: same
+        // response, without f32 rounding of a large common offset.
+        let grade = mean_grade(y, dx);
+        let mut active = Vec::new();
+        let mut variants = Vec::new();
+        for (m, (vehicle, d)) in models.iter().enumerate() {
+            match lead_in_slope(y, dx, lead_in_s * d.v) {
+                Some(s0) => {
+                    active.push(m);
+                    let z = s0 - grade;
+                    variants.push(Variant::new(vehicle, d, [z, 0.0, z, 0.0]));
+                }
+                None => {
+                    for seg in segments.iter().filter(|s| s.slot != NO_SLOT) {
+                        out.lead_in_short[m][seg.slot as usize] = true;
+                    }
+                }
+            }
+        }
+        if variants.is_empty() {
+            continue;
+        }
+        let series: Vec<f32> = slopes.iter().map(|&s| (s - grade) as f32).collect();
+        let sums = integrate_series(&series, &variants, &segments, n_slots, chunk);
+        for (k, m) in active.into_iter().enumerate() {
+            for (acc, s) in out.sums[m].iter_mut().zip(&sums[k]) {
+                acc.merge(s);
+            }
+        }
+    }
+    out
+}
+
+/// Longest contiguous piece of each slot's samples within a sub-run.
+fn longest_pieces(
+    sub_runs: &[SubRun],
+    n_slots: usize,
+    loc: &Locator,
+    station: impl Fn(usize) -> f64,
+) -> Vec<Option<(usize, usize)>> {
+    let mut best: Vec<Option<(usize, usize)>> = vec![None; n_slots];
+    for r in sub_runs {
+        let mut i = r.start;
+        while i < r.end {
+            let slot = loc.slot(station(i));
+            let mut j = i + 1;
+            while j < r.end && loc.slot(station(j)) == slot {
+                j += 1;
+            }
+            if slot != NO_SLOT {
+                let b = &mut best[slot as usize];
+                if b.is_none_or(|(s, e)| e - s < j - i) {
+                    *b = Some((i, j));
+                }
+            }
+            i = j;
+        }
+    }
+    best
+}
+
+/// Mean slope of a series [m/m].
+fn mean_grade(y: &[f64], dx: f64) -> f64 {
+    (y[y.len() - 1] - y[0]) / ((y.len() - 1) as f64 * dx)
+}
+
+fn mean_path(left: &[f64], right: &[f64]) -> Vec<f64> {
+    left.iter().zip(right).map(|(l, r)| 0.5 * (l + r)).collect()
+}
+
+/// Computes every index of one run over `intervals` (sorted, non-overlapping,
+/// absolute stations) for the IRI car, the TRRI truck and `fleet`.
+pub fn analyze_run(
+    profile: &RunProfile,
+    intervals: &[Interval],
+    fleet: &[FleetEntry],
+    settings: &Settings,
+) -> RunResult {
+    let dx = profile.dx;
+    let x0 = profile.start_station_m;
+    let n_slots = intervals.len();
+    let loc = Locator::new(intervals);
+    let samples =
+        profile.left.as_ref().map_or(0, Vec::len) + profile.right.as_ref().map_or(0, Vec::len);
+
+    // Models: the IRI car first, then each distinct fleet entry.
+    let iri_car = FleetEntry {
+        vehicle: Vehicle::golden_car(),
+        speed_kmh: 80.0,
+    };
+    let mut models: Vec<(Vehicle, Discrete)> = vec![(
+        iri_car.vehicle.clone(),
+        Discrete::new(&iri_car.vehicle, iri_car.speed_m_s(), dx),
+    )];
+    let mut model_of: Vec<usize> = Vec::new();
+    let mut distinct: Vec<&FleetEntry> = vec![&iri_car];
+    for e in fleet {
+        match distinct.iter().position(|d| d.same_model(e)) {
+            Some(m) => model_of.push(m),
+            None => {
+                model_of.push(models.len());
+                models.push((
+                    e.vehicle.clone(),
+                    Discrete::new(&e.vehicle, e.speed_m_s(), dx),
+                ));
+                distinct.push(e);
+            }
+        }
+    }
+
+    let left = profile
+        .left
+        .as_deref()
+        .map(|y| prepare(y, dx, settings.max_gap_m));
+    let right = profile
+        .right
+        .as_deref()
+        .map(|y| prepare(y, dx, settings.max_gap_m));
+    let mean = match (profile.left.as_deref(), profile.right.as_deref()) {
+        (Some(l), Some(r)) => Some(prepare(&mean_path(l, r), dx, settings.max_gap_m)),
+        _ => None,
+    };
+    let paths: Vec<(PathKind, &PathSeries)> = [
+        (PathKind::Left, &left),
+        (PathKind::Right, &right),
+        (PathKind::Mean, &mean),
+    ]
+    .into_iter()
+    .filter_map(|(k, p)| p.as_ref().map(|p| (k, p)))
+    .collect();
+    let sims: Vec<PathSums> = paths
+        .iter()
+        .map(|(_, p)| {
+            simulate_path(
+                p,
+                dx,
+                x0,
+                settings.enveloping_base_m,
+                &models,
+                settings.lead_in_s,
+                &loc,
+                n_slots,
+                settings.chunk,
+            )
+        })
+        .collect();
+
+    // Valid fraction: grid points measured on every available path.
+    let mut total = vec![0u64; n_slots];
+    let mut measured = vec![0u64; n_slots];
+    let path_measured: Vec<&Vec<bool>> = [&left, &right]
+        .iter()
+        .filter_map(|p| p.as_ref().map(|p| &p.drop.measured))
+        .collect();
+    for i in 0..profile.len() {
+        let slot = loc.slot(x0 + i as f64 * dx);
+        if slot != NO_SLOT {
+            total[slot as usize] += 1;
+            if path_measured.iter().all(|m| m[i]) {
+                measured[slot as usize] += 1;
+            }
+        }
+    }
+
+    // TRRI and TRRI_td on the mean profile (or the one path there is).
+    let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
+    let mut trri = vec![None; n_slots];
+    let mut trri_td = vec![None; n_slots];
+    let mut trri_short = vec![false; n_slots];
+    let mut trri_piece = vec![0usize; n_slots];
+    let mut interpolated = false;
+    if let Some(p) = trri_path {
+        let mut weights = TrriWeights::new(settings.trri_dt_s);
+        let truck = Vehicle::trri_truck();
+        let v_ref = DX_REF_M / settings.trri_dt_s;
+        let d_truck = Discrete::new(&truck, v_ref, DX_REF_M);
+        let mut td_sums = vec![Sums::default(); n_slots];
+        for r in &p.drop.sub_runs {
+            let (pr, how) = resample_to_ref(&p.y[r.start..r.end], dx, DX_REF_M);
+            interpolated |= how == Resampling::Interpolated;
+            if pr.len() < 3 {
+                continue;
+            }
+            let d: Vec<f64> = pr.windows(2).map(|w| w[1] - w[0]).collect();
+            // d_j lies between resampled points j and j+1 (centres (j+½)·dx_ref).
+            let d_x0 = x0 + r.start as f64 * dx + DX_REF_M;
+            let station = |j: usize| d_x0 + j as f64 * DX_REF_M;
+            let whole = [SubRun {
+                start: 0,
+                end: d.len(),
+            }];
+            for (slot, piece) in longest_pieces(&whole, n_slots, &loc, station)
+                .into_iter()
+                .enumerate()
+            {
+                // An interval split by a long gap: TRRI of its longest piece.
+                if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
+                    trri_piece[slot] = e - s;
+                    trri[slot] = weights.trri(&d[s..e]);
+                }
+            }
+            // Time domain: d as the displacement input of the truck at the implied speed.
+            let (slopes, _) = enveloped_slopes(&d, DX_REF_M, 0.0);
+            if let Some(s0) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
+                let segments = loc.segments(slopes.len(), d_x0 + DX_REF_M, DX_REF_M);
+                let grade = mean_grade(&d, DX_REF_M);
+                let series: Vec<f32> = slopes.iter().map(|&s| (s - grade) as f32).collect();
+                let z = s0 - grade;
+                let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
+                let sums =
+                    integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);
+                for (acc, s) in td_sums.iter_mut().zip(&sums[0]) {
+                    acc.merge(s);
+                }
+            }
+        }
+        for slot in 0..n_slots {
+            // Both TRRI forms need one Welch segment's worth of samples.
+            if trri[slot].is_none() || td_sums[slot].n < NFFT as u64 {
+                trri[slot] = None;
+                trri_short[slot] = true;
+            } else {
+                trri_td[slot] = Some(td_sums[slot].accel_rms());
+            }
+        }
+    }
+
+    // RMSVA/MAVA per path and base; ISO 8608 per path.
+    let bases: Vec<usize> = settings
+        .rmsva_bases_m
+        .iter()
+        .map(|&b| rmsva::base_samples(b, dx))
+        .collect();
+    let lr: [&Option<PathSeries>; 2] = [&left, &right];
+    let mut va = vec![
+        [
+            vec![VaSums::default(); n_slots],
+            vec![VaSums::default(); n_slots]
+        ];
+        bases.len()
+    ];
+    let mut gd: Vec<Vec<f64>> = vec![Vec::new(); n_slots];
+    for (side, p) in lr.iter().enumerate() {
+        let Some(p) = p else { continue };
+        for (b, &k) in bases.iter().enumerate() {
+            rmsva::accumulate(&p.y, dx, x0, &p.drop.sub_runs, k, &loc, &mut va[b][side]);
+        }
+        for (slot, piece) in longest_pieces(&p.drop.sub_runs, n_slots, &loc, |i| x0 + i as f64 * dx)
+            .into_iter()
+            .enumerate()
+        {
+            if let Some(g) = piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx)) {
+                gd[slot].push(g);
+            }
+        }
+    }
+
+    let single_path = left.is_none() || right.is_none();
+    let iri_of = |path: PathKind, slot: usize| -> Option<f64> {
+        let i = paths.iter().position(|(k, _)| *k == path)?;
+        let s = &sims[i].sums[0][slot];
+        (s.n > 0 && !sims[i].lead_in_short[0][slot]).then(|| 1000.0 * s.mean_r())
+    };
+    let mut results = RunResult {
+        samples: samples as u64,
+        rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(),
+        ..Default::default()
+    };
+    for (slot, iv) in intervals.iter().enumerate() {
+        let valid = if total[slot] > 0 {
+            measured[slot] as f64 / total[slot] as f64
+        } else {
+            0.0
+        };
+        let mut r = IntervalResult {
+            from_m: iv.from_m,
+            to_m: iv.to_m,
+            valid_fraction: valid,
+            ..Default::default()
+        };
+        r.rmsva = vec![[None; 2]; bases.len()];
+        r.mava = vec![[None; 2]; bases.len()];
+        if valid < settings.min_valid_fraction {
+            r.status = "insufficient_data".into();
+            results.intervals.push(r);
+            continue;
+        }
+        r.status = "ok".into();
+        let mut flags = Vec::new();
+        if single_path {
+            flags.push("single_path");
+        }
+        r.iri_left = iri_of(PathKind::Left, slot);
+        r.iri_right = iri_of(PathKind::Right, slot);
+        r.mri = r.iri_left.zip(r.iri_right).map(|(a, b)| 0.5 * (a + b));
+        r.hri = iri_of(PathKind::Mean, slot);
+        if sims.iter().any(|s| s.lead_in_short.iter().any(|m| m[slot])) {
+            flags.push("lead_in_short");
+        }
+        r.trri = trri[slot];
+        r.trri_td = trri_td[slot];
+        if trri_path.is_some() && interpolated {
+            flags.push("trri_interpolated");
+        }
+        if trri_short[slot] {
+            flags.push("trri_short");
+        }
+        for b in 0..bases.len() {
+            for side in 0..2 {
+                r.rmsva[b][side] = va[b][side][slot].rmsva();
+                r.mava[b][side] = va[b][side][slot].mava();
+            }
+        }
+        if !gd[slot].is_empty() {
+            let g = gd[slot].iter().sum::<f64>() / gd[slot].len() as f64;
+            r.iso_gd_n0 = Some(g);
+            r.iso_class = Some(iso8608::class(g));
+        }
+        r.flags = flags.join(",");
+        results.intervals.push(r);
+    }
+
+    // Responses: every fleet entry on every available path.
+    for (slot, iv) in results.intervals.iter().enumerate() {
+        let ok = iv.status == "ok";
+        for (e, entry) in fleet.iter().enumerate() {
+            let m = model_of[e];
+            for (i, (path, _)) in paths.iter().enumerate() {
+                let s = &sims[i].sums[m][slot];
+                let good = ok && s.n > 0 && !sims[i].lead_in_short[m][slot];
+                let val = |f: &dyn Fn(&Sums) -> f64| good.then(|| f(s));
+                let w = (1.0 + entry.vehicle.mu) * G;
+                results.responses.push(ResponseRow {
+                    interval: slot,
+                    fleet: e,
+                    path: *path,
+                    ars_m_per_km: val(&|s| 1000.0 * s.mean_r()),
+                    arv_m_s: val(&|s| entry.speed_m_s() * s.mean_r()),
+                    accel_rms: val(&|s| s.accel_rms()),
+                    accel_peak: val(&|s| s.a_max),
+                    dlc: val(&|s| s.load_std() / w),
+                    dyn_load_rms_kn: val(&|s| entry.vehicle.ms_kg * s.load_std() / 1000.0),
+                    road_stress_factor: val(&|s| s.mean_q4()),
+                });
+            }
+        }
+    }
+    results
+}

@@ -1,0 +1,66 @@
+//! ISO 8608 road class from the displacement PSD of an interval: Gd(n) over
+//! 0.011–2.83 cycles/m, averaged in third-octave bands, fitted as
+//! `Gd(n0)·(n/n0)⁻²` (n0 = 0.1 cycles/m) by least squares in log space with
+//! the exponent fixed at 2.
+
+use crate::spectral::{Detrend, Welch};
+
+pub const N0: f64 = 0.1;
+pub const N_MIN: f64 = 0.011;
+pub const N_MAX: f64 = 2.83;
+
+/// Class limits on Gd(n0) [10⁻⁶ m³]: A < 32 ≤ B < 128 … ≤ H.
+const LIMITS: [f64; 7] = [32.0, 128.0, 512.0, 2048.0, 8192.0, 32768.0, 131072.0];
+const CLASSES: [&str; 8] = ["A", "B", "C", "D", "E", "F", "G", "H"];
+
+/// Class letter for Gd(n0) in m³.
+///
+/// ```
+/// assert_eq!(trri::indices::iso8608::class(256e-6), "C");
+/// assert_eq!(trri::indices::iso8608::class(1e-6), "A");
+/// assert_eq!(trri::indices::iso8608::class(1.0), "H");
+/// ```
+pub fn class(gd_n0: f64) -> &'static str {
+    let g = gd_n0 * 1e6;
+    CLASSES[LIMITS.iter().take_while(|&&l| g >= l).count()]
+}
+
+/// Estimates Gd(n0) [m³] of a contiguous uniform elevation series. Segment
+/// length: the largest power of two that fits (at most 2¹⁶). `None` when the
+/// series resolves no band of the fit range.
+pub fn gd_n0(y: &[f64], dx: f64) -> Option<f64> {
+    if y.len() < 64 {
+        return None;
+    }
+    let nfft = (1usize << (usize::BITS - 1 - y.len().leading_zeros())).min(1 << 16);
+    let psd = Welch::new(nfft).psd(y, 1.0 / dx, Detrend::Linear)?;
+    let dn = 1.0 / (nfft as f64 * dx);
+    // Third-octave bands centred on n0·2^(j/3).
+    let (mut sum, mut count) = (0.0, 0usize);
+    for j in -10..=15 {
+        let centre = N0 * 2f64.powf(j as f64 / 3.0);
+        let (lo, hi) = (
+            centre * 2f64.powf(-1.0 / 6.0),
+            centre * 2f64.powf(1.0 / 6.0),
+        );
+        if lo < N_MIN * 0.999 || hi > N_MAX * 1.001 {
+            continue;
+        }
+        let (mut band, mut nb, mut nsum) = (0.0, 0usize, 0.0);
+        for (k, &g) in psd.iter().enumerate().skip(1) {
+            let n = k as f64 * dn;
+            if n >= lo && n < hi {
+                band += g;
+                nsum += n.ln();
+                nb += 1;
+            }
+        }
+        if nb == 0 || band <= 0.0 {
+            continue;
+        }
+        let n_mid = (nsum / nb as f64).exp();
+        sum += (band / nb as f64).ln() + 2.0 * (n_mid / N0).ln();
+        count += 1;
+    }
+    (count > 0).then(|| (sum / count as f64).exp())
+}

@@ -1,0 +1,64 @@
+//! RMSVA and MAVA (Hudson; report eq. 4–5 and program RSTAT):
+//! `S_i = (y[i+k] + y[i−k] − 2·y[i]) / b²`, `b = k·dx`.
+
+use super::intervals::Locator;
+use crate::kernel::NO_SLOT;
+use crate::profile::SubRun;
+
+/// Default bases [m]: 6 in (the report's programs), 4 ft and 16 ft.
+pub const DEFAULT_BASES_M: [f64; 3] = [0.1524, 1.2192, 4.8768];
+
+/// Column-name tags of the default bases.
+pub const BASE_TAGS: [&str; 3] = ["6in", "4ft", "16ft"];
+
+/// Samples per base actually used at sample interval `dx`.
+pub fn base_samples(base_m: f64, dx: f64) -> usize {
+    ((base_m / dx).round() as usize).max(1)
+}
+
+/// Per-slot sums for RMSVA/MAVA.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct VaSums {
+    pub n: u64,
+    pub s2: f64,
+    pub s_abs: f64,
+}
+
+impl VaSums {
+    pub fn rmsva(&self) -> Option<f64> {
+        (self.n > 0).then(|| (self.s2 / self.n as f64).sqrt())
+    }
+    pub fn mava(&self) -> Option<f64> {
+        (self.n > 0).then(|| self.s_abs / self.n as f64)
+    }
+}
+
+/// Accumulates S_i for every point whose ±k neighbours lie in the same
+/// sub-run, into the slot of the point's station.
+pub fn accumulate(
+    y: &[f64],
+    dx: f64,
+    x0: f64,
+    sub_runs: &[SubRun],
+    k: usize,
+    loc: &Locator,
+    out: &mut [VaSums],
+) {
+    let b2 = (k as f64 * dx).powi(2);
+    for r in sub_runs {
+        if r.len() <= 2 * k {
+            continue;
+        }
+        for i in r.start + k..r.end - k {
+            let slot = loc.slot(x0 + i as f64 * dx);
+            if slot == NO_SLOT {
+                continue;
+            }
+            let s = (y[i + k] + y[i - k] - 2.0 * y[i]) / b2;
+            let o = &mut out[slot as usize];
+            o.n += 1;
+            o.s2 += s * s;
+            o.s_abs += s.abs();
+        }
+    }
+}

@@ -1,0 +1,128 @@
+//! TRRI, the report's index (SPEC §5.1): the mean wheel-path profile
+//! resampled to 6 in, differenced, treated as a 100 Hz time series, its Welch
+//! PSD weighted by |H_a|² of the TRRI truck and integrated by Simpson's rule.
+
+use crate::model::{response, Vehicle};
+use crate::spectral::{simpson_weights, Detrend, Welch};
+
+/// The report's sample interval, 6 in [m].
+pub const DX_REF_M: f64 = 0.1524;
+/// The report's integration time step per profile point [s].
+pub const DT_REF_S: f64 = 0.01;
+/// Welch segment length [samples] (bins of 100/256 Hz).
+pub const NFFT: usize = 256;
+
+/// How the profile was brought to `DX_REF_M`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resampling {
+    /// Box average (input finer than the reference interval).
+    BoxAverage,
+    /// Linear interpolation (input coarser: flagged).
+    Interpolated,
+}
+
+/// Resamples a uniform series at `dx` to `dx_ref`. Finer input: exact area
+/// average of the piecewise-linear profile over windows
+/// `[j·dx_ref, (j+1)·dx_ref)`; coarser input: linear interpolation at the
+/// window centres. Sample j of the output sits at `(j + 0.5)·dx_ref`.
+pub fn resample_to_ref(y: &[f64], dx: f64, dx_ref: f64) -> (Vec<f64>, Resampling) {
+    if y.len() < 2 {
+        return (Vec::new(), Resampling::BoxAverage);
+    }
+    let length = (y.len() - 1) as f64 * dx;
+    let m = (length / dx_ref + 1e-9).floor() as usize;
+    // Value of the piecewise-linear profile at position x (in metres from y[0]).
+    let at = |x: f64| {
+        let p = x / dx;
+        let i = (p.floor() as usize).min(y.len() - 2);
+        y[i] + (p - i as f64) * (y[i + 1] - y[i])
+    };
+    if dx > dx_ref {
+        return (
+            (0..m).map(|j| at((j as f64 + 0.5) * dx_ref)).collect(),
+            Resampling::Interpolated,
+        );
+    }
+    // Integral of the profile from 0 to x, accumulated cell by cell within a window.
+    let mut out = Vec::with_capacity(m);
+    for j in 0..m {
+        let (a, b) = (j as f64 * dx_ref, (j + 1) as f64 * dx_ref);
+        let (ia, ib) = (
+            (a / dx).floor() as usize,
+            ((b / dx).floor() as usize).min(y.len() - 2),
+        );
+        let mut area = 0.0;
+        for i in ia..=ib {
+            let (c0, c1) = ((i as f64 * dx).max(a), ((i + 1) as f64 * dx).min(b));
+            if c1 > c0 {
+                area += 0.5 * (at(c0) + at(c1)) * (c1 - c0);
+            }
+        }
+        out.push(area / dx_ref);
+    }
+    (out, Resampling::BoxAverage)
+}
+
+/// Precomputed Simpson-weighted |H_a(f_k)|²·Δf of the TRRI truck.
+pub struct TrriWeights {
+    weights: Vec<f64>,
+    welch: Welch,
+    fs: f64,
+}
+
+impl TrriWeights {
+    pub fn new(dt_ref: f64) -> Self {
+        let truck = Vehicle::trri_truck();
+        let fs = 1.0 / dt_ref;
+        let df = fs / NFFT as f64;
+        let simpson = simpson_weights(NFFT / 2 + 1);
+        let weights = simpson
+            .iter()
+            .enumerate()
+            .map(|(k, w)| w * response::accel_gain(&truck, k as f64 * df).powi(2) * df)
+            .collect();
+        TrriWeights {
+            weights,
+            welch: Welch::new(NFFT),
+            fs,
+        }
+    }
+
+    /// TRRI [m/s²] of the differences `d` of one interval; `None` below
+    /// [`NFFT`] samples.
+    pub fn trri(&mut self, d: &[f64]) -> Option<f64> {
+        let s = self.welch.psd(d, self.fs, Detrend::Mean)?;
+        Some(
+            s.iter()
+                .zip(&self.weights)
+                .map(|(s, w)| s * w)
+                .sum::<f64>()
+                .sqrt(),
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_average_of_a_line_is_its_value_at_the_window_centre() {
+        let y: Vec<f64> = (0..101).map(|i| 2.0 + 0.3 * i as f64 * 0.025).collect();
+        let (r, how) = resample_to_ref(&y, 0.025, DX_REF_M);
+        assert_eq!(how, Resampling::BoxAverage);
+        assert_eq!(r.len(), 16);
+        for (j, v) in r.iter().enumerate() {
+            let want = 2.0 + 0.3 * (j as f64 + 0.5) * DX_REF_M;
+            assert!((v - want).abs() < 1e-12, "{j}: {v} vs {want}");
+        }
+    }
+
+    #[test]
+    fn coarse_input_is_interpolated_and_flagged() {
+        let y: Vec<f64> = (0..11).map(|i| i as f64).collect();
+        let (r, how) = resample_to_ref(&y, 0.25, DX_REF_M);
+        assert_eq!(how, Resampling::Interpolated);
+        assert!((r[0] - 0.5 * DX_REF_M / 0.25).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,178 @@
+//! Reading and writing: profiler files (ERD, two-column text), Parquet
+//! inventories (wide and long layouts) and result files.
+
+pub mod erd;
+pub mod inventory;
+pub mod results;
+pub mod text;
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+use crate::profile::LengthUnit;
+
+/// Bad input, always naming the file and, where known, the run and column.
+#[derive(Debug, Error)]
+pub enum InputError {
+    #[error("{path}: {msg}")]
+    File { path: PathBuf, msg: String },
+    #[error("{path}: run '{run}': {msg}")]
+    Run {
+        path: PathBuf,
+        run: String,
+        msg: String,
+    },
+    #[error("{path}: column '{column}': {msg}")]
+    Column {
+        path: PathBuf,
+        column: String,
+        msg: String,
+    },
+}
+
+impl InputError {
+    pub fn file(path: &Path, msg: impl Into<String>) -> Self {
+        InputError::File {
+            path: path.to_path_buf(),
+            msg: msg.into(),
+        }
+    }
+    pub fn run(path: &Path, run: &str, msg: impl Into<String>) -> Self {
+        InputError::Run {
+            path: path.to_path_buf(),
+            run: run.to_string(),
+            msg: msg.into(),
+        }
+    }
+    pub fn column(path: &Path, column: &str, msg: impl Into<String>) -> Self {
+        InputError::Column {
+            path: path.to_path_buf(),
+            column: column.to_string(),
+            msg: msg.into(),
+        }
+    }
+}
+
+/// Stations of a run: a uniform grid or explicit (irregular) positions.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stations {
+    /// `start + k·dx` [m].
+    Uniform { start_m: f64, dx_m: f64 },
+    /// Strictly increasing stations [m], one per sample.
+    Irregular(Vec<f64>),
+}
+
+/// One measured run as read from a file, in metres, before preparation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawRun {
+    pub run_id: String,
+    pub stations: Stations,
+    pub left: Option<Vec<f64>>,
+    pub right: Option<Vec<f64>>,
+    /// Passthrough (column or header keyword, value).
+    pub metadata: Vec<(String, String)>,
+}
+
+impl RawRun {
+    pub fn len(&self) -> usize {
+        self.left
+            .as_ref()
+            .or(self.right.as_ref())
+            .map_or(0, Vec::len)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Unit overrides given on the command line.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UnitFlags {
+    pub elev: Option<LengthUnit>,
+    pub station: Option<LengthUnit>,
+}
+
+/// Run id of an imported file: its stem.
+pub fn run_id_of(path: &Path) -> String {
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
+}
+
+impl RawRun {
+    /// Validates the run and brings it onto a uniform grid (`dx` override or,
+    /// for irregular stations, their median spacing), SPEC §4.1–4.2.
+    pub fn to_profile(&self, dx: Option<f64>) -> Result<crate::indices::RunProfile, String> {
+        let (l, r) = (self.left.as_ref(), self.right.as_ref());
+        if let (Some(l), Some(r)) = (l, r) {
+            if l.len() != r.len() {
+                return Err(format!("left_elev has {} samples but right_elev has {}; both wheel paths must share stations", l.len(), r.len()));
+            }
+        }
+        let n = self.len();
+        if n < 2 {
+            return Err(format!("{n} samples: a run needs at least 2"));
+        }
+        if ![l, r]
+            .iter()
+            .flatten()
+            .any(|p| p.iter().any(|y| y.is_finite()))
+        {
+            return Err("no valid elevation sample (all NaN/null)".into());
+        }
+        if let Some(d) = dx {
+            if !(d > 0.0 && d.is_finite()) {
+                return Err(format!("--dx {d} must be > 0"));
+            }
+        }
+        match &self.stations {
+            Stations::Uniform { start_m, dx_m } => {
+                if !(*dx_m > 0.0 && dx_m.is_finite()) {
+                    return Err(format!("dx_m = {dx_m}: the sample interval must be > 0"));
+                }
+                let resample = dx.filter(|d| (d - dx_m).abs() > 1e-9 * dx_m);
+                let grid = |y: &Vec<f64>| match resample {
+                    Some(d) => {
+                        let x: Vec<f64> = (0..y.len()).map(|i| start_m + i as f64 * dx_m).collect();
+                        crate::profile::resample_uniform(&x, y, d)
+                    }
+                    None => y.clone(),
+                };
+                Ok(crate::indices::RunProfile {
+                    dx: resample.unwrap_or(*dx_m),
+                    start_station_m: *start_m,
+                    left: l.map(grid),
+                    right: r.map(grid),
+                })
+            }
+            Stations::Irregular(x) => {
+                if x.len() != n {
+                    return Err(format!(
+                        "station_m has {} values but the elevations have {n}",
+                        x.len()
+                    ));
+                }
+                if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+                    return Err(format!("station_m[{i}] is not a number"));
+                }
+                if let Some(i) = x.windows(2).position(|w| !(w[1] > w[0])) {
+                    let what = if x[i + 1] == x[i] {
+                        "duplicate"
+                    } else {
+                        "decreasing"
+                    };
+                    return Err(format!("{what} station at index {}: {} m after {} m (stations must strictly increase)", i + 1, x[i + 1], x[i]));
+                }
+                let d = dx.unwrap_or_else(|| crate::profile::median_spacing(x).unwrap_or(1.0));
+                Ok(crate::indices::RunProfile {
+                    dx: d,
+                    start_station_m: x[0],
+                    left: l.map(|y| crate::profile::resample_uniform(x, y, d)),
+                    right: r.map(|y| crate::profile::resample_uniform(x, y, d)),
+                })
+            }
+        }
+    }
+}

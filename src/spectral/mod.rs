@@ -1,0 +1,174 @@
+//! Spectral estimation: Welch's averaged periodogram and Simpson weights.
+
+use rustfft::{num_complex::Complex, FftPlanner};
+
+/// What to remove from each Welch segment before windowing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Detrend {
+    Mean,
+    Linear,
+}
+
+/// One-sided PSD by Welch's method with a Hann window and 50 % overlap.
+///
+/// `fs` is the sample rate (1/s for time series, 1/dx for spatial series);
+/// the result has `nfft/2 + 1` bins at `k·fs/nfft`, in units² per unit of
+/// `fs`, scaled so that `Σ S_k·Δf` equals the mean windowed power (≈ the
+/// variance of a stationary signal). `None` when `x` is shorter than `nfft`.
+///
+/// ```
+/// // White noise of variance 1 has a flat one-sided PSD of 2/fs.
+/// let x: Vec<f64> = (0..4096).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+/// let s = trri::spectral::welch(&x, 256, 100.0, trri::spectral::Detrend::Mean).unwrap();
+/// let power: f64 = s.iter().sum::<f64>() * 100.0 / 256.0;
+/// assert!((power - 1.0).abs() < 1e-9);
+/// ```
+pub fn welch(x: &[f64], nfft: usize, fs: f64, detrend: Detrend) -> Option<Vec<f64>> {
+    let mut w = Welch::new(nfft);
+    w.psd(x, fs, detrend)
+}
+
+/// Reusable Welch estimator (FFT plan and buffers).
+pub struct Welch {
+    nfft: usize,
+    fft: std::sync::Arc<dyn rustfft::Fft<f64>>,
+    window: Vec<f64>,
+    buf: Vec<Complex<f64>>,
+    scratch: Vec<Complex<f64>>,
+}
+
+impl Welch {
+    pub fn new(nfft: usize) -> Self {
+        let fft = FftPlanner::new().plan_fft_forward(nfft);
+        // Periodic Hann (the usual choice for Welch: exact 50 % overlap-add).
+        let window = (0..nfft)
+            .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nfft as f64).cos())
+            .collect();
+        let scratch = vec![Complex::default(); fft.get_inplace_scratch_len()];
+        Welch {
+            nfft,
+            fft,
+            window,
+            buf: vec![Complex::default(); nfft],
+            scratch,
+        }
+    }
+
+    pub fn nfft(&self) -> usize {
+        self.nfft
+    }
+
+    /// See [`welch`].
+    pub fn psd(&mut self, x: &[f64], fs: f64, detrend: Detrend) -> Option<Vec<f64>> {
+        let n = self.nfft;
+        if x.len() < n || n < 2 {
+            return None;
+        }
+        let step = n / 2;
+        let bins = n / 2 + 1;
+        let mut acc = vec![0.0; bins];
+        let mut count = 0usize;
+        let w2: f64 = self.window.iter().map(|w| w * w).sum();
+        let mut start = 0;
+        while start + n <= x.len() {
+            let seg = &x[start..start + n];
+            let (a, b) = trend(seg, detrend);
+            for (i, (c, &v)) in self.buf.iter_mut().zip(seg).enumerate() {
+                *c = Complex::new((v - a - b * i as f64) * self.window[i], 0.0);
+            }
+            self.fft
+                .process_with_scratch(&mut self.buf, &mut self.scratch);
+            for (k, s) in acc.iter_mut().enumerate() {
+                *s += self.buf[k].norm_sqr();
+            }
+            count += 1;
+            start += step;
+        }
+        let scale = 1.0 / (fs * w2 * count as f64);
+        for (k, s) in acc.iter_mut().enumerate() {
+            let one_sided = if k == 0 || (n % 2 == 0 && k == n / 2) {
+                1.0
+            } else {
+                2.0
+            };
+            *s *= one_sided * scale;
+        }
+        Some(acc)
+    }
+}
+
+/// Offset and slope (per sample) removed from a segment.
+fn trend(seg: &[f64], detrend: Detrend) -> (f64, f64) {
+    let n = seg.len() as f64;
+    let mean = seg.iter().sum::<f64>() / n;
+    match detrend {
+        Detrend::Mean => (mean, 0.0),
+        Detrend::Linear => {
+            let tm = (n - 1.0) / 2.0;
+            let (mut sxy, mut sxx) = (0.0, 0.0);
+            for (i, &v) in seg.iter().enumerate() {
+                let t = i as f64 - tm;
+                sxy += t * (v - mean);
+                sxx += t * t;
+            }
+            let b = sxy / sxx;
+            (mean - b * tm, b)
+        }
+    }
+}
+
+/// Composite Simpson's 1/3 weights (1, 4, 2, …, 4, 1)/3 for an odd number of
+/// points; multiply by the spacing.
+///
+/// ```
+/// let w = trri::spectral::simpson_weights(5);
+/// assert_eq!(w, vec![1.0 / 3.0, 4.0 / 3.0, 2.0 / 3.0, 4.0 / 3.0, 1.0 / 3.0]);
+/// ```
+pub fn simpson_weights(n: usize) -> Vec<f64> {
+    assert!(
+        n >= 3 && n % 2 == 1,
+        "Simpson's rule needs an odd number of points >= 3"
+    );
+    (0..n)
+        .map(|k| {
+            if k == 0 || k == n - 1 {
+                1.0 / 3.0
+            } else if k % 2 == 1 {
+                4.0 / 3.0
+            } else {
+                2.0 / 3.0
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sinusoid_power_lands_in_its_bin() {
+        // A bin-centred sinusoid of amplitude 1 has power 1/2.
+        let fs = 100.0;
+        let x: Vec<f64> = (0..2560)
+            .map(|i| (2.0 * std::f64::consts::PI * 12.5 * i as f64 / fs).sin())
+            .collect();
+        let s = welch(&x, 256, fs, Detrend::Mean).unwrap();
+        let total: f64 = s.iter().sum::<f64>() * fs / 256.0;
+        assert!((total - 0.5).abs() < 1e-3, "{total}");
+        let peak = s
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap()
+            .0;
+        assert_eq!(peak, 32);
+    }
+
+    #[test]
+    fn linear_detrend_removes_a_ramp() {
+        let x: Vec<f64> = (0..512).map(|i| 3.0 + 0.01 * i as f64).collect();
+        let s = welch(&x, 256, 1.0, Detrend::Linear).unwrap();
+        assert!(s.iter().all(|v| *v < 1e-20));
+    }
+}
