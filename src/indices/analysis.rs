@@ -5,6 +5,7 @@ use super::intervals::{Interval, Locator};
 use super::iso8608;
 use super::rmsva::{self, VaSums};
 use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
+use crate::kernel::chunked::auto_chunk;
 use crate::kernel::{integrate_series, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
 use crate::model::{Discrete, Vehicle, G};
 use crate::profile::{bridge_dropouts, enveloped_slopes, lead_in_slope, Dropouts, SubRun};
@@ -24,7 +25,8 @@ pub struct Settings {
     pub trri_dt_s: f64,
     /// RMSVA/MAVA bases [m] (before rounding to whole samples).
     pub rmsva_bases_m: Vec<f64>,
-    /// Chunk length of the chunked integration [samples].
+    /// Shortest chunk of the chunked integration [samples]; longer chunks are
+    /// used when a series has lanes enough without them.
     pub chunk: usize,
 }
 
@@ -229,6 +231,7 @@ fn simulate_path(
             continue;
         }
         let series: Vec<f32> = slopes.iter().map(|&s| (s - grade) as f32).collect();
+        let chunk = auto_chunk(series.len(), variants.len(), chunk);
         let sums = integrate_series(&series, &variants, &segments, n_slots, chunk);
         for (k, m) in active.into_iter().enumerate() {
             for (acc, s) in out.sums[m].iter_mut().zip(&sums[k]) {

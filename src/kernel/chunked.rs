@@ -44,6 +44,21 @@ impl Variant {
     }
 }
 
+/// Chunk length for `n` steps and `variants` lanes per chunk: at least
+/// `min_chunk`, and longer when there are lanes enough to keep every thread
+/// busy (a few batches each), which shrinks pass 1's share of the work.
+///
+/// ```
+/// use trri::kernel::chunked::auto_chunk;
+/// assert_eq!(auto_chunk(1000, 1, 8192), 8192);
+/// assert!(auto_chunk(16 << 20, 1, 8192) > 8192);
+/// ```
+pub fn auto_chunk(n: usize, variants: usize, min_chunk: usize) -> usize {
+    let target_lanes = 4 * rayon::current_num_threads() * lanes_per_batch();
+    let chunks = target_lanes.div_ceil(variants.max(1)).max(1);
+    min_chunk.max(1).max(n.div_ceil(chunks))
+}
+
 /// Splits `segments` (covering `0..n`) at multiples of `chunk`.
 fn split_segments(segments: &[Segment], n: usize, chunk: usize) -> Vec<Vec<Segment>> {
     let n_chunks = n.div_ceil(chunk);

@@ -19,6 +19,7 @@
 //! 8-wide halves that hide the FMA latency) and a portable build (8 lanes, no
 //! fused multiply-add), chosen at run time.
 
+use super::transpose::{self, Interleave};
 use super::Sums;
 
 /// Accumulation target meaning "integrate, but keep nothing" (lead-in before
@@ -154,7 +155,7 @@ pub fn integrate_batch_with(isa: Isa, lanes: &[Lane]) -> BatchOut {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
         Isa::Avx2 => unsafe { batch_avx2(lanes) },
-        _ => batch::<8, Separate>(lanes),
+        _ => batch::<8, Separate, transpose::Scalar>(lanes),
     }
 }
 
@@ -179,13 +180,13 @@ impl Isa {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn batch_avx512(lanes: &[Lane]) -> BatchOut {
-    batch::<16, Fused>(lanes)
+    batch::<16, Fused, transpose::Avx512>(lanes)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn batch_avx2(lanes: &[Lane]) -> BatchOut {
-    batch::<16, Fused>(lanes)
+    batch::<16, Fused, transpose::Avx2>(lanes)
 }
 
 /// Multiply-add, fused where the build has FMA.
@@ -346,7 +347,7 @@ impl<'a> Cursor<'a> {
 }
 
 #[inline(always)]
-fn batch<const N: usize, M: MulAdd>(lanes: &[Lane]) -> BatchOut {
+fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOut {
     assert!(
         lanes.len() <= N,
         "batch of {} lanes exceeds the kernel's {N}",
@@ -386,22 +387,46 @@ fn batch<const N: usize, M: MulAdd>(lanes: &[Lane]) -> BatchOut {
     let mut t0 = 0;
     while t0 < steps {
         let len = TILE.min(steps - t0);
-        for (l, lane) in lanes.iter().enumerate() {
-            // Pass 1 right-aligns shorter inputs behind zeros (a zero state
-            // stays zero under zero input) so every end state is at `steps`;
-            // pass 2 left-aligns and pads the tail, which lands in NO_SLOT.
+        // Pass 1 right-aligns shorter inputs behind zeros (a zero state stays
+        // zero under zero input) so every end state is at `steps`; pass 2
+        // left-aligns and pads the tail, which lands in NO_SLOT.
+        let window = |l: usize| -> Option<&[f32]> {
+            let lane = lanes.get(l)?;
             let lead = if accumulate {
                 0
             } else {
                 steps - lane.input.len()
             };
-            for (k, row) in tile[..len].iter_mut().enumerate() {
-                let t = t0 + k;
-                row[l] = if t < lead {
-                    0.0
-                } else {
-                    lane.input.get(t - lead).copied().unwrap_or(0.0)
-                };
+            (t0 >= lead)
+                .then(|| lane.input.get(t0 - lead..t0 - lead + len))
+                .flatten()
+        };
+        if let Some(full) = (0..N).map(window).collect::<Option<Vec<&[f32]>>>() {
+            if full
+                .iter()
+                .all(|s| std::ptr::eq(s.as_ptr(), full[0].as_ptr()))
+            {
+                // Lanes are vehicle variants of one chunk: broadcast, no transpose.
+                for (row, &v) in tile[..len].iter_mut().zip(full[0]) {
+                    *row = [v; N];
+                }
+            } else {
+                let src: [&[f32]; N] = std::array::from_fn(|l| full[l]);
+                X::fill(&mut tile[..len], &src, len);
+            }
+        } else {
+            for l in 0..N {
+                let lane = lanes.get(l);
+                let input = lane.map_or(&[][..], |lane| lane.input);
+                let lead = if accumulate { 0 } else { steps - input.len() };
+                for (k, row) in tile[..len].iter_mut().enumerate() {
+                    let t = t0 + k;
+                    row[l] = if t < lead {
+                        0.0
+                    } else {
+                        input.get(t - lead).copied().unwrap_or(0.0)
+                    };
+                }
             }
         }
         let mut p = 0;

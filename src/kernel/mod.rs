@@ -6,6 +6,7 @@ pub mod chunked;
 pub mod lane;
 pub mod reference;
 pub mod sums;
+mod transpose;
 
 pub use chunked::{integrate_series, Variant, DEFAULT_CHUNK};
 pub use lane::{LaneCoeffs, Segment, NO_SLOT};
