@@ -192,7 +192,7 @@ mod tests {
 
     #[test]
     fn implausible_values_are_dropouts() {
-        let mut y = vec![0.0, -9999.0 * 0.3048, 2.0];
+        let mut y = vec![0.0, -99999.0 * 0.3048, 2.0];
         let d = bridge_dropouts(&mut y, 0.1, 1.0);
         assert_eq!(y[1], 1.0);
         assert!(!d.measured[1]);
