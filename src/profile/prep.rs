@@ -7,7 +7,7 @@ pub const PLAUSIBLE_ELEVATION_M: f64 = 5000.0;
 /// Median spacing of increasing stations; `None` for fewer than 2 points.
 ///
 /// ```
-/// assert_eq!(trri::profile::median_spacing(&[0.0, 0.1, 0.3, 0.4]), Some(0.1));
+/// assert_eq!(trri::profile::median_spacing(&[0.0, 0.5, 1.5, 2.0]), Some(0.5));
 /// ```
 pub fn median_spacing(stations: &[f64]) -> Option<f64> {
     let mut d: Vec<f64> = stations.windows(2).map(|w| w[1] - w[0]).collect();
