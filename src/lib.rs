@@ -1,9 +1,13 @@
 //! TRRI engine: Truck Response to Roughness Index, IRI and ride/load indices
 //! for measured road profiles (see SPEC.md and README.md).
 
+pub mod cli;
+pub mod fleet;
 pub mod indices;
 pub mod io;
+pub mod job;
 pub mod kernel;
 pub mod model;
 pub mod profile;
 pub mod spectral;
+pub mod synth;

@@ -1,6 +1,7 @@
 //! Reading and writing: profiler files (ERD, two-column text), Parquet
 //! inventories (wide and long layouts) and result files.
 
+pub mod arrays;
 pub mod erd;
 pub mod inventory;
 pub mod results;

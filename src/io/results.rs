@@ -1,1 +1,481 @@
+//! Result files (SPEC §8): `intervals.parquet` and `responses.parquet`,
+//! zstd-compressed and dictionary-encoded, a `unit` in each numeric field's
+//! metadata and the job configuration as JSON under `trri.config`. Both are
+//! written under temporary names and renamed only when the job succeeds.
 
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::builder::{Float64Builder, StringBuilder, UInt32Builder};
+use arrow_array::{ArrayRef, RecordBatch, UInt32Array};
+use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use thiserror::Error;
+
+use crate::indices::{FleetEntry, RunResult};
+
+pub const INTERVALS_FILE: &str = "intervals.parquet";
+pub const RESPONSES_FILE: &str = "responses.parquet";
+
+/// Rows buffered before a record batch is written.
+const FLUSH_ROWS: usize = 65_536;
+
+/// Output failures, naming the path.
+#[derive(Debug, Error)]
+pub enum OutputError {
+    #[error("{path}: {msg}")]
+    Path { path: PathBuf, msg: String },
+}
+
+fn out_err(path: &Path, msg: impl Into<String>) -> OutputError {
+    OutputError::Path {
+        path: path.to_path_buf(),
+        msg: msg.into(),
+    }
+}
+
+fn with_unit(name: &str, t: DataType, unit: Option<&str>) -> Field {
+    let f = Field::new(name, t, true);
+    match unit {
+        Some(u) => f.with_metadata(HashMap::from([("unit".to_string(), u.to_string())])),
+        None => f,
+    }
+}
+
+/// Column tag of an RMSVA base: the report's names for the defaults, else metres.
+pub fn base_tag(base_m: f64) -> String {
+    for (b, t) in crate::indices::rmsva::DEFAULT_BASES_M
+        .iter()
+        .zip(crate::indices::rmsva::BASE_TAGS)
+    {
+        if (b - base_m).abs() < 1e-9 {
+            return t.to_string();
+        }
+    }
+    format!("{base_m}m").replace('.', "p")
+}
+
+/// What a run produced: its results, or why it has none.
+pub enum RunOutcome<'a> {
+    Computed {
+        result: &'a RunResult,
+        dx_m: f64,
+        segment_ids: Option<Vec<String>>,
+    },
+    /// One row with this status and null indices (`failed: …`, `no_segments`, …).
+    NoIntervals { status: String },
+}
+
+#[derive(Clone, Copy)]
+/// A value of a tail column (after the fixed head columns), in schema order.
+enum Val<'a> {
+    S(Option<&'a str>),
+    N(Option<f64>),
+}
+
+/// Builder of one tail column.
+enum Col {
+    S(StringBuilder),
+    N(Float64Builder),
+}
+
+/// Column builders of one output file.
+struct Columns {
+    run_id: StringBuilder,
+    passthrough: Vec<Vec<ArrayRef>>,
+    segment_id: Option<StringBuilder>,
+    index: UInt32Builder,
+    tail: Vec<Col>,
+    rows: usize,
+}
+
+impl Columns {
+    fn new(n_pass: usize, segments: bool, tail_types: &[DataType]) -> Self {
+        Columns {
+            run_id: StringBuilder::new(),
+            passthrough: vec![Vec::new(); n_pass],
+            segment_id: segments.then(StringBuilder::new),
+            index: UInt32Builder::new(),
+            tail: tail_types
+                .iter()
+                .map(|t| {
+                    if *t == DataType::Utf8 {
+                        Col::S(StringBuilder::new())
+                    } else {
+                        Col::N(Float64Builder::new())
+                    }
+                })
+                .collect(),
+            rows: 0,
+        }
+    }
+
+    fn push(&mut self, run_id: &str, segment_id: Option<&str>, index: Option<u32>, tail: &[Val]) {
+        self.run_id.append_value(run_id);
+        if let Some(s) = self.segment_id.as_mut() {
+            s.append_option(segment_id);
+        }
+        self.index.append_option(index);
+        for (b, v) in self.tail.iter_mut().zip(tail) {
+            match (b, v) {
+                (Col::S(b), Val::S(v)) => b.append_option(*v),
+                (Col::N(b), Val::N(v)) => b.append_option(*v),
+                _ => unreachable!("tail values follow the schema"),
+            }
+        }
+        self.rows += 1;
+    }
+}
+
+/// One output file being written.
+struct Part {
+    final_path: PathBuf,
+    tmp_path: PathBuf,
+    writer: Option<ArrowWriter<File>>,
+    schema: SchemaRef,
+    cols: Columns,
+}
+
+impl Part {
+    fn flush(&mut self) -> Result<(), OutputError> {
+        if self.cols.rows == 0 {
+            return Ok(());
+        }
+        let c = &mut self.cols;
+        let mut arrays: Vec<ArrayRef> = vec![Arc::new(c.run_id.finish())];
+        for (k, parts) in c.passthrough.iter_mut().enumerate() {
+            let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
+            let joined = arrow_select::concat::concat(&refs)
+                .map_err(|e| out_err(&self.tmp_path, format!("passthrough column {k}: {e}")))?;
+            arrays.push(joined);
+            parts.clear();
+        }
+        if let Some(s) = c.segment_id.as_mut() {
+            arrays.push(Arc::new(s.finish()));
+        }
+        arrays.push(Arc::new(c.index.finish()));
+        for b in c.tail.iter_mut() {
+            arrays.push(match b {
+                Col::S(b) => Arc::new(b.finish()),
+                Col::N(b) => Arc::new(b.finish()),
+            });
+        }
+        c.rows = 0;
+        let batch = RecordBatch::try_new(self.schema.clone(), arrays)
+            .map_err(|e| out_err(&self.tmp_path, format!("internal schema mismatch: {e}")))?;
+        self.writer
+            .as_mut()
+            .expect("open until finish")
+            .write(&batch)
+            .map_err(|e| out_err(&self.tmp_path, format!("write failed: {e}")))
+    }
+}
+
+/// Writer of both result files of a job.
+pub struct ResultSink {
+    intervals: Part,
+    responses: Part,
+    bases: Vec<String>,
+    committed: bool,
+}
+
+impl ResultSink {
+    /// Checks the output directory and opens both files under temporary names.
+    pub fn create(
+        outdir: &Path,
+        overwrite: bool,
+        passthrough: &[FieldRef],
+        segments: bool,
+        rmsva_bases_m: &[f64],
+    ) -> Result<Self, OutputError> {
+        std::fs::create_dir_all(outdir)
+            .map_err(|e| out_err(outdir, format!("cannot create the output directory: {e}")))?;
+        let bases: Vec<String> = rmsva_bases_m.iter().map(|&b| base_tag(b)).collect();
+        for name in [INTERVALS_FILE, RESPONSES_FILE] {
+            let p = outdir.join(name);
+            if p.exists() && !overwrite {
+                return Err(out_err(
+                    &p,
+                    "exists already; pass --overwrite to replace it (nothing was written)",
+                ));
+            }
+        }
+        let head = |fields: &mut Vec<Field>| {
+            fields.push(Field::new("run_id", DataType::Utf8, false));
+            fields.extend(passthrough.iter().map(|f| f.as_ref().clone()));
+            if segments {
+                fields.push(Field::new("segment_id", DataType::Utf8, true));
+            }
+            fields.push(with_unit("interval_index", DataType::UInt32, Some("1")));
+            fields.push(with_unit("from_m", DataType::Float64, Some("m")));
+            fields.push(with_unit("to_m", DataType::Float64, Some("m")));
+        };
+        let head_len = 2 + passthrough.len() + usize::from(segments);
+        // intervals.parquet
+        let mut f = Vec::new();
+        head(&mut f);
+        f.push(with_unit("dx_m", DataType::Float64, Some("m")));
+        f.push(with_unit("valid_fraction", DataType::Float64, Some("1")));
+        f.push(Field::new("status", DataType::Utf8, false));
+        f.push(Field::new("flags", DataType::Utf8, true));
+        let mut inum: Vec<(String, &str)> = vec![
+            ("iri_left_m_per_km".into(), "m/km"),
+            ("iri_right_m_per_km".into(), "m/km"),
+            ("mri_m_per_km".into(), "m/km"),
+            ("hri_m_per_km".into(), "m/km"),
+            ("trri_m_s2".into(), "m/s2"),
+            ("trri_td_m_s2".into(), "m/s2"),
+        ];
+        for stat in ["rmsva", "mava"] {
+            for tag in &bases {
+                for side in ["left", "right"] {
+                    inum.push((format!("{stat}_{tag}_{side}_per_m"), "1/m"));
+                }
+            }
+        }
+        inum.push(("iso8608_gd_n0_m3".into(), "m3"));
+        for (name, unit) in &inum {
+            f.push(with_unit(name, DataType::Float64, Some(unit)));
+        }
+        f.push(Field::new("iso8608_class", DataType::Utf8, true));
+        let intervals = Self::part(
+            outdir,
+            INTERVALS_FILE,
+            f,
+            head_len,
+            passthrough.len(),
+            segments,
+        )?;
+
+        // responses.parquet
+        let mut f = Vec::new();
+        head(&mut f);
+        f.push(Field::new("vehicle", DataType::Utf8, false));
+        f.push(with_unit("speed_kmh", DataType::Float64, Some("km/h")));
+        f.push(Field::new("wheel_path", DataType::Utf8, false));
+        let rnum = [
+            ("ars_m_per_km", "m/km"),
+            ("arv_m_s", "m/s"),
+            ("accel_rms_m_s2", "m/s2"),
+            ("accel_peak_m_s2", "m/s2"),
+            ("dlc", "1"),
+            ("dyn_load_rms_kn", "kN"),
+            ("road_stress_factor", "1"),
+        ];
+        for (name, unit) in rnum {
+            f.push(with_unit(name, DataType::Float64, Some(unit)));
+        }
+        let responses = Self::part(
+            outdir,
+            RESPONSES_FILE,
+            f,
+            head_len,
+            passthrough.len(),
+            segments,
+        )?;
+        Ok(ResultSink {
+            intervals,
+            responses,
+            bases,
+            committed: false,
+        })
+    }
+
+    /// Opens one file; columns after the first `head_len` are tail columns.
+    fn part(
+        outdir: &Path,
+        name: &str,
+        fields: Vec<Field>,
+        head_len: usize,
+        n_pass: usize,
+        segments: bool,
+    ) -> Result<Part, OutputError> {
+        let final_path = outdir.join(name);
+        let tmp_path = outdir.join(format!(".{name}.{}.tmp", std::process::id()));
+        let file = File::create(&tmp_path).map_err(|e| {
+            out_err(
+                &tmp_path,
+                format!("cannot write in the output directory: {e}"),
+            )
+        })?;
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(
+                ZstdLevel::try_new(3).expect("valid level"),
+            ))
+            .set_dictionary_enabled(true)
+            .set_max_row_group_row_count(Some(1 << 20))
+            .build();
+        let schema = Arc::new(Schema::new(fields));
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
+            .map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        let tail: Vec<DataType> = schema.fields()[head_len..]
+            .iter()
+            .map(|f| f.data_type().clone())
+            .collect();
+        Ok(Part {
+            final_path,
+            tmp_path,
+            writer: Some(writer),
+            schema,
+            cols: Columns::new(n_pass, segments, &tail),
+        })
+    }
+
+    /// Appends one run's rows to both files.
+    pub fn write_run(
+        &mut self,
+        run_id: &str,
+        passthrough: &[ArrayRef],
+        outcome: &RunOutcome,
+        fleet: &[FleetEntry],
+    ) -> Result<(), OutputError> {
+        let repeat = |a: &ArrayRef, n: usize| -> Result<ArrayRef, OutputError> {
+            let idx = UInt32Array::from(vec![0u32; n]);
+            arrow_select::take::take(a.as_ref(), &idx, None)
+                .map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))
+        };
+        match outcome {
+            RunOutcome::NoIntervals { status } => {
+                let c = &mut self.intervals.cols;
+                for (k, a) in passthrough.iter().enumerate() {
+                    c.passthrough[k].push(repeat(a, 1)?);
+                }
+                // All null but the status (tail column 4: from, to, dx, valid, status).
+                let mut tail: Vec<Val> = c
+                    .tail
+                    .iter()
+                    .map(|b| {
+                        if matches!(b, Col::S(_)) {
+                            Val::S(None)
+                        } else {
+                            Val::N(None)
+                        }
+                    })
+                    .collect();
+                tail[4] = Val::S(Some(status));
+                c.push(run_id, None, None, &tail);
+            }
+            RunOutcome::Computed {
+                result,
+                dx_m,
+                segment_ids,
+            } => {
+                let seg = |i: usize| segment_ids.as_ref().map(|ids| ids[i].as_str());
+                let n = result.intervals.len();
+                let c = &mut self.intervals.cols;
+                for (k, a) in passthrough.iter().enumerate() {
+                    c.passthrough[k].push(repeat(a, n)?);
+                }
+                for (i, iv) in result.intervals.iter().enumerate() {
+                    let mut tail = vec![
+                        Val::N(Some(iv.from_m)),
+                        Val::N(Some(iv.to_m)),
+                        Val::N(Some(*dx_m)),
+                        Val::N(Some(iv.valid_fraction)),
+                        Val::S(Some(&iv.status)),
+                        Val::S((!iv.flags.is_empty()).then_some(iv.flags.as_str())),
+                    ];
+                    tail.extend(
+                        [
+                            iv.iri_left,
+                            iv.iri_right,
+                            iv.mri,
+                            iv.hri,
+                            iv.trri,
+                            iv.trri_td,
+                        ]
+                        .map(Val::N),
+                    );
+                    for stat in [&iv.rmsva, &iv.mava] {
+                        for b in 0..self.bases.len() {
+                            tail.extend(stat.get(b).copied().unwrap_or([None; 2]).map(Val::N));
+                        }
+                    }
+                    tail.push(Val::N(iv.iso_gd_n0));
+                    tail.push(Val::S(iv.iso_class));
+                    c.push(run_id, seg(i), Some(i as u32), &tail);
+                }
+                let r = &mut self.responses.cols;
+                let m = result.responses.len();
+                for (k, a) in passthrough.iter().enumerate() {
+                    r.passthrough[k].push(repeat(a, m)?);
+                }
+                for row in &result.responses {
+                    let iv = &result.intervals[row.interval];
+                    let entry = &fleet[row.fleet];
+                    let mut tail = vec![
+                        Val::N(Some(iv.from_m)),
+                        Val::N(Some(iv.to_m)),
+                        Val::S(Some(&entry.vehicle.name)),
+                        Val::N(Some(entry.speed_kmh)),
+                        Val::S(Some(row.path.as_str())),
+                    ];
+                    tail.extend(
+                        [
+                            row.ars_m_per_km,
+                            row.arv_m_s,
+                            row.accel_rms,
+                            row.accel_peak,
+                            row.dlc,
+                            row.dyn_load_rms_kn,
+                            row.road_stress_factor,
+                        ]
+                        .map(Val::N),
+                    );
+                    r.push(run_id, seg(row.interval), Some(row.interval as u32), &tail);
+                }
+            }
+        }
+        if self.intervals.cols.rows >= FLUSH_ROWS {
+            self.intervals.flush()?;
+        }
+        if self.responses.cols.rows >= FLUSH_ROWS {
+            self.responses.flush()?;
+        }
+        Ok(())
+    }
+
+    /// Writes the configuration, closes both files and renames them into place.
+    pub fn finish(mut self, config_json: &str) -> Result<(PathBuf, PathBuf), OutputError> {
+        for part in [&mut self.intervals, &mut self.responses] {
+            part.flush()?;
+            let mut w = part.writer.take().expect("open until finish");
+            w.append_key_value_metadata(KeyValue::new(
+                "trri.config".to_string(),
+                config_json.to_string(),
+            ));
+            w.close()
+                .map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
+        }
+        for part in [&self.intervals, &self.responses] {
+            std::fs::rename(&part.tmp_path, &part.final_path).map_err(|e| {
+                out_err(
+                    &part.final_path,
+                    format!("cannot move the result into place: {e}"),
+                )
+            })?;
+        }
+        self.committed = true;
+        Ok((
+            self.intervals.final_path.clone(),
+            self.responses.final_path.clone(),
+        ))
+    }
+}
+
+impl Drop for ResultSink {
+    /// A job that did not finish leaves no partial file behind.
+    fn drop(&mut self) {
+        if !self.committed {
+            for part in [&mut self.intervals, &mut self.responses] {
+                drop(part.writer.take());
+                let _ = std::fs::remove_file(&part.tmp_path);
+            }
+        }
+    }
+}

@@ -1,0 +1,492 @@
+//! The command line (SPEC §10).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::{bail, Context};
+use arrow_array::builder::{Float64Builder, ListBuilder};
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema};
+use clap::{Parser, Subcommand, ValueEnum};
+use parquet::arrow::ArrowWriter;
+
+use crate::indices::{Settings, DEFAULT_INTERVAL_M};
+use crate::io::{erd, inventory, run_id_of, text, RawRun, Stations, UnitFlags};
+use crate::job::{run_job, JobConfig, Reporting};
+use crate::model::{response, Vehicle};
+use crate::profile::LengthUnit;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "trri",
+    version,
+    about = "Truck Response to Roughness Index, IRI and ride/load indices for road profiles"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Backend {
+    Auto,
+    Cpu,
+    Gpu,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Method {
+    Time,
+    Spectral,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Import ERD or two-column text profiles into a Parquet inventory (wide layout).
+    Import {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Elevation unit, where the file does not name it (m, mm, in, ft, mil).
+        #[arg(long)]
+        elev_unit: Option<LengthUnit>,
+        /// Station unit, where the file does not name it (m, ft).
+        #[arg(long)]
+        station_unit: Option<LengthUnit>,
+        /// Replace an existing inventory.
+        #[arg(long)]
+        overwrite: bool,
+    },
+    /// Compute every index per interval for a fleet; writes OUTDIR/intervals.parquet and OUTDIR/responses.parquet.
+    Run {
+        #[arg(required = true)]
+        inventories: Vec<PathBuf>,
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Reporting interval [m] from each run's start (default 0.1 mi).
+        #[arg(long, conflicts_with = "segments")]
+        interval: Option<f64>,
+        /// Segment table (Parquet: run_id, from_m, to_m, segment_id).
+        #[arg(long)]
+        segments: Option<PathBuf>,
+        /// Fleet file (TOML); default: golden_car and trri_truck at 80 km/h.
+        #[arg(long)]
+        fleet: Option<PathBuf>,
+        #[arg(long, value_enum, default_value = "auto")]
+        backend: Backend,
+        #[arg(long, value_enum, default_value = "time")]
+        method: Method,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Replace existing result files.
+        #[arg(long)]
+        overwrite: bool,
+        /// Elevation unit for inventories whose fields carry no 'unit' metadata.
+        #[arg(long)]
+        elev_unit: Option<LengthUnit>,
+        /// Resample every run to this sample interval [m] (default: as measured; median spacing for irregular stations).
+        #[arg(long)]
+        dx: Option<f64>,
+        /// Tyre-enveloping base [m]; 0 turns it off.
+        #[arg(long, default_value_t = 0.25)]
+        enveloping_base_m: f64,
+        /// Longest dropout bridged by linear interpolation [m].
+        #[arg(long, default_value_t = 1.0)]
+        max_gap_m: f64,
+        /// Lead-in for the initial state [s of travel].
+        #[arg(long, default_value_t = 0.5)]
+        lead_in_s: f64,
+        /// Memory for profiles in flight [GB].
+        #[arg(long, default_value_t = 4.0)]
+        memory_gb: f64,
+        /// Shortest chunk of the chunked integration [samples].
+        #[arg(long, default_value_t = crate::kernel::DEFAULT_CHUNK)]
+        chunk: usize,
+    },
+    /// Write a deterministic synthetic network (ISO 8608 classes A–E, two wheel paths).
+    Synth {
+        #[arg(short, long)]
+        output: PathBuf,
+        #[arg(long)]
+        lane_km: f64,
+        #[arg(long, default_value_t = 0.025)]
+        dx: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long, default_value_t = 4)]
+        routes: usize,
+        /// Dropout gaps per km of wheel path (0.05–3 m of missing samples each).
+        #[arg(long, default_value_t = 0.0)]
+        dropouts: f64,
+    },
+    /// Describe a Parquet, ERD or text file, or say exactly what is wrong with it.
+    Info { file: PathBuf },
+    /// Rank intervals or groups by an index (not in this version).
+    Rank {
+        outdir: PathBuf,
+        #[arg(long)]
+        by: String,
+        #[arg(long)]
+        top: Option<usize>,
+        #[arg(long)]
+        group_by: Option<String>,
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Compare two result directories (not in this version).
+    Compare {
+        a: PathBuf,
+        b: PathBuf,
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Write a vehicle's analytic transfer functions over 0.1–50 Hz.
+    Transfer {
+        #[arg(long)]
+        vehicle: String,
+        #[arg(long)]
+        speed: Option<f64>,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+/// Parses the arguments and runs the command; the exit code follows SPEC §10.
+pub fn run() -> anyhow::Result<ExitCode> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Import { files, output, elev_unit, station_unit, overwrite } => import(&files, &output, UnitFlags { elev: elev_unit, station: station_unit }, overwrite),
+        Command::Run {
+            inventories,
+            output,
+            interval,
+            segments,
+            fleet,
+            backend,
+            method,
+            threads,
+            overwrite,
+            elev_unit,
+            dx,
+            enveloping_base_m,
+            max_gap_m,
+            lead_in_s,
+            memory_gb,
+            chunk,
+        } => {
+            match backend {
+                Backend::Gpu => bail!("--backend gpu: the GPU (wgpu) backend is not built in this version; use --backend cpu or auto"),
+                Backend::Auto => eprintln!("backend: cpu (auto; this version has no GPU backend), kernel {:?}", crate::kernel::lane::isa()),
+                Backend::Cpu => {}
+            }
+            if let Method::Spectral = method {
+                bail!("--method spectral is not implemented in this version; use --method time (the exact default)");
+            }
+            if let Some(n) = threads {
+                if n == 0 {
+                    bail!("--threads must be ≥ 1");
+                }
+                rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the worker threads")?;
+            }
+            let interval = interval.unwrap_or(DEFAULT_INTERVAL_M);
+            if !(interval > 0.0 && interval.is_finite()) {
+                bail!("--interval {interval}: must be > 0 metres");
+            }
+            for (flag, v) in [("--enveloping-base-m", enveloping_base_m), ("--max-gap-m", max_gap_m)] {
+                if !(v >= 0.0 && v.is_finite()) {
+                    bail!("{flag} {v}: must be ≥ 0");
+                }
+            }
+            if !(lead_in_s > 0.0 && lead_in_s.is_finite()) {
+                bail!("--lead-in-s {lead_in_s}: must be > 0");
+            }
+            if !(memory_gb > 0.0) {
+                bail!("--memory-gb {memory_gb}: must be > 0");
+            }
+            let reporting = match segments {
+                Some(path) => {
+                    let table = inventory::read_segments(&path)?;
+                    Reporting::Segments { path, table }
+                }
+                None => Reporting::Interval(interval),
+            };
+            let fleet_entries = match &fleet {
+                Some(p) => crate::fleet::read(p)?,
+                None => crate::fleet::default_fleet(),
+            };
+            let settings = Settings { enveloping_base_m, max_gap_m, lead_in_s, chunk: chunk.max(1), ..Settings::default() };
+            let cfg = JobConfig {
+                inputs: inventories,
+                outdir: output,
+                reporting,
+                fleet: fleet_entries,
+                fleet_file: fleet,
+                settings,
+                elev_unit,
+                dx,
+                overwrite,
+                memory_budget: (memory_gb * 1e9) as u64,
+                progress: crate::job::progress_wanted(),
+            };
+            let s = run_job(&cfg)?;
+            for (run, why) in &s.failed {
+                eprintln!("run '{run}' failed: {why}");
+            }
+            eprintln!(
+                "trri run: {} runs ({} failed), {} intervals, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend cpu ({:?}); wrote {}",
+                s.runs,
+                s.failed.len(),
+                s.intervals,
+                s.samples as f64 / 1e6,
+                s.seconds,
+                s.samples as f64 / 1e6 / s.seconds.max(1e-9),
+                crate::kernel::lane::isa(),
+                s.outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+            );
+            Ok(if s.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Synth { output, lane_km, dx, seed, routes, dropouts } => {
+            let cfg = crate::synth::SynthConfig { lane_km, dx_m: dx, seed, routes, dropouts_per_km: dropouts };
+            let s = crate::synth::write_network(&output, &cfg).map_err(anyhow::Error::msg)?;
+            eprintln!("trri synth: {} runs, {:.1} lane-km, {} samples per wheel path at {dx} m → {}", s.runs, lane_km, s.samples_per_path, output.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Info { file } => info(&file),
+        Command::Rank { .. } => bail!("`trri rank` is not implemented in this version; query OUTDIR/intervals.parquet with polars or DuckDB meanwhile"),
+        Command::Compare { .. } => bail!("`trri compare` is not implemented in this version"),
+        Command::Transfer { vehicle, speed, output } => transfer(&vehicle, speed, &output),
+    }
+}
+
+fn read_profile_file(path: &Path, units: UnitFlags) -> anyhow::Result<RawRun> {
+    let head = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if head.starts_with(b"ERDFILEV")
+        || path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("erd"))
+    {
+        Ok(erd::read_erd(path, units)?)
+    } else {
+        Ok(text::read_text(path, units)?)
+    }
+}
+
+fn import(
+    files: &[PathBuf],
+    output: &Path,
+    units: UnitFlags,
+    overwrite: bool,
+) -> anyhow::Result<ExitCode> {
+    if output.exists() && !overwrite {
+        bail!(
+            "{}: exists already; pass --overwrite to replace it",
+            output.display()
+        );
+    }
+    let mut runs = Vec::new();
+    for f in files {
+        let run = read_profile_file(f, units)?;
+        run.to_profile(None)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+        runs.push((run_id_of(f), f.display().to_string(), run));
+    }
+    let mut ids: Vec<&String> = runs.iter().map(|r| &r.0).collect();
+    ids.sort();
+    if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+        bail!(
+            "two input files have the stem '{}': run ids must be unique; rename one",
+            w[0]
+        );
+    }
+    let unit = std::collections::HashMap::from([("unit".to_string(), "m".to_string())]);
+    let item = Arc::new(Field::new("item", DataType::Float64, true));
+    let schema = Arc::new(Schema::new(vec![
+        Field::new("run_id", DataType::Utf8, false),
+        Field::new("source_file", DataType::Utf8, false),
+        Field::new("source_header", DataType::Utf8, true),
+        Field::new("start_station_m", DataType::Float64, false),
+        Field::new("dx_m", DataType::Float64, true),
+        Field::new("station_m", DataType::List(item.clone()), true),
+        Field::new("left_elev", DataType::List(item.clone()), true).with_metadata(unit.clone()),
+        Field::new("right_elev", DataType::List(item.clone()), true).with_metadata(unit),
+    ]));
+    let list = |f: &dyn Fn(&RawRun) -> Option<&Vec<f64>>| -> ArrayRef {
+        let mut b = ListBuilder::new(Float64Builder::new()).with_field(item.clone());
+        for (_, _, r) in &runs {
+            match f(r) {
+                Some(v) => {
+                    b.values()
+                        .extend(v.iter().map(|x| (!x.is_nan()).then_some(*x)));
+                    b.append(true);
+                }
+                None => b.append(false),
+            }
+        }
+        Arc::new(b.finish())
+    };
+    let header = |r: &RawRun| {
+        (!r.metadata.is_empty()).then(|| {
+            serde_json::Value::Object(
+                r.metadata
+                    .iter()
+                    .map(|(k, v)| (k.clone(), v.clone().into()))
+                    .collect(),
+            )
+            .to_string()
+        })
+    };
+    let cols: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from(
+            runs.iter().map(|r| r.0.as_str()).collect::<Vec<_>>(),
+        )),
+        Arc::new(StringArray::from(
+            runs.iter().map(|r| r.1.as_str()).collect::<Vec<_>>(),
+        )),
+        Arc::new(StringArray::from(
+            runs.iter().map(|r| header(&r.2)).collect::<Vec<_>>(),
+        )),
+        Arc::new(Float64Array::from(
+            runs.iter()
+                .map(|r| match &r.2.stations {
+                    Stations::Uniform { start_m, .. } => *start_m,
+                    Stations::Irregular(x) => x[0],
+                })
+                .collect::<Vec<_>>(),
+        )),
+        Arc::new(Float64Array::from(
+            runs.iter()
+                .map(|r| match &r.2.stations {
+                    Stations::Uniform { dx_m, .. } => Some(*dx_m),
+                    _ => None,
+                })
+                .collect::<Vec<_>>(),
+        )),
+        list(&|r| match &r.stations {
+            Stations::Irregular(x) => Some(x),
+            _ => None,
+        }),
+        list(&|r| r.left.as_ref()),
+        list(&|r| r.right.as_ref()),
+    ];
+    let batch = RecordBatch::try_new(schema.clone(), cols)?;
+    let tmp = output.with_extension("parquet.tmp");
+    let file =
+        std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+    let mut w = ArrowWriter::try_new(file, schema, None)?;
+    w.write(&batch)?;
+    w.close()?;
+    std::fs::rename(&tmp, output)
+        .with_context(|| format!("{}: cannot move into place", output.display()))?;
+    eprintln!("trri import: {} runs → {}", runs.len(), output.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn info(path: &Path) -> anyhow::Result<ExitCode> {
+    let head = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if !head.starts_with(b"PAR1") {
+        let run = read_profile_file(path, UnitFlags::default())?;
+        let p = run
+            .to_profile(None)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        println!(
+            "{}: profile file, run '{}', {} samples at {} m ({:.1} m), paths: {}{}",
+            path.display(),
+            run.run_id,
+            p.len(),
+            p.dx,
+            p.end_station_m() - p.start_station_m,
+            if p.left.is_some() { "left " } else { "" },
+            if p.right.is_some() { "right" } else { "" }
+        );
+        for (k, v) in &run.metadata {
+            println!("  {k}: {v}");
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    print!("{}", inventory::describe(path)?);
+    match inventory::InventoryReader::open(path, None) {
+        Ok(reader) => {
+            let layout = reader.layout;
+            let (mut runs, mut bad, mut samples) = (0usize, 0usize, 0u64);
+            let (mut dx_min, mut dx_max, mut km) = (f64::INFINITY, 0.0f64, 0.0);
+            for item in reader {
+                let item = item?;
+                runs += 1;
+                match item
+                    .run
+                    .as_ref()
+                    .map_err(|e| e.clone())
+                    .and_then(|r| r.to_profile(None))
+                {
+                    Ok(p) => {
+                        samples += p.len() as u64;
+                        dx_min = dx_min.min(p.dx);
+                        dx_max = dx_max.max(p.dx);
+                        km += (p.end_station_m() - p.start_station_m) / 1000.0;
+                    }
+                    Err(why) => {
+                        bad += 1;
+                        println!("  run '{}': cannot be computed: {why}", item.run_id);
+                    }
+                }
+            }
+            println!("inventory ({layout:?} layout): {runs} runs ({bad} unusable), {km:.1} km, {samples} samples per path, dx {dx_min}–{dx_max} m");
+        }
+        Err(e) => println!("not an inventory: {e}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn transfer(name: &str, speed: Option<f64>, output: &Path) -> anyhow::Result<ExitCode> {
+    let v = Vehicle::preset(name)?;
+    if let Some(s) = speed {
+        crate::model::vehicle::validate_speed_kmh(name, s)?;
+    }
+    let freqs: Vec<f64> = (1..=500).map(|k| k as f64 * 0.1).collect();
+    let r: Vec<_> = freqs.iter().map(|&f| response::at(&v, f)).collect();
+    let unit = |name: &str, u: &str| {
+        Field::new(name, DataType::Float64, false).with_metadata(std::collections::HashMap::from([
+            ("unit".to_string(), u.to_string()),
+        ]))
+    };
+    let mut fields = vec![
+        unit("freq_hz", "Hz"),
+        unit("accel_gain", "(m/s2)/m"),
+        unit("stroke_rate_gain", "(m/s)/m"),
+        unit("tyre_load_gain", "(m/s2)/m"),
+    ];
+    let mut cols: Vec<ArrayRef> = vec![
+        Arc::new(Float64Array::from(freqs.clone())),
+        Arc::new(Float64Array::from(
+            r.iter().map(|x| x.accel.abs()).collect::<Vec<_>>(),
+        )),
+        Arc::new(Float64Array::from(
+            r.iter().map(|x| x.stroke_rate.abs()).collect::<Vec<_>>(),
+        )),
+        Arc::new(Float64Array::from(
+            r.iter().map(|x| x.tyre_load.abs()).collect::<Vec<_>>(),
+        )),
+    ];
+    if let Some(kmh) = speed {
+        fields.push(unit("wavelength_m", "m"));
+        cols.push(Arc::new(Float64Array::from(
+            freqs.iter().map(|f| kmh / 3.6 / f).collect::<Vec<_>>(),
+        )));
+    }
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), cols)?;
+    let tmp = output.with_extension("parquet.tmp");
+    let mut w = ArrowWriter::try_new(
+        std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?,
+        schema,
+        None,
+    )?;
+    w.write(&batch)?;
+    w.close()?;
+    std::fs::rename(&tmp, output)?;
+    eprintln!("trri transfer: {name}, 0.1–50 Hz → {}", output.display());
+    Ok(ExitCode::SUCCESS)
+}

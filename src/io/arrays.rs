@@ -1,0 +1,79 @@
+//! Small conversions from Arrow arrays to plain values, with the accepted
+//! types spelled out for error messages.
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::{Float32Type, Float64Type, Int32Type, Int64Type};
+use arrow_array::{Array, ArrayRef};
+use arrow_schema::DataType;
+
+/// Is this a floating or integer scalar type we read as f64?
+pub fn is_numeric(t: &DataType) -> bool {
+    matches!(
+        t,
+        DataType::Float32 | DataType::Float64 | DataType::Int32 | DataType::Int64
+    )
+}
+
+pub fn is_string(t: &DataType) -> bool {
+    matches!(t, DataType::Utf8 | DataType::LargeUtf8 | DataType::Utf8View)
+}
+
+/// Element type of a list column, if it is one.
+pub fn list_item(t: &DataType) -> Option<&DataType> {
+    match t {
+        DataType::List(f) | DataType::LargeList(f) => Some(f.data_type()),
+        _ => None,
+    }
+}
+
+/// Numeric array to f64, nulls as NaN.
+pub fn to_f64(a: &dyn Array) -> Option<Vec<f64>> {
+    fn conv<T: arrow_array::ArrowPrimitiveType>(
+        a: &dyn Array,
+        f: impl Fn(T::Native) -> f64,
+    ) -> Vec<f64> {
+        let p = a.as_primitive::<T>();
+        (0..p.len())
+            .map(|i| {
+                if p.is_null(i) {
+                    f64::NAN
+                } else {
+                    f(p.value(i))
+                }
+            })
+            .collect()
+    }
+    Some(match a.data_type() {
+        DataType::Float64 => conv::<Float64Type>(a, |v| v),
+        DataType::Float32 => conv::<Float32Type>(a, |v| v as f64),
+        DataType::Int32 => conv::<Int32Type>(a, |v| v as f64),
+        DataType::Int64 => conv::<Int64Type>(a, |v| v as f64),
+        _ => return None,
+    })
+}
+
+/// Row `i` of a list column as f64 values (`None` when the row is null).
+pub fn list_row_f64(a: &dyn Array, i: usize) -> Option<Vec<f64>> {
+    if a.is_null(i) {
+        return None;
+    }
+    let values: ArrayRef = match a.data_type() {
+        DataType::List(_) => a.as_list::<i32>().value(i),
+        DataType::LargeList(_) => a.as_list::<i64>().value(i),
+        _ => return None,
+    };
+    to_f64(values.as_ref())
+}
+
+/// Row `i` of a string column.
+pub fn string_at(a: &dyn Array, i: usize) -> Option<String> {
+    if a.is_null(i) {
+        return None;
+    }
+    Some(match a.data_type() {
+        DataType::Utf8 => a.as_string::<i32>().value(i).to_string(),
+        DataType::LargeUtf8 => a.as_string::<i64>().value(i).to_string(),
+        DataType::Utf8View => a.as_string_view().value(i).to_string(),
+        _ => return None,
+    })
+}

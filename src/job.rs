@@ -1,0 +1,325 @@
+//! `trri run`: streams inventories, computes every run in bounded-memory
+//! groups on all cores, and writes the result files.
+
+use std::collections::HashMap;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use rayon::prelude::*;
+
+use crate::indices::intervals::fixed;
+use crate::indices::{analyze_run, FleetEntry, Interval, RunResult, Settings};
+use crate::io::inventory::{InventoryReader, RunItem};
+use crate::io::results::{ResultSink, RunOutcome};
+use crate::profile::LengthUnit;
+
+/// How intervals are formed.
+#[derive(Debug, Clone)]
+pub enum Reporting {
+    /// Fixed length [m] from each run's start.
+    Interval(f64),
+    /// User segments per run_id, from a segment table.
+    Segments {
+        path: PathBuf,
+        table: HashMap<String, Vec<Interval>>,
+    },
+}
+
+/// Everything `trri run` needs.
+#[derive(Debug, Clone)]
+pub struct JobConfig {
+    pub inputs: Vec<PathBuf>,
+    pub outdir: PathBuf,
+    pub reporting: Reporting,
+    pub fleet: Vec<FleetEntry>,
+    pub fleet_file: Option<PathBuf>,
+    pub settings: Settings,
+    pub elev_unit: Option<LengthUnit>,
+    pub dx: Option<f64>,
+    pub overwrite: bool,
+    /// Memory for profiles in flight [bytes].
+    pub memory_budget: u64,
+    pub progress: bool,
+}
+
+/// Outcome of a job.
+#[derive(Debug, Clone, Default)]
+pub struct JobSummary {
+    pub runs: usize,
+    pub failed: Vec<(String, String)>,
+    pub intervals: usize,
+    pub samples: u64,
+    pub seconds: f64,
+    pub outputs: Vec<PathBuf>,
+}
+
+/// Peak working memory per profile point during analysis [bytes] (raw and
+/// prepared f64 paths, mean path, slope series, f32 copies).
+const BYTES_PER_POINT: u64 = 160;
+
+enum Computed {
+    Ok {
+        result: RunResult,
+        dx: f64,
+        segment_ids: Option<Vec<String>>,
+    },
+    NoIntervals(String),
+    Failed(String),
+}
+
+fn compute(item: &RunItem, cfg: &JobConfig) -> Computed {
+    let raw = match &item.run {
+        Ok(r) => r,
+        Err(why) => return Computed::Failed(why.clone()),
+    };
+    let profile = match raw.to_profile(cfg.dx) {
+        Ok(p) => p,
+        Err(why) => return Computed::Failed(why),
+    };
+    let (intervals, segment_ids) = match &cfg.reporting {
+        Reporting::Interval(len) => (
+            fixed(profile.start_station_m, profile.end_station_m(), *len),
+            None,
+        ),
+        Reporting::Segments { table, .. } => match table.get(&item.run_id) {
+            Some(segs) => (
+                segs.clone(),
+                Some(
+                    segs.iter()
+                        .map(|s| s.segment_id.clone().unwrap_or_default())
+                        .collect(),
+                ),
+            ),
+            None => {
+                return Computed::NoIntervals(
+                    "no_segments: the segment table has no row for this run".into(),
+                )
+            }
+        },
+    };
+    if intervals.is_empty() {
+        let len = profile.end_station_m() - profile.start_station_m;
+        return Computed::NoIntervals(format!(
+            "too_short: the run is {len:.1} m long, less than half a reporting interval"
+        ));
+    }
+    let result = analyze_run(&profile, &intervals, &cfg.fleet, &cfg.settings);
+    Computed::Ok {
+        result,
+        dx: profile.dx,
+        segment_ids,
+    }
+}
+
+/// Progress on a terminal: one line on stderr, redrawn at most 5 times a second.
+struct Progress {
+    enabled: bool,
+    start: Instant,
+    last: Instant,
+    total_rows: u64,
+}
+
+impl Progress {
+    fn update(&mut self, runs: usize, samples: u64, failed: usize) {
+        if !self.enabled || self.last.elapsed().as_millis() < 200 {
+            return;
+        }
+        self.last = Instant::now();
+        let t = self.start.elapsed().as_secs_f64();
+        eprint!(
+            "\r  {runs} runs{} ({failed} failed), {:.1} M samples, {:.0} s, {:.1} M samples/s   ",
+            if self.total_rows > 0 {
+                format!(" of ~{}", self.total_rows)
+            } else {
+                String::new()
+            },
+            samples as f64 / 1e6,
+            t,
+            samples as f64 / 1e6 / t.max(1e-9)
+        );
+    }
+    fn clear(&self) {
+        if self.enabled {
+            eprint!("\r{:80}\r", "");
+        }
+    }
+}
+
+/// Runs a job to completion. Runs that cannot be computed are reported in the
+/// summary (and the status column); input, fleet or output errors stop the job.
+pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
+    let start = Instant::now();
+    if cfg.inputs.is_empty() {
+        bail!("no inventory given");
+    }
+    let first = InventoryReader::open(&cfg.inputs[0], cfg.elev_unit)?;
+    let passthrough = first.passthrough_fields().to_vec();
+    let segments = matches!(cfg.reporting, Reporting::Segments { .. });
+    let mut sink = ResultSink::create(
+        &cfg.outdir,
+        cfg.overwrite,
+        &passthrough,
+        segments,
+        &cfg.settings.rmsva_bases_m,
+    )?;
+    let mut summary = JobSummary::default();
+    let mut dx_seen: Vec<f64> = Vec::new();
+    let total_rows = first.rows;
+    let mut progress = Progress {
+        enabled: cfg.progress,
+        start,
+        last: start,
+        total_rows: if first.layout == crate::io::inventory::Layout::Wide {
+            total_rows
+        } else {
+            0
+        },
+    };
+    let mut readers = vec![first];
+    for p in &cfg.inputs[1..] {
+        let r = InventoryReader::open(p, cfg.elev_unit)?;
+        let names = |f: &[arrow_schema::FieldRef]| {
+            f.iter()
+                .map(|f| format!("{}: {}", f.name(), f.data_type()))
+                .collect::<Vec<_>>()
+        };
+        if names(r.passthrough_fields()) != names(&passthrough) {
+            bail!(
+                "{}: its passthrough columns {:?} differ from {:?} in {}; inventories of one job must share them",
+                p.display(),
+                names(r.passthrough_fields()),
+                names(&passthrough),
+                cfg.inputs[0].display()
+            );
+        }
+        progress.total_rows += if r.layout == crate::io::inventory::Layout::Wide {
+            r.rows
+        } else {
+            0
+        };
+        readers.push(r);
+    }
+    let budget_points = (cfg.memory_budget / BYTES_PER_POINT).max(1);
+    for reader in readers {
+        let mut reader = reader.peekable();
+        loop {
+            // A group of runs that fits the memory budget (at least one run).
+            let mut group: Vec<RunItem> = Vec::new();
+            let mut points = 0u64;
+            while let Some(next) = reader.peek() {
+                let size = match next {
+                    Ok(item) => item.run.as_ref().map_or(0, |r| r.len() as u64),
+                    Err(_) => 0,
+                };
+                if !group.is_empty() && points + size > budget_points {
+                    break;
+                }
+                let item = reader.next().expect("peeked")?;
+                points += size;
+                group.push(item);
+            }
+            if group.is_empty() {
+                break;
+            }
+            let computed: Vec<Computed> = group.par_iter().map(|item| compute(item, cfg)).collect();
+            for (item, c) in group.iter().zip(&computed) {
+                summary.runs += 1;
+                let outcome = match c {
+                    Computed::Ok {
+                        result,
+                        dx,
+                        segment_ids,
+                    } => {
+                        summary.intervals += result.intervals.len();
+                        summary.samples += result.samples;
+                        if !dx_seen.contains(dx) {
+                            dx_seen.push(*dx);
+                        }
+                        RunOutcome::Computed {
+                            result,
+                            dx_m: *dx,
+                            segment_ids: segment_ids.clone(),
+                        }
+                    }
+                    Computed::NoIntervals(status) => RunOutcome::NoIntervals {
+                        status: status.clone(),
+                    },
+                    Computed::Failed(why) => {
+                        summary.failed.push((item.run_id.clone(), why.clone()));
+                        RunOutcome::NoIntervals {
+                            status: format!("failed: {why}"),
+                        }
+                    }
+                };
+                sink.write_run(&item.run_id, &item.passthrough, &outcome, &cfg.fleet)
+                    .with_context(|| format!("run '{}'", item.run_id))?;
+            }
+            progress.update(summary.runs, summary.samples, summary.failed.len());
+        }
+    }
+    progress.clear();
+    if summary.runs == 0 {
+        bail!("the inventory holds no runs: nothing to compute (no output written)");
+    }
+    summary.seconds = start.elapsed().as_secs_f64();
+    let config = config_json(cfg, &summary, &dx_seen);
+    let (a, b) = sink.finish(&config)?;
+    summary.outputs = vec![a, b];
+    Ok(summary)
+}
+
+/// The job's configuration, recorded in both result files.
+fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64]) -> String {
+    use serde_json::json;
+    let fleet: Vec<_> = cfg
+        .fleet
+        .iter()
+        .map(|e| {
+            let v = &e.vehicle;
+            json!({"name": v.name, "k1": v.k1, "k2": v.k2, "c": v.c, "mu": v.mu, "ms_kg": v.ms_kg, "speed_kmh": e.speed_kmh})
+        })
+        .collect();
+    let bases: Vec<_> = dx_seen
+        .iter()
+        .map(|&dx| {
+            let used: Vec<f64> = cfg
+                .settings
+                .rmsva_bases_m
+                .iter()
+                .map(|&b| crate::indices::rmsva::base_samples(b, dx) as f64 * dx)
+                .collect();
+            json!({"dx_m": dx, "bases_m": used})
+        })
+        .collect();
+    json!({
+        "engine": "trri",
+        "version": env!("CARGO_PKG_VERSION"),
+        "inputs": cfg.inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+        "reporting": match &cfg.reporting {
+            Reporting::Interval(m) => json!({"interval_m": m}),
+            Reporting::Segments { path, .. } => json!({"segments": path.display().to_string()}),
+        },
+        "fleet_file": cfg.fleet_file.as_ref().map(|p| p.display().to_string()),
+        "fleet": fleet,
+        "iri": {"vehicle": "golden_car", "speed_kmh": 80.0},
+        "trri": {"vehicle": "trri_truck", "dx_ref_m": crate::indices::trri::DX_REF_M, "dt_ref_s": cfg.settings.trri_dt_s, "nfft": crate::indices::trri::NFFT},
+        "settings": cfg.settings,
+        "elev_unit_override": cfg.elev_unit.map(|u| u.to_string()),
+        "dx_override_m": cfg.dx,
+        "dx_m_used": dx_seen,
+        "rmsva_bases_used": bases,
+        "backend": "cpu",
+        "kernel_isa": format!("{:?}", crate::kernel::lane::isa()),
+        "method": "time",
+        "runs": summary.runs,
+        "failed_runs": summary.failed.len(),
+    })
+    .to_string()
+}
+
+/// Whether progress should be drawn (stderr is a terminal).
+pub fn progress_wanted() -> bool {
+    std::io::stderr().is_terminal()
+}
