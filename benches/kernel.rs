@@ -44,10 +44,7 @@ fn segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
     let mut t = 0;
     while t < n {
         let l = len.min(n - t);
-        out.push(Segment {
-            len: l as u32,
-            slot: out.len() as u32,
-        });
+        out.push(Segment { len: l as u32, slot: out.len() as u32 });
         t += l;
     }
     let k = out.len();
@@ -62,14 +59,9 @@ fn golden_car_series(b: Bencher) {
     let series = slopes(N, 1);
     let (segs, n_slots) = segments(N, 1609);
     let car = Vehicle::golden_car();
-    let var = [Variant::new(
-        &car,
-        &Discrete::new(&car, 80.0 / 3.6, 0.1),
-        [0.0; 4],
-    )];
+    let var = [Variant::new(&car, &Discrete::new(&car, 80.0 / 3.6, 0.1), [0.0; 4])];
     let chunk = auto_chunk(N, 1, 8192);
-    b.counter(ItemsCount::new(N))
-        .bench(|| integrate_series(&series, &var, &segs, n_slots, chunk));
+    b.counter(ItemsCount::new(N)).bench(|| integrate_series(&series, &var, &segs, n_slots, chunk));
 }
 
 /// A 16-variant fleet over 1 M samples: counter is lane-steps (16 × samples).
@@ -81,16 +73,11 @@ fn fleet_16_variants(b: Bencher) {
     let vars: Vec<Variant> = (0..16)
         .map(|k| {
             let v = Vehicle::new("v", 150.0 + 40.0 * k as f64, 118.0, 4.7, 0.146, 4536.0).unwrap();
-            Variant::new(
-                &v,
-                &Discrete::new(&v, (40.0 + 5.0 * k as f64) / 3.6, 0.1),
-                [0.0; 4],
-            )
+            Variant::new(&v, &Discrete::new(&v, (40.0 + 5.0 * k as f64) / 3.6, 0.1), [0.0; 4])
         })
         .collect();
     let chunk = auto_chunk(n, 16, 8192);
-    b.counter(ItemsCount::new(16 * n))
-        .bench(|| integrate_series(&series, &vars, &segs, n_slots, chunk));
+    b.counter(ItemsCount::new(16 * n)).bench(|| integrate_series(&series, &vars, &segs, n_slots, chunk));
 }
 
 /// One batch of lanes on one core, accumulating: counter is lane-steps.
@@ -101,20 +88,8 @@ fn batch_one_core(b: Bencher) {
     let series = slopes(steps * lanes_n, 3);
     let car = Vehicle::golden_car();
     let coeffs = LaneCoeffs::new(&Discrete::new(&car, 80.0 / 3.6, 0.1), &car);
-    let segs: Vec<Segment> = (0..steps / 1024)
-        .map(|k| Segment {
-            len: 1024,
-            slot: k as u32,
-        })
-        .collect();
-    let lanes: Vec<Lane> = (0..lanes_n)
-        .map(|l| Lane {
-            input: &series[l * steps..(l + 1) * steps],
-            coeffs: &coeffs,
-            z0: [0.0; 4],
-            segments: &segs,
-        })
-        .collect();
-    b.counter(ItemsCount::new(steps * lanes_n))
-        .bench(|| integrate_batch(&lanes));
+    let segs: Vec<Segment> = (0..steps / 1024).map(|k| Segment { len: 1024, slot: k as u32 }).collect();
+    let lanes: Vec<Lane> =
+        (0..lanes_n).map(|l| Lane { input: &series[l * steps..(l + 1) * steps], coeffs: &coeffs, z0: [0.0; 4], segments: &segs }).collect();
+    b.counter(ItemsCount::new(steps * lanes_n)).bench(|| integrate_batch(&lanes));
 }

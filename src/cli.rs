@@ -18,11 +18,7 @@ use crate::model::{response, Vehicle};
 use crate::profile::LengthUnit;
 
 #[derive(Parser, Debug)]
-#[command(
-    name = "trri",
-    version,
-    about = "Truck Response to Roughness Index, IRI and ride/load indices for road profiles"
-)]
+#[command(name = "trri", version, about = "Truck Response to Roughness Index, IRI and ride/load indices for road profiles")]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -158,7 +154,9 @@ enum Command {
 pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Import { files, output, elev_unit, station_unit, overwrite } => import(&files, &output, UnitFlags { elev: elev_unit, station: station_unit }, overwrite),
+        Command::Import { files, output, elev_unit, station_unit, overwrite } => {
+            import(&files, &output, UnitFlags { elev: elev_unit, station: station_unit }, overwrite)
+        }
         Command::Run {
             inventories,
             output,
@@ -251,11 +249,19 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Synth { output, lane_km, dx, seed, routes, dropouts } => {
             let cfg = crate::synth::SynthConfig { lane_km, dx_m: dx, seed, routes, dropouts_per_km: dropouts };
             let s = crate::synth::write_network(&output, &cfg).map_err(anyhow::Error::msg)?;
-            eprintln!("trri synth: {} runs, {:.1} lane-km, {} samples per wheel path at {dx} m → {}", s.runs, lane_km, s.samples_per_path, output.display());
+            eprintln!(
+                "trri synth: {} runs, {:.1} lane-km, {} samples per wheel path at {dx} m → {}",
+                s.runs,
+                lane_km,
+                s.samples_per_path,
+                output.display()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Command::Info { file } => info(&file),
-        Command::Rank { .. } => bail!("`trri rank` is not implemented in this version; query OUTDIR/intervals.parquet with polars or DuckDB meanwhile"),
+        Command::Rank { .. } => {
+            bail!("`trri rank` is not implemented in this version; query OUTDIR/intervals.parquet with polars or DuckDB meanwhile")
+        }
         Command::Compare { .. } => bail!("`trri compare` is not implemented in this version"),
         Command::Transfer { vehicle, speed, output } => transfer(&vehicle, speed, &output),
     }
@@ -263,43 +269,27 @@ pub fn run() -> anyhow::Result<ExitCode> {
 
 fn read_profile_file(path: &Path, units: UnitFlags) -> anyhow::Result<RawRun> {
     let head = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
-    if head.starts_with(b"ERDFILEV")
-        || path
-            .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("erd"))
-    {
+    if head.starts_with(b"ERDFILEV") || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("erd")) {
         Ok(erd::read_erd(path, units)?)
     } else {
         Ok(text::read_text(path, units)?)
     }
 }
 
-fn import(
-    files: &[PathBuf],
-    output: &Path,
-    units: UnitFlags,
-    overwrite: bool,
-) -> anyhow::Result<ExitCode> {
+fn import(files: &[PathBuf], output: &Path, units: UnitFlags, overwrite: bool) -> anyhow::Result<ExitCode> {
     if output.exists() && !overwrite {
-        bail!(
-            "{}: exists already; pass --overwrite to replace it",
-            output.display()
-        );
+        bail!("{}: exists already; pass --overwrite to replace it", output.display());
     }
     let mut runs = Vec::new();
     for f in files {
         let run = read_profile_file(f, units)?;
-        run.to_profile(None)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
+        run.to_profile(None).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
         runs.push((run_id_of(f), f.display().to_string(), run));
     }
     let mut ids: Vec<&String> = runs.iter().map(|r| &r.0).collect();
     ids.sort();
     if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
-        bail!(
-            "two input files have the stem '{}': run ids must be unique; rename one",
-            w[0]
-        );
+        bail!("two input files have the stem '{}': run ids must be unique; rename one", w[0]);
     }
     let unit = std::collections::HashMap::from([("unit".to_string(), "m".to_string())]);
     let item = Arc::new(Field::new("item", DataType::Float64, true));
@@ -318,8 +308,7 @@ fn import(
         for (_, _, r) in &runs {
             match f(r) {
                 Some(v) => {
-                    b.values()
-                        .extend(v.iter().map(|x| (!x.is_nan()).then_some(*x)));
+                    b.values().extend(v.iter().map(|x| (!x.is_nan()).then_some(*x)));
                     b.append(true);
                 }
                 None => b.append(false),
@@ -328,26 +317,13 @@ fn import(
         Arc::new(b.finish())
     };
     let header = |r: &RawRun| {
-        (!r.metadata.is_empty()).then(|| {
-            serde_json::Value::Object(
-                r.metadata
-                    .iter()
-                    .map(|(k, v)| (k.clone(), v.clone().into()))
-                    .collect(),
-            )
-            .to_string()
-        })
+        (!r.metadata.is_empty())
+            .then(|| serde_json::Value::Object(r.metadata.iter().map(|(k, v)| (k.clone(), v.clone().into())).collect()).to_string())
     };
     let cols: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from(
-            runs.iter().map(|r| r.0.as_str()).collect::<Vec<_>>(),
-        )),
-        Arc::new(StringArray::from(
-            runs.iter().map(|r| r.1.as_str()).collect::<Vec<_>>(),
-        )),
-        Arc::new(StringArray::from(
-            runs.iter().map(|r| header(&r.2)).collect::<Vec<_>>(),
-        )),
+        Arc::new(StringArray::from(runs.iter().map(|r| r.0.as_str()).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(runs.iter().map(|r| r.1.as_str()).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(runs.iter().map(|r| header(&r.2)).collect::<Vec<_>>())),
         Arc::new(Float64Array::from(
             runs.iter()
                 .map(|r| match &r.2.stations {
@@ -373,13 +349,11 @@ fn import(
     ];
     let batch = RecordBatch::try_new(schema.clone(), cols)?;
     let tmp = output.with_extension("parquet.tmp");
-    let file =
-        std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+    let file = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
     let mut w = ArrowWriter::try_new(file, schema, None)?;
     w.write(&batch)?;
     w.close()?;
-    std::fs::rename(&tmp, output)
-        .with_context(|| format!("{}: cannot move into place", output.display()))?;
+    std::fs::rename(&tmp, output).with_context(|| format!("{}: cannot move into place", output.display()))?;
     eprintln!("trri import: {} runs → {}", runs.len(), output.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -388,9 +362,7 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
     let head = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
     if !head.starts_with(b"PAR1") {
         let run = read_profile_file(path, UnitFlags::default())?;
-        let p = run
-            .to_profile(None)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let p = run.to_profile(None).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         println!(
             "{}: profile file, run '{}', {} samples at {} m ({:.1} m), paths: {}{}",
             path.display(),
@@ -415,12 +387,7 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
             for item in reader {
                 let item = item?;
                 runs += 1;
-                match item
-                    .run
-                    .as_ref()
-                    .map_err(|e| e.clone())
-                    .and_then(|r| r.to_profile(None))
-                {
+                match item.run.as_ref().map_err(|e| e.clone()).and_then(|r| r.to_profile(None)) {
                     Ok(p) => {
                         samples += p.len() as u64;
                         dx_min = dx_min.min(p.dx);
@@ -448,9 +415,7 @@ fn transfer(name: &str, speed: Option<f64>, output: &Path) -> anyhow::Result<Exi
     let freqs: Vec<f64> = (1..=500).map(|k| k as f64 * 0.1).collect();
     let r: Vec<_> = freqs.iter().map(|&f| response::at(&v, f)).collect();
     let unit = |name: &str, u: &str| {
-        Field::new(name, DataType::Float64, false).with_metadata(std::collections::HashMap::from([
-            ("unit".to_string(), u.to_string()),
-        ]))
+        Field::new(name, DataType::Float64, false).with_metadata(std::collections::HashMap::from([("unit".to_string(), u.to_string())]))
     };
     let mut fields = vec![
         unit("freq_hz", "Hz"),
@@ -460,30 +425,19 @@ fn transfer(name: &str, speed: Option<f64>, output: &Path) -> anyhow::Result<Exi
     ];
     let mut cols: Vec<ArrayRef> = vec![
         Arc::new(Float64Array::from(freqs.clone())),
-        Arc::new(Float64Array::from(
-            r.iter().map(|x| x.accel.abs()).collect::<Vec<_>>(),
-        )),
-        Arc::new(Float64Array::from(
-            r.iter().map(|x| x.stroke_rate.abs()).collect::<Vec<_>>(),
-        )),
-        Arc::new(Float64Array::from(
-            r.iter().map(|x| x.tyre_load.abs()).collect::<Vec<_>>(),
-        )),
+        Arc::new(Float64Array::from(r.iter().map(|x| x.accel.abs()).collect::<Vec<_>>())),
+        Arc::new(Float64Array::from(r.iter().map(|x| x.stroke_rate.abs()).collect::<Vec<_>>())),
+        Arc::new(Float64Array::from(r.iter().map(|x| x.tyre_load.abs()).collect::<Vec<_>>())),
     ];
     if let Some(kmh) = speed {
         fields.push(unit("wavelength_m", "m"));
-        cols.push(Arc::new(Float64Array::from(
-            freqs.iter().map(|f| kmh / 3.6 / f).collect::<Vec<_>>(),
-        )));
+        cols.push(Arc::new(Float64Array::from(freqs.iter().map(|f| kmh / 3.6 / f).collect::<Vec<_>>())));
     }
     let schema = Arc::new(Schema::new(fields));
     let batch = RecordBatch::try_new(schema.clone(), cols)?;
     let tmp = output.with_extension("parquet.tmp");
-    let mut w = ArrowWriter::try_new(
-        std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?,
-        schema,
-        None,
-    )?;
+    let mut w =
+        ArrowWriter::try_new(std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?, schema, None)?;
     w.write(&batch)?;
     w.close()?;
     std::fs::rename(&tmp, output)?;

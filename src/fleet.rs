@@ -38,16 +38,7 @@ struct VehicleSpec {
 
 /// The fleet used when none is given: the IRI car and the TRRI truck at 80 km/h.
 pub fn default_fleet() -> Vec<FleetEntry> {
-    vec![
-        FleetEntry {
-            vehicle: Vehicle::golden_car(),
-            speed_kmh: 80.0,
-        },
-        FleetEntry {
-            vehicle: Vehicle::trri_truck(),
-            speed_kmh: 80.0,
-        },
-    ]
+    vec![FleetEntry { vehicle: Vehicle::golden_car(), speed_kmh: 80.0 }, FleetEntry { vehicle: Vehicle::trri_truck(), speed_kmh: 80.0 }]
 }
 
 /// Parses fleet TOML text; `path` is only used in messages.
@@ -59,12 +50,8 @@ pub fn default_fleet() -> Vec<FleetEntry> {
 /// assert!(e.to_string().contains("k3"));
 /// ```
 pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
-    let err = |msg: String| FleetError {
-        path: path.to_string(),
-        msg,
-    };
-    let file: FleetFile =
-        toml::from_str(text).map_err(|e| err(e.to_string().trim().replace('\n', " ")))?;
+    let err = |msg: String| FleetError { path: path.to_string(), msg };
+    let file: FleetFile = toml::from_str(text).map_err(|e| err(e.to_string().trim().replace('\n', " ")))?;
     if file.vehicle.is_empty() {
         return Err(err("no [[vehicle]] entries".into()));
     }
@@ -73,17 +60,13 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
     for v in file.vehicle {
         let verr = |msg: String| err(format!("vehicle '{}': {msg}", v.name));
         if !names.insert(v.name.clone()) {
-            return Err(verr(
-                "the name is used twice; vehicle names must be unique".into(),
-            ));
+            return Err(verr("the name is used twice; vehicle names must be unique".into()));
         }
         let explicit = [("k1", v.k1), ("k2", v.k2), ("c", v.c), ("mu", v.mu)];
         let vehicle = match &v.preset {
             Some(p) => {
                 if let Some((key, _)) = explicit.iter().find(|(_, x)| x.is_some()) {
-                    return Err(verr(format!(
-                        "gives both preset = \"{p}\" and {key}; use one or the other"
-                    )));
+                    return Err(verr(format!("gives both preset = \"{p}\" and {key}; use one or the other")));
                 }
                 let mut base = Vehicle::preset(p).map_err(|e| verr(e.to_string()))?;
                 base.name = v.name.clone();
@@ -93,9 +76,7 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
                 base
             }
             None => {
-                let get = |key: &str, x: Option<f64>| {
-                    x.ok_or_else(|| verr(format!("needs {key} (or a preset)")))
-                };
+                let get = |key: &str, x: Option<f64>| x.ok_or_else(|| verr(format!("needs {key} (or a preset)")));
                 Vehicle {
                     name: v.name.clone(),
                     k1: get("k1", v.k1)?,
@@ -112,10 +93,7 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
         }
         for &s in &v.speeds_kmh {
             validate_speed_kmh(&v.name, s).map_err(|e| err(e.to_string()))?;
-            out.push(FleetEntry {
-                vehicle: vehicle.clone(),
-                speed_kmh: s,
-            });
+            out.push(FleetEntry { vehicle: vehicle.clone(), speed_kmh: s });
         }
     }
     Ok(out)
@@ -123,9 +101,7 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
 
 /// Reads and parses a fleet file.
 pub fn read(path: &Path) -> Result<Vec<FleetEntry>, FleetError> {
-    let text = std::fs::read_to_string(path).map_err(|e| FleetError {
-        path: path.display().to_string(),
-        msg: format!("cannot read: {e}"),
-    })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| FleetError { path: path.display().to_string(), msg: format!("cannot read: {e}") })?;
     parse(&text, &path.display().to_string())
 }

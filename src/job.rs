@@ -21,10 +21,7 @@ pub enum Reporting {
     /// Fixed length [m] from each run's start.
     Interval(f64),
     /// User segments per run_id, from a segment table.
-    Segments {
-        path: PathBuf,
-        table: HashMap<String, Vec<Interval>>,
-    },
+    Segments { path: PathBuf, table: HashMap<String, Vec<Interval>> },
 }
 
 /// Everything `trri run` needs.
@@ -60,11 +57,7 @@ pub struct JobSummary {
 const BYTES_PER_POINT: u64 = 160;
 
 enum Computed {
-    Ok {
-        result: RunResult,
-        dx: f64,
-        segment_ids: Option<Vec<String>>,
-    },
+    Ok { result: RunResult, dx: f64, segment_ids: Option<Vec<String>> },
     NoIntervals(String),
     Failed(String),
 }
@@ -79,38 +72,18 @@ fn compute(item: &RunItem, cfg: &JobConfig) -> Computed {
         Err(why) => return Computed::Failed(why),
     };
     let (intervals, segment_ids) = match &cfg.reporting {
-        Reporting::Interval(len) => (
-            fixed(profile.start_station_m, profile.end_station_m(), *len),
-            None,
-        ),
+        Reporting::Interval(len) => (fixed(profile.start_station_m, profile.end_station_m(), *len), None),
         Reporting::Segments { table, .. } => match table.get(&item.run_id) {
-            Some(segs) => (
-                segs.clone(),
-                Some(
-                    segs.iter()
-                        .map(|s| s.segment_id.clone().unwrap_or_default())
-                        .collect(),
-                ),
-            ),
-            None => {
-                return Computed::NoIntervals(
-                    "no_segments: the segment table has no row for this run".into(),
-                )
-            }
+            Some(segs) => (segs.clone(), Some(segs.iter().map(|s| s.segment_id.clone().unwrap_or_default()).collect())),
+            None => return Computed::NoIntervals("no_segments: the segment table has no row for this run".into()),
         },
     };
     if intervals.is_empty() {
         let len = profile.end_station_m() - profile.start_station_m;
-        return Computed::NoIntervals(format!(
-            "too_short: the run is {len:.1} m long, less than half a reporting interval"
-        ));
+        return Computed::NoIntervals(format!("too_short: the run is {len:.1} m long, less than half a reporting interval"));
     }
     let result = analyze_run(&profile, &intervals, &cfg.fleet, &cfg.settings);
-    Computed::Ok {
-        result,
-        dx: profile.dx,
-        segment_ids,
-    }
+    Computed::Ok { result, dx: profile.dx, segment_ids }
 }
 
 /// Progress on a terminal: one line on stderr, redrawn at most 5 times a second.
@@ -130,11 +103,7 @@ impl Progress {
         let t = self.start.elapsed().as_secs_f64();
         eprint!(
             "\r  {runs} runs{} ({failed} failed), {:.1} M samples, {:.0} s, {:.1} M samples/s   ",
-            if self.total_rows > 0 {
-                format!(" of ~{}", self.total_rows)
-            } else {
-                String::new()
-            },
+            if self.total_rows > 0 { format!(" of ~{}", self.total_rows) } else { String::new() },
             samples as f64 / 1e6,
             t,
             samples as f64 / 1e6 / t.max(1e-9)
@@ -157,13 +126,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     let first = InventoryReader::open(&cfg.inputs[0], cfg.elev_unit)?;
     let passthrough = first.passthrough_fields().to_vec();
     let segments = matches!(cfg.reporting, Reporting::Segments { .. });
-    let mut sink = ResultSink::create(
-        &cfg.outdir,
-        cfg.overwrite,
-        &passthrough,
-        segments,
-        &cfg.settings.rmsva_bases_m,
-    )?;
+    let mut sink = ResultSink::create(&cfg.outdir, cfg.overwrite, &passthrough, segments, &cfg.settings.rmsva_bases_m)?;
     let mut summary = JobSummary::default();
     let mut dx_seen: Vec<f64> = Vec::new();
     let total_rows = first.rows;
@@ -171,20 +134,12 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         enabled: cfg.progress,
         start,
         last: start,
-        total_rows: if first.layout == crate::io::inventory::Layout::Wide {
-            total_rows
-        } else {
-            0
-        },
+        total_rows: if first.layout == crate::io::inventory::Layout::Wide { total_rows } else { 0 },
     };
     let mut readers = vec![first];
     for p in &cfg.inputs[1..] {
         let r = InventoryReader::open(p, cfg.elev_unit)?;
-        let names = |f: &[arrow_schema::FieldRef]| {
-            f.iter()
-                .map(|f| format!("{}: {}", f.name(), f.data_type()))
-                .collect::<Vec<_>>()
-        };
+        let names = |f: &[arrow_schema::FieldRef]| f.iter().map(|f| format!("{}: {}", f.name(), f.data_type())).collect::<Vec<_>>();
         if names(r.passthrough_fields()) != names(&passthrough) {
             bail!(
                 "{}: its passthrough columns {:?} differ from {:?} in {}; inventories of one job must share them",
@@ -194,11 +149,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                 cfg.inputs[0].display()
             );
         }
-        progress.total_rows += if r.layout == crate::io::inventory::Layout::Wide {
-            r.rows
-        } else {
-            0
-        };
+        progress.total_rows += if r.layout == crate::io::inventory::Layout::Wide { r.rows } else { 0 };
         readers.push(r);
     }
     let budget_points = (cfg.memory_budget / BYTES_PER_POINT).max(1);
@@ -227,41 +178,29 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
             for (item, c) in group.iter().zip(&computed) {
                 summary.runs += 1;
                 let outcome = match c {
-                    Computed::Ok {
-                        result,
-                        dx,
-                        segment_ids,
-                    } => {
+                    Computed::Ok { result, dx, segment_ids } => {
                         summary.intervals += result.intervals.len();
                         summary.samples += result.samples;
                         if !dx_seen.contains(dx) {
                             dx_seen.push(*dx);
                         }
-                        RunOutcome::Computed {
-                            result,
-                            dx_m: *dx,
-                            segment_ids: segment_ids.clone(),
-                        }
+                        RunOutcome::Computed { result, dx_m: *dx, segment_ids: segment_ids.clone() }
                     }
-                    Computed::NoIntervals(status) => RunOutcome::NoIntervals {
-                        status: status.clone(),
-                    },
+                    Computed::NoIntervals(status) => RunOutcome::NoIntervals { status: status.clone() },
                     Computed::Failed(why) => {
                         summary.failed.push((item.run_id.clone(), why.clone()));
-                        RunOutcome::NoIntervals {
-                            status: format!("failed: {why}"),
-                        }
+                        RunOutcome::NoIntervals { status: format!("failed: {why}") }
                     }
                 };
-                sink.write_run(&item.run_id, &item.passthrough, &outcome, &cfg.fleet)
-                    .with_context(|| format!("run '{}'", item.run_id))?;
+                sink.write_run(&item.run_id, &item.passthrough, &outcome, &cfg.fleet).with_context(|| format!("run '{}'", item.run_id))?;
             }
             progress.update(summary.runs, summary.samples, summary.failed.len());
         }
     }
     progress.clear();
     if summary.runs == 0 {
-        bail!("the inventory holds no runs: nothing to compute (no output written)");
+        let names: Vec<String> = cfg.inputs.iter().map(|p| p.display().to_string()).collect();
+        bail!("{}: the inventory holds no runs: nothing to compute (no output written)", names.join(", "));
     }
     summary.seconds = start.elapsed().as_secs_f64();
     let config = config_json(cfg, &summary, &dx_seen);
@@ -284,12 +223,8 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64]) -> String
     let bases: Vec<_> = dx_seen
         .iter()
         .map(|&dx| {
-            let used: Vec<f64> = cfg
-                .settings
-                .rmsva_bases_m
-                .iter()
-                .map(|&b| crate::indices::rmsva::base_samples(b, dx) as f64 * dx)
-                .collect();
+            let used: Vec<f64> =
+                cfg.settings.rmsva_bases_m.iter().map(|&b| crate::indices::rmsva::base_samples(b, dx) as f64 * dx).collect();
             json!({"dx_m": dx, "bases_m": used})
         })
         .collect();

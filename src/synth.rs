@@ -15,13 +15,7 @@ use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
 
 /// Geometric-mean Gd(n0) of ISO 8608 classes A–E [m³].
-pub const CLASS_GD_N0: [(&str, f64); 5] = [
-    ("A", 16e-6),
-    ("B", 64e-6),
-    ("C", 256e-6),
-    ("D", 1024e-6),
-    ("E", 4096e-6),
-];
+pub const CLASS_GD_N0: [(&str, f64); 5] = [("A", 16e-6), ("B", 64e-6), ("C", 256e-6), ("D", 1024e-6), ("E", 4096e-6)];
 
 /// Generator settings.
 #[derive(Debug, Clone)]
@@ -129,10 +123,7 @@ struct SynthRun {
 /// Writes a wide-layout inventory of about `lane_km` lane-kilometres.
 pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, String> {
     if !(cfg.lane_km > 0.0) || !(cfg.dx_m > 0.0) || cfg.routes == 0 {
-        return Err(format!(
-            "--lane-km ({}) and --dx ({}) must be > 0 and --routes ({}) ≥ 1",
-            cfg.lane_km, cfg.dx_m, cfg.routes
-        ));
+        return Err(format!("--lane-km ({}) and --dx ({}) must be > 0 and --routes ({}) ≥ 1", cfg.lane_km, cfg.dx_m, cfg.routes));
     }
     let unit = HashMap::from([("unit".to_string(), "m".to_string())]);
     let item = Arc::new(Field::new("item", DataType::Float32, true));
@@ -150,11 +141,8 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
     ]));
     let tmp = path.with_extension("parquet.tmp");
     let file = File::create(&tmp).map_err(|e| format!("{}: cannot create: {e}", tmp.display()))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid")))
-        .build();
-    let mut writer =
-        ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| e.to_string())?;
+    let props = WriterProperties::builder().set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid"))).build();
+    let mut writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| e.to_string())?;
     let mut rng = Rng::new(cfg.seed);
     let total_m = cfg.lane_km * 1000.0;
     let mut done_m = 0.0;
@@ -167,15 +155,13 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
             return Ok(());
         }
         let rows = std::mem::take(rows);
-        let strings = |f: &dyn Fn(&SynthRun) -> &str| -> ArrayRef {
-            Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<&str>>()))
-        };
+        let strings =
+            |f: &dyn Fn(&SynthRun) -> &str| -> ArrayRef { Arc::new(StringArray::from(rows.iter().map(f).collect::<Vec<&str>>())) };
         let list = |right: bool| -> ArrayRef {
             let mut b = ListBuilder::new(Float32Builder::new()).with_field(item.clone());
             for r in &rows {
                 let v = if right { &r.right } else { &r.left };
-                b.values()
-                    .extend(v.iter().map(|x| (!x.is_nan()).then_some(*x)));
+                b.values().extend(v.iter().map(|x| (!x.is_nan()).then_some(*x)));
                 b.append(true);
             }
             Arc::new(b.finish())
@@ -187,9 +173,7 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
             Arc::new(Int32Array::from(vec![1; rows.len()])),
             strings(&|_| "2026-06-01"),
             strings(&|r| r.class),
-            Arc::new(Float64Array::from(
-                rows.iter().map(|r| r.start_m).collect::<Vec<f64>>(),
-            )),
+            Arc::new(Float64Array::from(rows.iter().map(|r| r.start_m).collect::<Vec<f64>>())),
             Arc::new(Float64Array::from(vec![cfg.dx_m; rows.len()])),
             list(false),
             list(true),
@@ -204,9 +188,7 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
                     break 'routes;
                 }
                 // Runs of 1–8 km, the last one trimmed to the requested total.
-                let len_m = (1000.0 + 7000.0 * rng.uniform())
-                    .min(total_m - done_m)
-                    .max(cfg.dx_m * 2.0);
+                let len_m = (1000.0 + 7000.0 * rng.uniform()).min(total_m - done_m).max(cfg.dx_m * 2.0);
                 let n = (len_m / cfg.dx_m).round() as usize + 1;
                 let (class, gd) = CLASS_GD_N0[(rng.uniform() * 5.0) as usize % 5];
                 let (mut l, mut r) = two_paths(n, cfg.dx_m, gd, &mut rng);
@@ -238,10 +220,6 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
     }
     flush(&mut rows, &mut writer)?;
     writer.close().map_err(|e| e.to_string())?;
-    std::fs::rename(&tmp, path)
-        .map_err(|e| format!("{}: cannot move into place: {e}", path.display()))?;
-    Ok(SynthSummary {
-        runs,
-        samples_per_path: samples,
-    })
+    std::fs::rename(&tmp, path).map_err(|e| format!("{}: cannot move into place: {e}", path.display()))?;
+    Ok(SynthSummary { runs, samples_per_path: samples })
 }

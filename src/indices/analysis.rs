@@ -72,10 +72,7 @@ pub struct RunProfile {
 
 impl RunProfile {
     pub fn len(&self) -> usize {
-        self.left
-            .as_ref()
-            .or(self.right.as_ref())
-            .map_or(0, Vec::len)
+        self.left.as_ref().or(self.right.as_ref()).map_or(0, Vec::len)
     }
     pub fn is_empty(&self) -> bool {
         self.len() == 0
@@ -193,10 +190,8 @@ fn simulate_path(
     n_slots: usize,
     chunk: usize,
 ) -> PathSums {
-    let mut out = PathSums {
-        sums: vec![vec![Sums::default(); n_slots]; models.len()],
-        lead_in_short: vec![vec![false; n_slots]; models.len()],
-    };
+    let mut out =
+        PathSums { sums: vec![vec![Sums::default(); n_slots]; models.len()], lead_in_short: vec![vec![false; n_slots]; models.len()] };
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
         let (slopes, ibase) = enveloped_slopes(y, dx, base_m);
@@ -243,31 +238,11 @@ fn simulate_path(
 }
 
 /// Longest contiguous piece of each slot's samples within a sub-run.
-fn longest_pieces(
-    sub_runs: &[SubRun],
-    n_slots: usize,
-    loc: &Locator,
-    station: impl Fn(usize) -> f64,
-) -> Vec<Option<(usize, usize)>> {
-    let mut best: Vec<Option<(usize, usize)>> = vec![None; n_slots];
-    for r in sub_runs {
-        let mut i = r.start;
-        while i < r.end {
-            let slot = loc.slot(station(i));
-            let mut j = i + 1;
-            while j < r.end && loc.slot(station(j)) == slot {
-                j += 1;
-            }
-            if slot != NO_SLOT {
-                let b = &mut best[slot as usize];
-                if b.is_none_or(|(s, e)| e - s < j - i) {
-                    *b = Some((i, j));
-                }
-            }
-            i = j;
-        }
-    }
-    best
+fn longest_pieces(sub_runs: &[SubRun], ranges: &[std::ops::Range<usize>]) -> Vec<Option<(usize, usize)>> {
+    ranges
+        .iter()
+        .map(|range| sub_runs.iter().map(|r| (range.start.max(r.start), range.end.min(r.end))).filter(|(s, e)| e > s).max_by_key(|(s, e)| e - s))
+        .collect()
 }
 
 /// Mean slope of a series [m/m].
@@ -281,28 +256,16 @@ fn mean_path(left: &[f64], right: &[f64]) -> Vec<f64> {
 
 /// Computes every index of one run over `intervals` (sorted, non-overlapping,
 /// absolute stations) for the IRI car, the TRRI truck and `fleet`.
-pub fn analyze_run(
-    profile: &RunProfile,
-    intervals: &[Interval],
-    fleet: &[FleetEntry],
-    settings: &Settings,
-) -> RunResult {
+pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> RunResult {
     let dx = profile.dx;
     let x0 = profile.start_station_m;
     let n_slots = intervals.len();
     let loc = Locator::new(intervals);
-    let samples =
-        profile.left.as_ref().map_or(0, Vec::len) + profile.right.as_ref().map_or(0, Vec::len);
+    let samples = profile.left.as_ref().map_or(0, Vec::len) + profile.right.as_ref().map_or(0, Vec::len);
 
     // Models: the IRI car first, then each distinct fleet entry.
-    let iri_car = FleetEntry {
-        vehicle: Vehicle::golden_car(),
-        speed_kmh: 80.0,
-    };
-    let mut models: Vec<(Vehicle, Discrete)> = vec![(
-        iri_car.vehicle.clone(),
-        Discrete::new(&iri_car.vehicle, iri_car.speed_m_s(), dx),
-    )];
+    let iri_car = FleetEntry { vehicle: Vehicle::golden_car(), speed_kmh: 80.0 };
+    let mut models: Vec<(Vehicle, Discrete)> = vec![(iri_car.vehicle.clone(), Discrete::new(&iri_car.vehicle, iri_car.speed_m_s(), dx))];
     let mut model_of: Vec<usize> = Vec::new();
     let mut distinct: Vec<&FleetEntry> = vec![&iri_car];
     for e in fleet {
@@ -310,68 +273,32 @@ pub fn analyze_run(
             Some(m) => model_of.push(m),
             None => {
                 model_of.push(models.len());
-                models.push((
-                    e.vehicle.clone(),
-                    Discrete::new(&e.vehicle, e.speed_m_s(), dx),
-                ));
+                models.push((e.vehicle.clone(), Discrete::new(&e.vehicle, e.speed_m_s(), dx)));
                 distinct.push(e);
             }
         }
     }
 
-    let left = profile
-        .left
-        .as_deref()
-        .map(|y| prepare(y, dx, settings.max_gap_m));
-    let right = profile
-        .right
-        .as_deref()
-        .map(|y| prepare(y, dx, settings.max_gap_m));
+    let left = profile.left.as_deref().map(|y| prepare(y, dx, settings.max_gap_m));
+    let right = profile.right.as_deref().map(|y| prepare(y, dx, settings.max_gap_m));
     let mean = match (profile.left.as_deref(), profile.right.as_deref()) {
         (Some(l), Some(r)) => Some(prepare(&mean_path(l, r), dx, settings.max_gap_m)),
         _ => None,
     };
-    let paths: Vec<(PathKind, &PathSeries)> = [
-        (PathKind::Left, &left),
-        (PathKind::Right, &right),
-        (PathKind::Mean, &mean),
-    ]
-    .into_iter()
-    .filter_map(|(k, p)| p.as_ref().map(|p| (k, p)))
-    .collect();
+    let paths: Vec<(PathKind, &PathSeries)> = [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)]
+        .into_iter()
+        .filter_map(|(k, p)| p.as_ref().map(|p| (k, p)))
+        .collect();
     let sims: Vec<PathSums> = paths
         .iter()
-        .map(|(_, p)| {
-            simulate_path(
-                p,
-                dx,
-                x0,
-                settings.enveloping_base_m,
-                &models,
-                settings.lead_in_s,
-                &loc,
-                n_slots,
-                settings.chunk,
-            )
-        })
+        .map(|(_, p)| simulate_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk))
         .collect();
 
     // Valid fraction: grid points measured on every available path.
-    let mut total = vec![0u64; n_slots];
-    let mut measured = vec![0u64; n_slots];
-    let path_measured: Vec<&Vec<bool>> = [&left, &right]
-        .iter()
-        .filter_map(|p| p.as_ref().map(|p| &p.drop.measured))
-        .collect();
-    for i in 0..profile.len() {
-        let slot = loc.slot(x0 + i as f64 * dx);
-        if slot != NO_SLOT {
-            total[slot as usize] += 1;
-            if path_measured.iter().all(|m| m[i]) {
-                measured[slot as usize] += 1;
-            }
-        }
-    }
+    let grid = loc.index_ranges(profile.len(), x0, dx);
+    let path_measured: Vec<&Vec<bool>> = [&left, &right].iter().filter_map(|p| p.as_ref().map(|p| &p.drop.measured)).collect();
+    let total: Vec<u64> = grid.iter().map(|r| r.len() as u64).collect();
+    let measured: Vec<u64> = grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect();
 
     // TRRI and TRRI_td on the mean profile (or the one path there is).
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
@@ -395,15 +322,8 @@ pub fn analyze_run(
             let d: Vec<f64> = pr.windows(2).map(|w| w[1] - w[0]).collect();
             // d_j lies between resampled points j and j+1 (centres (j+½)·dx_ref).
             let d_x0 = x0 + r.start as f64 * dx + DX_REF_M;
-            let station = |j: usize| d_x0 + j as f64 * DX_REF_M;
-            let whole = [SubRun {
-                start: 0,
-                end: d.len(),
-            }];
-            for (slot, piece) in longest_pieces(&whole, n_slots, &loc, station)
-                .into_iter()
-                .enumerate()
-            {
+            let whole = [SubRun { start: 0, end: d.len() }];
+            for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), d_x0, DX_REF_M)).into_iter().enumerate() {
                 // An interval split by a long gap: TRRI of its longest piece.
                 if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
                     trri_piece[slot] = e - s;
@@ -418,8 +338,7 @@ pub fn analyze_run(
                 let series: Vec<f32> = slopes.iter().map(|&s| (s - grade) as f32).collect();
                 let z = s0 - grade;
                 let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
-                let sums =
-                    integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);
+                let sums = integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);
                 for (acc, s) in td_sums.iter_mut().zip(&sums[0]) {
                     acc.merge(s);
                 }
@@ -437,30 +356,18 @@ pub fn analyze_run(
     }
 
     // RMSVA/MAVA per path and base; ISO 8608 per path.
-    let bases: Vec<usize> = settings
-        .rmsva_bases_m
-        .iter()
-        .map(|&b| rmsva::base_samples(b, dx))
-        .collect();
+    let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
     let lr: [&Option<PathSeries>; 2] = [&left, &right];
-    let mut va = vec![
-        [
-            vec![VaSums::default(); n_slots],
-            vec![VaSums::default(); n_slots]
-        ];
-        bases.len()
-    ];
+    let mut va = vec![[vec![VaSums::default(); n_slots], vec![VaSums::default(); n_slots]]; bases.len()];
     let mut gd: Vec<Vec<f64>> = vec![Vec::new(); n_slots];
+    let mut welch_cache = std::collections::HashMap::new();
     for (side, p) in lr.iter().enumerate() {
         let Some(p) = p else { continue };
         for (b, &k) in bases.iter().enumerate() {
-            rmsva::accumulate(&p.y, dx, x0, &p.drop.sub_runs, k, &loc, &mut va[b][side]);
+            rmsva::accumulate(&p.y, dx, &p.drop.sub_runs, k, &grid, &mut va[b][side]);
         }
-        for (slot, piece) in longest_pieces(&p.drop.sub_runs, n_slots, &loc, |i| x0 + i as f64 * dx)
-            .into_iter()
-            .enumerate()
-        {
-            if let Some(g) = piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx)) {
+        for (slot, piece) in longest_pieces(&p.drop.sub_runs, &grid).into_iter().enumerate() {
+            if let Some(g) = piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx, &mut welch_cache)) {
                 gd[slot].push(g);
             }
         }
@@ -472,23 +379,11 @@ pub fn analyze_run(
         let s = &sims[i].sums[0][slot];
         (s.n > 0 && !sims[i].lead_in_short[0][slot]).then(|| 1000.0 * s.mean_r())
     };
-    let mut results = RunResult {
-        samples: samples as u64,
-        rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(),
-        ..Default::default()
-    };
+    let mut results =
+        RunResult { samples: samples as u64, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
     for (slot, iv) in intervals.iter().enumerate() {
-        let valid = if total[slot] > 0 {
-            measured[slot] as f64 / total[slot] as f64
-        } else {
-            0.0
-        };
-        let mut r = IntervalResult {
-            from_m: iv.from_m,
-            to_m: iv.to_m,
-            valid_fraction: valid,
-            ..Default::default()
-        };
+        let valid = if total[slot] > 0 { measured[slot] as f64 / total[slot] as f64 } else { 0.0 };
+        let mut r = IntervalResult { from_m: iv.from_m, to_m: iv.to_m, valid_fraction: valid, ..Default::default() };
         r.rmsva = vec![[None; 2]; bases.len()];
         r.mava = vec![[None; 2]; bases.len()];
         if valid < settings.min_valid_fraction {

@@ -37,18 +37,10 @@ pub fn fixed(start: f64, end: f64, length: f64) -> Vec<Interval> {
         let from = start + k as f64 * length;
         let to = start + (k + 1) as f64 * length;
         if to <= end + 1e-9 * length {
-            out.push(Interval {
-                from_m: from,
-                to_m: to,
-                segment_id: None,
-            });
+            out.push(Interval { from_m: from, to_m: to, segment_id: None });
         } else {
             if end - from >= 0.5 * length - 1e-9 * length {
-                out.push(Interval {
-                    from_m: from,
-                    to_m: end,
-                    segment_id: None,
-                });
+                out.push(Interval { from_m: from, to_m: end, segment_id: None });
             }
             break;
         }
@@ -84,16 +76,75 @@ impl<'a> Locator<'a> {
         }
     }
 
+    /// For each slot, the steps `k` in `0..n` (stations `x0 + k·dx`) that
+    /// [`Locator::slot`] puts in it, as a half-open range (empty when none).
+    /// Binary searches: O(intervals · log n), no per-sample lookups.
+    pub fn index_ranges(&self, n: usize, x0: f64, dx: f64) -> Vec<std::ops::Range<usize>> {
+        let x = |k: usize| x0 + k as f64 * dx;
+        // First k in 0..n for which `below(x_k)` is false (stations increase with k).
+        let first_not = |below: &dyn Fn(f64) -> bool| {
+            let (mut lo, mut hi) = (0usize, n);
+            while lo < hi {
+                let mid = lo + (hi - lo) / 2;
+                if below(x(mid)) {
+                    lo = mid + 1;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        };
+        let last = self.intervals.len().saturating_sub(1);
+        self.intervals
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let start = first_not(&|x| x < v.from_m);
+                let end = if i == last { first_not(&|x| x <= v.to_m + 1e-9) } else { first_not(&|x| x < v.to_m) };
+                start..end.max(start)
+            })
+            .collect()
+    }
+
     /// Segments for `n` steps whose k-th step is at station `x0 + k·dx`.
     pub fn segments(&self, n: usize, x0: f64, dx: f64) -> Vec<Segment> {
         let mut out: Vec<Segment> = Vec::new();
-        for k in 0..n {
-            let slot = self.slot(x0 + k as f64 * dx);
-            match out.last_mut() {
-                Some(s) if s.slot == slot => s.len += 1,
-                _ => out.push(Segment { len: 1, slot }),
+        let mut t = 0usize;
+        for (slot, r) in self.index_ranges(n, x0, dx).into_iter().enumerate() {
+            if r.is_empty() {
+                continue;
             }
+            if r.start > t {
+                out.push(Segment { len: (r.start - t) as u32, slot: NO_SLOT });
+            }
+            out.push(Segment { len: r.len() as u32, slot: slot as u32 });
+            t = r.end;
+        }
+        if n > t {
+            out.push(Segment { len: (n - t) as u32, slot: NO_SLOT });
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn index_ranges_agree_with_slot_lookup() {
+        let mut iv = fixed(3.0, 250.0, 16.09344);
+        iv.remove(4); // a hole
+        let loc = Locator::new(&iv);
+        for (x0, dx, n) in [(3.0, 0.25, 990), (0.0, 0.1524, 1700), (2.9, 0.0317, 7800)] {
+            let ranges = loc.index_ranges(n, x0, dx);
+            for k in 0..n {
+                let slot = loc.slot(x0 + k as f64 * dx);
+                let found = ranges.iter().position(|r| r.contains(&k)).map_or(NO_SLOT, |p| p as u32);
+                assert_eq!(slot, found, "k = {k}, x = {}", x0 + k as f64 * dx);
+            }
+            let segs = loc.segments(n, x0, dx);
+            assert_eq!(segs.iter().map(|s| s.len as usize).sum::<usize>(), n);
+        }
     }
 }

@@ -3,6 +3,8 @@
 //! `Gd(n0)·(n/n0)⁻²` (n0 = 0.1 cycles/m) by least squares in log space with
 //! the exponent fixed at 2.
 
+use std::collections::HashMap;
+
 use crate::spectral::{Detrend, Welch};
 
 pub const N0: f64 = 0.1;
@@ -28,21 +30,19 @@ pub fn class(gd_n0: f64) -> &'static str {
 /// Estimates Gd(n0) [m³] of a contiguous uniform elevation series. Segment
 /// length: the largest power of two that fits (at most 2¹⁶). `None` when the
 /// series resolves no band of the fit range.
-pub fn gd_n0(y: &[f64], dx: f64) -> Option<f64> {
+/// `cache` keeps one Welch estimator (FFT plan, window) per segment length.
+pub fn gd_n0(y: &[f64], dx: f64, cache: &mut HashMap<usize, Welch>) -> Option<f64> {
     if y.len() < 64 {
         return None;
     }
     let nfft = (1usize << (usize::BITS - 1 - y.len().leading_zeros())).min(1 << 16);
-    let psd = Welch::new(nfft).psd(y, 1.0 / dx, Detrend::Linear)?;
+    let psd = cache.entry(nfft).or_insert_with(|| Welch::new(nfft)).psd(y, 1.0 / dx, Detrend::Linear)?;
     let dn = 1.0 / (nfft as f64 * dx);
     // Third-octave bands centred on n0·2^(j/3).
     let (mut sum, mut count) = (0.0, 0usize);
     for j in -10..=15 {
         let centre = N0 * 2f64.powf(j as f64 / 3.0);
-        let (lo, hi) = (
-            centre * 2f64.powf(-1.0 / 6.0),
-            centre * 2f64.powf(1.0 / 6.0),
-        );
+        let (lo, hi) = (centre * 2f64.powf(-1.0 / 6.0), centre * 2f64.powf(1.0 / 6.0));
         if lo < N_MIN * 0.999 || hi > N_MAX * 1.001 {
             continue;
         }

@@ -1,8 +1,6 @@
 //! RMSVA and MAVA (Hudson; report eq. 4–5 and program RSTAT):
 //! `S_i = (y[i+k] + y[i−k] − 2·y[i]) / b²`, `b = k·dx`.
 
-use super::intervals::Locator;
-use crate::kernel::NO_SLOT;
 use crate::profile::SubRun;
 
 /// Default bases [m]: 6 in (the report's programs), 4 ft and 16 ft.
@@ -34,31 +32,20 @@ impl VaSums {
 }
 
 /// Accumulates S_i for every point whose ±k neighbours lie in the same
-/// sub-run, into the slot of the point's station.
-pub fn accumulate(
-    y: &[f64],
-    dx: f64,
-    x0: f64,
-    sub_runs: &[SubRun],
-    k: usize,
-    loc: &Locator,
-    out: &mut [VaSums],
-) {
+/// sub-run, into the slot of the point's station (`ranges` from
+/// [`Locator::index_ranges`](super::intervals::Locator::index_ranges) over the grid points).
+pub fn accumulate(y: &[f64], dx: f64, sub_runs: &[SubRun], k: usize, ranges: &[std::ops::Range<usize>], out: &mut [VaSums]) {
     let b2 = (k as f64 * dx).powi(2);
-    for r in sub_runs {
-        if r.len() <= 2 * k {
-            continue;
-        }
-        for i in r.start + k..r.end - k {
-            let slot = loc.slot(x0 + i as f64 * dx);
-            if slot == NO_SLOT {
-                continue;
+    for r in sub_runs.iter().filter(|r| r.len() > 2 * k) {
+        for (slot, range) in ranges.iter().enumerate() {
+            let (lo, hi) = (range.start.max(r.start + k), range.end.min(r.end - k));
+            let o = &mut out[slot];
+            for i in lo..hi {
+                let s = (y[i + k] + y[i - k] - 2.0 * y[i]) / b2;
+                o.n += 1;
+                o.s2 += s * s;
+                o.s_abs += s.abs();
             }
-            let s = (y[i + k] + y[i - k] - 2.0 * y[i]) / b2;
-            let o = &mut out[slot as usize];
-            o.n += 1;
-            o.s2 += s * s;
-            o.s_abs += s.abs();
         }
     }
 }

@@ -38,19 +38,13 @@ pub fn resample_to_ref(y: &[f64], dx: f64, dx_ref: f64) -> (Vec<f64>, Resampling
         y[i] + (p - i as f64) * (y[i + 1] - y[i])
     };
     if dx > dx_ref {
-        return (
-            (0..m).map(|j| at((j as f64 + 0.5) * dx_ref)).collect(),
-            Resampling::Interpolated,
-        );
+        return ((0..m).map(|j| at((j as f64 + 0.5) * dx_ref)).collect(), Resampling::Interpolated);
     }
     // Integral of the profile from 0 to x, accumulated cell by cell within a window.
     let mut out = Vec::with_capacity(m);
     for j in 0..m {
         let (a, b) = (j as f64 * dx_ref, (j + 1) as f64 * dx_ref);
-        let (ia, ib) = (
-            (a / dx).floor() as usize,
-            ((b / dx).floor() as usize).min(y.len() - 2),
-        );
+        let (ia, ib) = ((a / dx).floor() as usize, ((b / dx).floor() as usize).min(y.len() - 2));
         let mut area = 0.0;
         for i in ia..=ib {
             let (c0, c1) = ((i as f64 * dx).max(a), ((i + 1) as f64 * dx).min(b));
@@ -76,29 +70,15 @@ impl TrriWeights {
         let fs = 1.0 / dt_ref;
         let df = fs / NFFT as f64;
         let simpson = simpson_weights(NFFT / 2 + 1);
-        let weights = simpson
-            .iter()
-            .enumerate()
-            .map(|(k, w)| w * response::accel_gain(&truck, k as f64 * df).powi(2) * df)
-            .collect();
-        TrriWeights {
-            weights,
-            welch: Welch::new(NFFT),
-            fs,
-        }
+        let weights = simpson.iter().enumerate().map(|(k, w)| w * response::accel_gain(&truck, k as f64 * df).powi(2) * df).collect();
+        TrriWeights { weights, welch: Welch::new(NFFT), fs }
     }
 
     /// TRRI [m/s²] of the differences `d` of one interval; `None` below
     /// [`NFFT`] samples.
     pub fn trri(&mut self, d: &[f64]) -> Option<f64> {
         let s = self.welch.psd(d, self.fs, Detrend::Mean)?;
-        Some(
-            s.iter()
-                .zip(&self.weights)
-                .map(|(s, w)| s * w)
-                .sum::<f64>()
-                .sqrt(),
-        )
+        Some(s.iter().zip(&self.weights).map(|(s, w)| s * w).sum::<f64>().sqrt())
     }
 }
 

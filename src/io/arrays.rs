@@ -8,10 +8,7 @@ use arrow_schema::DataType;
 
 /// Is this a floating or integer scalar type we read as f64?
 pub fn is_numeric(t: &DataType) -> bool {
-    matches!(
-        t,
-        DataType::Float32 | DataType::Float64 | DataType::Int32 | DataType::Int64
-    )
+    matches!(t, DataType::Float32 | DataType::Float64 | DataType::Int32 | DataType::Int64)
 }
 
 pub fn is_string(t: &DataType) -> bool {
@@ -28,20 +25,9 @@ pub fn list_item(t: &DataType) -> Option<&DataType> {
 
 /// Numeric array to f64, nulls as NaN.
 pub fn to_f64(a: &dyn Array) -> Option<Vec<f64>> {
-    fn conv<T: arrow_array::ArrowPrimitiveType>(
-        a: &dyn Array,
-        f: impl Fn(T::Native) -> f64,
-    ) -> Vec<f64> {
+    fn conv<T: arrow_array::ArrowPrimitiveType>(a: &dyn Array, f: impl Fn(T::Native) -> f64) -> Vec<f64> {
         let p = a.as_primitive::<T>();
-        (0..p.len())
-            .map(|i| {
-                if p.is_null(i) {
-                    f64::NAN
-                } else {
-                    f(p.value(i))
-                }
-            })
-            .collect()
+        (0..p.len()).map(|i| if p.is_null(i) { f64::NAN } else { f(p.value(i)) }).collect()
     }
     Some(match a.data_type() {
         DataType::Float64 => conv::<Float64Type>(a, |v| v),

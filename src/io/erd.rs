@@ -12,42 +12,25 @@ use crate::profile::LengthUnit;
 /// Reads an ERD file into a run (channels named like `LElev.`/`RElev.` become
 /// left/right; other keywords are kept as metadata).
 pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
-    let bytes =
-        std::fs::read(path).map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+    let bytes = std::fs::read(path).map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
     let text = String::from_utf8_lossy(&bytes);
     let mut lines = text.lines();
     let magic = lines.next().unwrap_or("").trim();
     if !magic.starts_with("ERDFILEV") {
-        return Err(InputError::file(
-            path,
-            format!("not an ERD file: line 1 is '{magic}', expected 'ERDFILEV2.00'"),
-        ));
+        return Err(InputError::file(path, format!("not an ERD file: line 1 is '{magic}', expected 'ERDFILEV2.00'")));
     }
-    let head: Vec<&str> = lines
-        .next()
-        .unwrap_or("")
-        .split(',')
-        .map(str::trim)
-        .collect();
+    let head: Vec<&str> = lines.next().unwrap_or("").split(',').map(str::trim).collect();
     let num = |i: usize, what: &str| -> Result<f64, InputError> {
         head.get(i)
             .and_then(|s| s.parse::<f64>().ok())
-            .ok_or_else(|| {
-                InputError::file(
-                    path,
-                    format!("line 2: field {} ({what}) missing or not a number", i + 1),
-                )
-            })
+            .ok_or_else(|| InputError::file(path, format!("line 2: field {} ({what}) missing or not a number", i + 1)))
     };
     let channels = num(0, "number of channels")? as usize;
     let samples = num(1, "samples per channel")?;
     let format = num(4, "format key")? as i64;
     let dx_raw = num(5, "x increment")?;
     if channels == 0 || channels > 64 {
-        return Err(InputError::file(
-            path,
-            format!("line 2: {channels} channels is not a profile file"),
-        ));
+        return Err(InputError::file(path, format!("line 2: {channels} channels is not a profile file")));
     }
     let mut metadata = Vec::new();
     let mut names: Vec<String> = Vec::new();
@@ -55,11 +38,7 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let mut xunits = String::new();
     let mut ended = false;
     for line in lines.by_ref() {
-        let key = line
-            .get(..8.min(line.len()))
-            .unwrap_or("")
-            .trim()
-            .to_ascii_uppercase();
+        let key = line.get(..8.min(line.len())).unwrap_or("").trim().to_ascii_uppercase();
         let value = line.get(8..).unwrap_or("");
         match key.as_str() {
             "END" => {
@@ -81,16 +60,10 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
         5 => {
             let mut v = Vec::with_capacity(n * channels);
             for (row, line) in lines.enumerate() {
-                for tok in line
-                    .split(|c: char| c.is_whitespace() || c == ',')
-                    .filter(|t| !t.is_empty())
-                {
-                    v.push(tok.parse::<f64>().map_err(|_| {
-                        InputError::file(
-                            path,
-                            format!("data row {}: '{tok}' is not a number", row + 1),
-                        )
-                    })?);
+                for tok in line.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
+                    v.push(
+                        tok.parse::<f64>().map_err(|_| InputError::file(path, format!("data row {}: '{tok}' is not a number", row + 1)))?,
+                    );
                 }
             }
             v
@@ -99,27 +72,15 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
             // Binary variant: 32-bit floats in <name>.bin beside the header.
             let bin = path.with_extension("bin");
             let raw = std::fs::read(&bin).map_err(|e| {
-                InputError::file(
-                    path,
-                    format!(
-                        "format key {format} means binary data in {}, which cannot be read: {e}",
-                        bin.display()
-                    ),
-                )
+                InputError::file(path, format!("format key {format} means binary data in {}, which cannot be read: {e}", bin.display()))
             })?;
-            raw.chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64)
-                .collect()
+            raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64).collect()
         }
     };
     if data.len() != n * channels {
         return Err(InputError::file(
             path,
-            format!(
-                "header promises {n} samples × {channels} channels = {} values, the data holds {}",
-                n * channels,
-                data.len()
-            ),
+            format!("header promises {n} samples × {channels} channels = {} values, the data holds {}", n * channels, data.len()),
         ));
     }
     let unit_of = |c: usize| -> Result<LengthUnit, InputError> {
@@ -134,10 +95,7 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let mut left = None;
     let mut right = None;
     for c in 0..channels {
-        let name = names
-            .get(c)
-            .map(|s| s.to_ascii_lowercase())
-            .unwrap_or_default();
+        let name = names.get(c).map(|s| s.to_ascii_lowercase()).unwrap_or_default();
         let target = if name.starts_with('l') || (names.is_empty() && c == 0) {
             &mut left
         } else if name.starts_with('r') || (names.is_empty() && c == 1) {
@@ -147,50 +105,27 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
         };
         if target.is_none() {
             let k = unit_of(c)?.to_m();
-            *target = Some(
-                (0..n)
-                    .map(|i| data[i * channels + c] * k)
-                    .collect::<Vec<f64>>(),
-            );
+            *target = Some((0..n).map(|i| data[i * channels + c] * k).collect::<Vec<f64>>());
         }
     }
     if left.is_none() && right.is_none() {
-        return Err(InputError::file(
-            path,
-            format!("no channel named like LElev./RElev. among {names:?}"),
-        ));
+        return Err(InputError::file(path, format!("no channel named like LElev./RElev. among {names:?}")));
     }
     let xunit: LengthUnit = match flags.station {
         Some(u) => u,
-        None => xunits.parse().map_err(|_| {
-            InputError::file(
-                path,
-                format!("XUNITS '{xunits}' is not a length unit; pass --station-unit m|ft"),
-            )
-        })?,
+        None => xunits
+            .parse()
+            .map_err(|_| InputError::file(path, format!("XUNITS '{xunits}' is not a length unit; pass --station-unit m|ft")))?,
     };
     let dx_m = dx_raw * xunit.to_m();
     if !(dx_m > 0.0) {
-        return Err(InputError::file(
-            path,
-            format!("line 2: x increment {dx_raw} must be > 0"),
-        ));
+        return Err(InputError::file(path, format!("line 2: x increment {dx_raw} must be > 0")));
     }
-    Ok(RawRun {
-        run_id: run_id_of(path),
-        stations: Stations::Uniform { start_m: 0.0, dx_m },
-        left,
-        right,
-        metadata,
-    })
+    Ok(RawRun { run_id: run_id_of(path), stations: Stations::Uniform { start_m: 0.0, dx_m }, left, right, metadata })
 }
 
 /// Splits an ERD multi-value keyword field into 8-character items.
 fn fields8(value: &str) -> Vec<String> {
     let chars: Vec<char> = value.chars().collect();
-    chars
-        .chunks(8)
-        .map(|c| c.iter().collect::<String>().trim().to_string())
-        .filter(|s| !s.is_empty())
-        .collect()
+    chars.chunks(8).map(|c| c.iter().collect::<String>().trim().to_string()).filter(|s| !s.is_empty()).collect()
 }

@@ -82,21 +82,11 @@ fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, In
 }
 
 /// Unit of an elevation field: its `unit` metadata (or its list item's), else the flag.
-fn field_unit(
-    path: &Path,
-    field: &Field,
-    flag: Option<LengthUnit>,
-) -> Result<LengthUnit, InputError> {
-    let meta = field
-        .metadata()
-        .get("unit")
-        .cloned()
-        .or_else(|| match field.data_type() {
-            DataType::List(item) | DataType::LargeList(item) => {
-                item.metadata().get("unit").cloned()
-            }
-            _ => None,
-        });
+fn field_unit(path: &Path, field: &Field, flag: Option<LengthUnit>) -> Result<LengthUnit, InputError> {
+    let meta = field.metadata().get("unit").cloned().or_else(|| match field.data_type() {
+        DataType::List(item) | DataType::LargeList(item) => item.metadata().get("unit").cloned(),
+        _ => None,
+    });
     match (meta, flag) {
         (_, Some(f)) => Ok(f),
         (Some(u), None) => u.parse().map_err(|e: String| InputError::column(path, field.name(), format!("metadata unit: {e}"))),
@@ -116,47 +106,27 @@ impl InventoryReader {
         let schema = builder.schema().clone();
         let rows = builder.metadata().file_metadata().num_rows().max(0) as u64;
         let find = |name: &str| schema.index_of(name).ok();
-        let run_id = find("run_id").ok_or_else(|| {
-            InputError::column(path, "run_id", format!("missing; expected {EXPECTED}"))
-        })?;
+        let run_id = find("run_id").ok_or_else(|| InputError::column(path, "run_id", format!("missing; expected {EXPECTED}")))?;
         if !is_string(schema.field(run_id).data_type()) {
-            return Err(InputError::column(
-                path,
-                "run_id",
-                format!(
-                    "has type {}, expected utf8",
-                    schema.field(run_id).data_type()
-                ),
-            ));
+            return Err(InputError::column(path, "run_id", format!("has type {}, expected utf8", schema.field(run_id).data_type())));
         }
         let (left, right) = (find("left_elev"), find("right_elev"));
         if left.is_none() && right.is_none() {
-            return Err(InputError::file(
-                path,
-                format!("no left_elev or right_elev column; expected {EXPECTED}"),
-            ));
+            return Err(InputError::file(path, format!("no left_elev or right_elev column; expected {EXPECTED}")));
         }
         let elev_fields: Vec<usize> = [left, right].into_iter().flatten().collect();
         let is_list = |i: usize| list_item(schema.field(i).data_type()).is_some();
         let layout = if elev_fields.iter().all(|&i| is_list(i)) {
             Layout::Wide
-        } else if elev_fields
-            .iter()
-            .all(|&i| is_numeric(schema.field(i).data_type()))
-        {
+        } else if elev_fields.iter().all(|&i| is_numeric(schema.field(i).data_type())) {
             Layout::Long
         } else {
-            let types: Vec<String> = elev_fields
-                .iter()
-                .map(|&i| {
-                    format!(
-                        "{}: {}",
-                        schema.field(i).name(),
-                        schema.field(i).data_type()
-                    )
-                })
-                .collect();
-            return Err(InputError::file(path, format!("elevation columns are neither all lists nor all scalars ({}); expected {EXPECTED}", types.join(", "))));
+            let types: Vec<String> =
+                elev_fields.iter().map(|&i| format!("{}: {}", schema.field(i).name(), schema.field(i).data_type())).collect();
+            return Err(InputError::file(
+                path,
+                format!("elevation columns are neither all lists nor all scalars ({}); expected {EXPECTED}", types.join(", ")),
+            ));
         };
         for &i in &elev_fields {
             let f = schema.field(i);
@@ -165,71 +135,63 @@ impl InventoryReader {
                 Layout::Long => f.data_type().clone(),
             };
             if !matches!(t, DataType::Float32 | DataType::Float64) {
-                return Err(InputError::column(
-                    path,
-                    f.name(),
-                    format!("elevations have type {t}, expected float32 or float64"),
-                ));
+                return Err(InputError::column(path, f.name(), format!("elevations have type {t}, expected float32 or float64")));
             }
         }
         let units = [
-            left.map(|i| field_unit(path, schema.field(i), elev_unit))
-                .transpose()?,
-            right
-                .map(|i| field_unit(path, schema.field(i), elev_unit))
-                .transpose()?,
+            left.map(|i| field_unit(path, schema.field(i), elev_unit)).transpose()?,
+            right.map(|i| field_unit(path, schema.field(i), elev_unit)).transpose()?,
         ];
         let (dx, station, start) = (find("dx_m"), find("station_m"), find("start_station_m"));
         match layout {
             Layout::Wide => {
                 if dx.is_none() && station.is_none() {
-                    return Err(InputError::file(path, "wide layout needs dx_m (f64, one per run) or station_m (list<f64>) to place the samples"));
+                    return Err(InputError::file(
+                        path,
+                        "wide layout needs dx_m (f64, one per run) or station_m (list<f64>) to place the samples",
+                    ));
                 }
                 if let Some(i) = dx.filter(|&i| !is_numeric(schema.field(i).data_type())) {
                     return Err(InputError::column(path, "dx_m", format!("has type {}, expected f64", schema.field(i).data_type())));
                 }
                 if let Some(i) = station.filter(|&i| !list_item(schema.field(i).data_type()).is_some_and(is_numeric)) {
-                    return Err(InputError::column(path, "station_m", format!("has type {}, expected list<f64> in the wide layout", schema.field(i).data_type())));
+                    return Err(InputError::column(
+                        path,
+                        "station_m",
+                        format!("has type {}, expected list<f64> in the wide layout", schema.field(i).data_type()),
+                    ));
                 }
             }
             Layout::Long => match station {
                 Some(i) if is_numeric(schema.field(i).data_type()) => {}
-                Some(i) => return Err(InputError::column(path, "station_m", format!("has type {}, expected f64 in the long layout", schema.field(i).data_type()))),
-                None => return Err(InputError::file(path, format!("long layout (scalar elevations) needs a station_m column; expected {EXPECTED}"))),
+                Some(i) => {
+                    return Err(InputError::column(
+                        path,
+                        "station_m",
+                        format!("has type {}, expected f64 in the long layout", schema.field(i).data_type()),
+                    ))
+                }
+                None => {
+                    return Err(InputError::file(
+                        path,
+                        format!("long layout (scalar elevations) needs a station_m column; expected {EXPECTED}"),
+                    ))
+                }
             },
         }
         if let Some(i) = start.filter(|&i| !is_numeric(schema.field(i).data_type())) {
-            return Err(InputError::column(
-                path,
-                "start_station_m",
-                format!("has type {}, expected f64", schema.field(i).data_type()),
-            ));
+            return Err(InputError::column(path, "start_station_m", format!("has type {}, expected f64", schema.field(i).data_type())));
         }
         // Passthrough: every other scalar column; nested ones cannot be repeated per interval.
-        let known = [
-            "run_id",
-            "left_elev",
-            "right_elev",
-            "dx_m",
-            "station_m",
-            "start_station_m",
-        ];
-        let mut keep: Vec<usize> = [Some(run_id), left, right, dx, station, start]
-            .into_iter()
-            .flatten()
-            .collect();
+        let known = ["run_id", "left_elev", "right_elev", "dx_m", "station_m", "start_station_m"];
+        let mut keep: Vec<usize> = [Some(run_id), left, right, dx, station, start].into_iter().flatten().collect();
         let mut passthrough = Vec::new();
         for (i, f) in schema.fields().iter().enumerate() {
             if known.contains(&f.name().as_str()) {
                 continue;
             }
             if f.data_type().is_nested() {
-                eprintln!(
-                    "note: {}: column '{}' ({}) is nested and is not passed through",
-                    path.display(),
-                    f.name(),
-                    f.data_type()
-                );
+                eprintln!("note: {}: column '{}' ({}) is nested and is not passed through", path.display(), f.name(), f.data_type());
                 continue;
             }
             passthrough.push(i);
@@ -246,10 +208,7 @@ impl InventoryReader {
             right: right.map(pos),
             passthrough: passthrough.iter().map(|&i| pos(i)).collect(),
         };
-        let passthrough_fields = passthrough
-            .iter()
-            .map(|&i| Arc::new(schema.field(i).clone().with_nullable(true)))
-            .collect();
+        let passthrough_fields = passthrough.iter().map(|&i| Arc::new(schema.field(i).clone().with_nullable(true))).collect();
         let mask = ProjectionMask::roots(builder.parquet_schema(), keep.iter().copied());
         let batch = match layout {
             Layout::Wide => 1,
@@ -286,48 +245,26 @@ impl InventoryReader {
 
     fn check_unique(&mut self, item: &mut RunItem) {
         if !self.seen.insert(item.run_id.clone()) && item.run.is_ok() {
-            item.run = Err(format!(
-                "duplicate run_id '{}': run ids must be unique (the first occurrence was computed)",
-                item.run_id
-            ));
+            item.run = Err(format!("duplicate run_id '{}': run ids must be unique (the first occurrence was computed)", item.run_id));
         }
     }
 
     fn wide_batch(&mut self, b: &RecordBatch) -> Result<(), InputError> {
         let c = self.cols.clone();
         for i in 0..b.num_rows() {
-            let run_id = string_at(b.column(c.run_id).as_ref(), i).ok_or_else(|| {
-                InputError::column(
-                    &self.path,
-                    "run_id",
-                    "a row has a null run_id; every run needs an id",
-                )
-            })?;
-            let passthrough = c
-                .passthrough
-                .iter()
-                .map(|&k| b.column(k).slice(i, 1))
-                .collect();
+            let run_id = string_at(b.column(c.run_id).as_ref(), i)
+                .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every run needs an id"))?;
+            let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
             let scale = |k: usize| self.units[k].map_or(1.0, LengthUnit::to_m);
             let elev = |col: Option<usize>, k: usize| {
-                col.and_then(|j| list_row_f64(b.column(j).as_ref(), i))
-                    .map(|v| v.into_iter().map(|y| y * scale(k)).collect::<Vec<f64>>())
+                col.and_then(|j| list_row_f64(b.column(j).as_ref(), i)).map(|v| v.into_iter().map(|y| y * scale(k)).collect::<Vec<f64>>())
             };
             let (left, right) = (elev(c.left, 0), elev(c.right, 1));
-            let scalar = |col: Option<usize>| {
-                col.and_then(|j| to_f64(&b.column(j).slice(i, 1)).map(|v| v[0]))
-            };
+            let scalar = |col: Option<usize>| col.and_then(|j| to_f64(&b.column(j).slice(i, 1)).map(|v| v[0]));
             let start = scalar(c.start).filter(|v| !v.is_nan()).unwrap_or(0.0);
-            let stations = match (
-                c.station
-                    .and_then(|j| list_row_f64(b.column(j).as_ref(), i)),
-                scalar(c.dx),
-            ) {
+            let stations = match (c.station.and_then(|j| list_row_f64(b.column(j).as_ref(), i)), scalar(c.dx)) {
                 (Some(x), _) => Ok(Stations::Irregular(x)),
-                (None, Some(dx)) if dx > 0.0 && dx.is_finite() => Ok(Stations::Uniform {
-                    start_m: start,
-                    dx_m: dx,
-                }),
+                (None, Some(dx)) if dx > 0.0 && dx.is_finite() => Ok(Stations::Uniform { start_m: start, dx_m: dx }),
                 (None, Some(dx)) => Err(format!("dx_m = {dx}: the sample interval must be > 0")),
                 (None, None) => Err("neither dx_m nor station_m is set for this run".to_string()),
             };
@@ -335,19 +272,9 @@ impl InventoryReader {
                 if left.is_none() && right.is_none() {
                     return Err("both left_elev and right_elev are null".into());
                 }
-                Ok(RawRun {
-                    run_id: run_id.clone(),
-                    stations,
-                    left,
-                    right,
-                    metadata: Vec::new(),
-                })
+                Ok(RawRun { run_id: run_id.clone(), stations, left, right, metadata: Vec::new() })
             });
-            let mut item = RunItem {
-                run_id,
-                run,
-                passthrough,
-            };
+            let mut item = RunItem { run_id, run, passthrough };
             self.check_unique(&mut item);
             self.pending.push_back(item);
         }
@@ -360,14 +287,9 @@ impl InventoryReader {
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| r.stations[a].total_cmp(&r.stations[b]));
         let x: Vec<f64> = order.iter().map(|&i| r.stations[i]).collect();
-        let pick = |v: &Vec<f64>| {
-            (!v.is_empty()).then(|| order.iter().map(|&i| v[i]).collect::<Vec<f64>>())
-        };
+        let pick = |v: &Vec<f64>| (!v.is_empty()).then(|| order.iter().map(|&i| v[i]).collect::<Vec<f64>>());
         let run = match x.windows(2).position(|w| !(w[1] > w[0])) {
-            Some(k) if x[k] == x[k + 1] => Err(format!(
-                "duplicate station {} m (two rows of this run at the same station)",
-                x[k]
-            )),
+            Some(k) if x[k] == x[k + 1] => Err(format!("duplicate station {} m (two rows of this run at the same station)", x[k])),
             Some(k) => Err(format!("station_m is not a number near {} m", x[k])),
             None => Ok(RawRun {
                 run_id: r.run_id.clone(),
@@ -377,39 +299,22 @@ impl InventoryReader {
                 metadata: Vec::new(),
             }),
         };
-        let mut item = RunItem {
-            run_id: r.run_id,
-            run,
-            passthrough: r.passthrough,
-        };
+        let mut item = RunItem { run_id: r.run_id, run, passthrough: r.passthrough };
         self.check_unique(&mut item);
         self.pending.push_back(item);
     }
 
     fn long_batch(&mut self, b: &RecordBatch) -> Result<(), InputError> {
         let c = self.cols.clone();
-        let station = to_f64(
-            b.column(c.station.expect("long layout has station_m"))
-                .as_ref(),
-        )
-        .expect("checked numeric");
+        let station = to_f64(b.column(c.station.expect("long layout has station_m")).as_ref()).expect("checked numeric");
         let scale = |k: usize| self.units[k].map_or(1.0, LengthUnit::to_m);
-        let left = c
-            .left
-            .map(|j| to_f64(b.column(j).as_ref()).expect("checked numeric"));
-        let right = c
-            .right
-            .map(|j| to_f64(b.column(j).as_ref()).expect("checked numeric"));
+        let left = c.left.map(|j| to_f64(b.column(j).as_ref()).expect("checked numeric"));
+        let right = c.right.map(|j| to_f64(b.column(j).as_ref()).expect("checked numeric"));
         let (sl, sr) = (scale(0), scale(1));
         let ids = b.column(c.run_id);
         for i in 0..b.num_rows() {
-            let id = string_at(ids.as_ref(), i).ok_or_else(|| {
-                InputError::column(
-                    &self.path,
-                    "run_id",
-                    "a row has a null run_id; every sample needs its run's id",
-                )
-            })?;
+            let id = string_at(ids.as_ref(), i)
+                .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every sample needs its run's id"))?;
             if self.long.as_ref().is_none_or(|r| r.run_id != id) {
                 self.finish_long();
                 if self.seen.contains(&id) {
@@ -419,18 +324,8 @@ impl InventoryReader {
                         "rows of this run are not contiguous; sort the long-layout file by run_id (then station_m) so runs can be streamed",
                     ));
                 }
-                let passthrough = c
-                    .passthrough
-                    .iter()
-                    .map(|&k| b.column(k).slice(i, 1))
-                    .collect();
-                self.long = Some(LongRun {
-                    run_id: id,
-                    stations: Vec::new(),
-                    left: Vec::new(),
-                    right: Vec::new(),
-                    passthrough,
-                });
+                let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
+                self.long = Some(LongRun { run_id: id, stations: Vec::new(), left: Vec::new(), right: Vec::new(), passthrough });
             }
             let r = self.long.as_mut().expect("started above");
             r.stations.push(station[i]);
@@ -469,10 +364,7 @@ impl Iterator for InventoryReader {
                 }
                 Some(Err(e)) => {
                     self.done = true;
-                    return Some(Err(InputError::file(
-                        &self.path,
-                        format!("corrupt or truncated Parquet data: {e}"),
-                    )));
+                    return Some(Err(InputError::file(&self.path, format!("corrupt or truncated Parquet data: {e}"))));
                 }
                 None => {
                     self.done = true;
@@ -488,37 +380,15 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
     let builder = open_builder(path)?;
     let schema: SchemaRef = builder.schema().clone();
     let md = builder.metadata();
-    let mut out = format!(
-        "{}: Parquet, {} rows in {} row groups\n",
-        path.display(),
-        md.file_metadata().num_rows(),
-        md.num_row_groups()
-    );
+    let mut out = format!("{}: Parquet, {} rows in {} row groups\n", path.display(), md.file_metadata().num_rows(), md.num_row_groups());
     for f in schema.fields() {
-        let meta: Vec<String> = f
-            .metadata()
-            .iter()
-            .map(|(k, v)| format!("{k}={v}"))
-            .collect();
-        out += &format!(
-            "  {:<24} {:<28} {}\n",
-            f.name(),
-            f.data_type().to_string(),
-            meta.join(" ")
-        );
+        let meta: Vec<String> = f.metadata().iter().map(|(k, v)| format!("{k}={v}")).collect();
+        out += &format!("  {:<24} {:<28} {}\n", f.name(), f.data_type().to_string(), meta.join(" "));
     }
     if let Some(kv) = md.file_metadata().key_value_metadata() {
         for e in kv.iter().filter(|e| e.key.starts_with("trri.")) {
             let v = e.value.clone().unwrap_or_default();
-            out += &format!(
-                "  metadata {}: {}\n",
-                e.key,
-                if v.len() > 400 {
-                    format!("{}…", &v[..400])
-                } else {
-                    v
-                }
-            );
+            out += &format!("  metadata {}: {}\n", e.key, if v.len() > 400 { format!("{}…", &v[..400]) } else { v });
         }
     }
     Ok(out)
@@ -531,74 +401,36 @@ pub fn schema_of(fields: Vec<Field>) -> SchemaRef {
 
 /// Reads a segment table (run_id, from_m, to_m, segment_id): per run, sorted,
 /// non-overlapping segments.
-pub fn read_segments(
-    path: &Path,
-) -> Result<HashMap<String, Vec<crate::indices::Interval>>, InputError> {
+pub fn read_segments(path: &Path) -> Result<HashMap<String, Vec<crate::indices::Interval>>, InputError> {
     let builder = open_builder(path)?;
     let schema = builder.schema().clone();
-    for (name, ok) in [
-        ("run_id", is_string as fn(&DataType) -> bool),
-        ("from_m", is_numeric),
-        ("to_m", is_numeric),
-    ] {
+    for (name, ok) in [("run_id", is_string as fn(&DataType) -> bool), ("from_m", is_numeric), ("to_m", is_numeric)] {
         match schema.index_of(name) {
             Ok(i) if ok(schema.field(i).data_type()) => {}
-            Ok(i) => {
-                return Err(InputError::column(
-                    path,
-                    name,
-                    format!("has type {}", schema.field(i).data_type()),
-                ))
-            }
+            Ok(i) => return Err(InputError::column(path, name, format!("has type {}", schema.field(i).data_type()))),
             Err(_) => {
-                return Err(InputError::column(
-                    path,
-                    name,
-                    "missing; a segment table has run_id (utf8), from_m, to_m (f64), segment_id",
-                ))
+                return Err(InputError::column(path, name, "missing; a segment table has run_id (utf8), from_m, to_m (f64), segment_id"))
             }
         }
     }
-    let reader = builder
-        .build()
-        .map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+    let reader = builder.build().map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
     let mut out: HashMap<String, Vec<crate::indices::Interval>> = HashMap::new();
     let mut row = 0usize;
     for b in reader {
-        let b = b.map_err(|e| {
-            InputError::file(path, format!("corrupt or truncated Parquet data: {e}"))
-        })?;
+        let b = b.map_err(|e| InputError::file(path, format!("corrupt or truncated Parquet data: {e}")))?;
         let col = |n: &str| b.column(b.schema().index_of(n).expect("checked"));
         let from = to_f64(col("from_m").as_ref()).expect("checked");
         let to = to_f64(col("to_m").as_ref()).expect("checked");
-        let seg_id = b
-            .schema()
-            .index_of("segment_id")
-            .ok()
-            .map(|i| b.column(i).clone());
+        let seg_id = b.schema().index_of("segment_id").ok().map(|i| b.column(i).clone());
         for i in 0..b.num_rows() {
             row += 1;
-            let run = string_at(col("run_id").as_ref(), i)
-                .ok_or_else(|| InputError::column(path, "run_id", format!("row {row} is null")))?;
+            let run =
+                string_at(col("run_id").as_ref(), i).ok_or_else(|| InputError::column(path, "run_id", format!("row {row} is null")))?;
             if !(from[i] < to[i]) {
-                return Err(InputError::run(
-                    path,
-                    &run,
-                    format!(
-                        "segment at row {row}: from_m {} must be < to_m {}",
-                        from[i], to[i]
-                    ),
-                ));
+                return Err(InputError::run(path, &run, format!("segment at row {row}: from_m {} must be < to_m {}", from[i], to[i])));
             }
-            let id = seg_id
-                .as_ref()
-                .map(|a| value_string(a.as_ref(), i))
-                .unwrap_or_else(|| row.to_string());
-            out.entry(run).or_default().push(crate::indices::Interval {
-                from_m: from[i],
-                to_m: to[i],
-                segment_id: Some(id),
-            });
+            let id = seg_id.as_ref().map(|a| value_string(a.as_ref(), i)).unwrap_or_else(|| row.to_string());
+            out.entry(run).or_default().push(crate::indices::Interval { from_m: from[i], to_m: to[i], segment_id: Some(id) });
         }
     }
     for (run, segs) in out.iter_mut() {
@@ -607,10 +439,7 @@ pub fn read_segments(
             return Err(InputError::run(
                 path,
                 run,
-                format!(
-                    "segments overlap: {}–{} m and {}–{} m",
-                    w[0].from_m, w[0].to_m, w[1].from_m, w[1].to_m
-                ),
+                format!("segments overlap: {}–{} m and {}–{} m", w[0].from_m, w[0].to_m, w[1].from_m, w[1].to_m),
             ));
         }
     }
@@ -619,7 +448,5 @@ pub fn read_segments(
 
 /// Any scalar as a string (segment ids may be numbers).
 fn value_string(a: &dyn Array, i: usize) -> String {
-    string_at(a, i)
-        .or_else(|| to_f64(&a.slice(i, 1)).map(|v| format!("{}", v[0])))
-        .unwrap_or_default()
+    string_at(a, i).or_else(|| to_f64(&a.slice(i, 1)).map(|v| format!("{}", v[0]))).unwrap_or_default()
 }

@@ -19,39 +19,20 @@ pub enum InputError {
     #[error("{path}: {msg}")]
     File { path: PathBuf, msg: String },
     #[error("{path}: run '{run}': {msg}")]
-    Run {
-        path: PathBuf,
-        run: String,
-        msg: String,
-    },
+    Run { path: PathBuf, run: String, msg: String },
     #[error("{path}: column '{column}': {msg}")]
-    Column {
-        path: PathBuf,
-        column: String,
-        msg: String,
-    },
+    Column { path: PathBuf, column: String, msg: String },
 }
 
 impl InputError {
     pub fn file(path: &Path, msg: impl Into<String>) -> Self {
-        InputError::File {
-            path: path.to_path_buf(),
-            msg: msg.into(),
-        }
+        InputError::File { path: path.to_path_buf(), msg: msg.into() }
     }
     pub fn run(path: &Path, run: &str, msg: impl Into<String>) -> Self {
-        InputError::Run {
-            path: path.to_path_buf(),
-            run: run.to_string(),
-            msg: msg.into(),
-        }
+        InputError::Run { path: path.to_path_buf(), run: run.to_string(), msg: msg.into() }
     }
     pub fn column(path: &Path, column: &str, msg: impl Into<String>) -> Self {
-        InputError::Column {
-            path: path.to_path_buf(),
-            column: column.to_string(),
-            msg: msg.into(),
-        }
+        InputError::Column { path: path.to_path_buf(), column: column.to_string(), msg: msg.into() }
     }
 }
 
@@ -77,10 +58,7 @@ pub struct RawRun {
 
 impl RawRun {
     pub fn len(&self) -> usize {
-        self.left
-            .as_ref()
-            .or(self.right.as_ref())
-            .map_or(0, Vec::len)
+        self.left.as_ref().or(self.right.as_ref()).map_or(0, Vec::len)
     }
     pub fn is_empty(&self) -> bool {
         self.len() == 0
@@ -96,10 +74,7 @@ pub struct UnitFlags {
 
 /// Run id of an imported file: its stem.
 pub fn run_id_of(path: &Path) -> String {
-    path.file_stem().map_or_else(
-        || path.display().to_string(),
-        |s| s.to_string_lossy().into_owned(),
-    )
+    path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned())
 }
 
 impl RawRun {
@@ -109,18 +84,18 @@ impl RawRun {
         let (l, r) = (self.left.as_ref(), self.right.as_ref());
         if let (Some(l), Some(r)) = (l, r) {
             if l.len() != r.len() {
-                return Err(format!("left_elev has {} samples but right_elev has {}; both wheel paths must share stations", l.len(), r.len()));
+                return Err(format!(
+                    "left_elev has {} samples but right_elev has {}; both wheel paths must share stations",
+                    l.len(),
+                    r.len()
+                ));
             }
         }
         let n = self.len();
         if n < 2 {
             return Err(format!("{n} samples: a run needs at least 2"));
         }
-        if ![l, r]
-            .iter()
-            .flatten()
-            .any(|p| p.iter().any(|y| y.is_finite()))
-        {
+        if ![l, r].iter().flatten().any(|p| p.iter().any(|y| y.is_finite())) {
             return Err("no valid elevation sample (all NaN/null)".into());
         }
         if let Some(d) = dx {
@@ -150,21 +125,19 @@ impl RawRun {
             }
             Stations::Irregular(x) => {
                 if x.len() != n {
-                    return Err(format!(
-                        "station_m has {} values but the elevations have {n}",
-                        x.len()
-                    ));
+                    return Err(format!("station_m has {} values but the elevations have {n}", x.len()));
                 }
                 if let Some(i) = x.iter().position(|v| !v.is_finite()) {
                     return Err(format!("station_m[{i}] is not a number"));
                 }
                 if let Some(i) = x.windows(2).position(|w| !(w[1] > w[0])) {
-                    let what = if x[i + 1] == x[i] {
-                        "duplicate"
-                    } else {
-                        "decreasing"
-                    };
-                    return Err(format!("{what} station at index {}: {} m after {} m (stations must strictly increase)", i + 1, x[i + 1], x[i]));
+                    let what = if x[i + 1] == x[i] { "duplicate" } else { "decreasing" };
+                    return Err(format!(
+                        "{what} station at index {}: {} m after {} m (stations must strictly increase)",
+                        i + 1,
+                        x[i + 1],
+                        x[i]
+                    ));
                 }
                 let d = dx.unwrap_or_else(|| crate::profile::median_spacing(x).unwrap_or(1.0));
                 Ok(crate::indices::RunProfile {

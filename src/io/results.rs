@@ -33,10 +33,7 @@ pub enum OutputError {
 }
 
 fn out_err(path: &Path, msg: impl Into<String>) -> OutputError {
-    OutputError::Path {
-        path: path.to_path_buf(),
-        msg: msg.into(),
-    }
+    OutputError::Path { path: path.to_path_buf(), msg: msg.into() }
 }
 
 fn with_unit(name: &str, t: DataType, unit: Option<&str>) -> Field {
@@ -49,10 +46,7 @@ fn with_unit(name: &str, t: DataType, unit: Option<&str>) -> Field {
 
 /// Column tag of an RMSVA base: the report's names for the defaults, else metres.
 pub fn base_tag(base_m: f64) -> String {
-    for (b, t) in crate::indices::rmsva::DEFAULT_BASES_M
-        .iter()
-        .zip(crate::indices::rmsva::BASE_TAGS)
-    {
+    for (b, t) in crate::indices::rmsva::DEFAULT_BASES_M.iter().zip(crate::indices::rmsva::BASE_TAGS) {
         if (b - base_m).abs() < 1e-9 {
             return t.to_string();
         }
@@ -68,7 +62,9 @@ pub enum RunOutcome<'a> {
         segment_ids: Option<Vec<String>>,
     },
     /// One row with this status and null indices (`failed: …`, `no_segments`, …).
-    NoIntervals { status: String },
+    NoIntervals {
+        status: String,
+    },
 }
 
 #[derive(Clone, Copy)]
@@ -103,13 +99,7 @@ impl Columns {
             index: UInt32Builder::new(),
             tail: tail_types
                 .iter()
-                .map(|t| {
-                    if *t == DataType::Utf8 {
-                        Col::S(StringBuilder::new())
-                    } else {
-                        Col::N(Float64Builder::new())
-                    }
-                })
+                .map(|t| if *t == DataType::Utf8 { Col::S(StringBuilder::new()) } else { Col::N(Float64Builder::new()) })
                 .collect(),
             rows: 0,
         }
@@ -150,8 +140,8 @@ impl Part {
         let mut arrays: Vec<ArrayRef> = vec![Arc::new(c.run_id.finish())];
         for (k, parts) in c.passthrough.iter_mut().enumerate() {
             let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
-            let joined = arrow_select::concat::concat(&refs)
-                .map_err(|e| out_err(&self.tmp_path, format!("passthrough column {k}: {e}")))?;
+            let joined =
+                arrow_select::concat::concat(&refs).map_err(|e| out_err(&self.tmp_path, format!("passthrough column {k}: {e}")))?;
             arrays.push(joined);
             parts.clear();
         }
@@ -168,11 +158,7 @@ impl Part {
         c.rows = 0;
         let batch = RecordBatch::try_new(self.schema.clone(), arrays)
             .map_err(|e| out_err(&self.tmp_path, format!("internal schema mismatch: {e}")))?;
-        self.writer
-            .as_mut()
-            .expect("open until finish")
-            .write(&batch)
-            .map_err(|e| out_err(&self.tmp_path, format!("write failed: {e}")))
+        self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, format!("write failed: {e}")))
     }
 }
 
@@ -193,16 +179,12 @@ impl ResultSink {
         segments: bool,
         rmsva_bases_m: &[f64],
     ) -> Result<Self, OutputError> {
-        std::fs::create_dir_all(outdir)
-            .map_err(|e| out_err(outdir, format!("cannot create the output directory: {e}")))?;
+        std::fs::create_dir_all(outdir).map_err(|e| out_err(outdir, format!("cannot create the output directory: {e}")))?;
         let bases: Vec<String> = rmsva_bases_m.iter().map(|&b| base_tag(b)).collect();
         for name in [INTERVALS_FILE, RESPONSES_FILE] {
             let p = outdir.join(name);
             if p.exists() && !overwrite {
-                return Err(out_err(
-                    &p,
-                    "exists already; pass --overwrite to replace it (nothing was written)",
-                ));
+                return Err(out_err(&p, "exists already; pass --overwrite to replace it (nothing was written)"));
             }
         }
         let head = |fields: &mut Vec<Field>| {
@@ -243,14 +225,7 @@ impl ResultSink {
             f.push(with_unit(name, DataType::Float64, Some(unit)));
         }
         f.push(Field::new("iso8608_class", DataType::Utf8, true));
-        let intervals = Self::part(
-            outdir,
-            INTERVALS_FILE,
-            f,
-            head_len,
-            passthrough.len(),
-            segments,
-        )?;
+        let intervals = Self::part(outdir, INTERVALS_FILE, f, head_len, passthrough.len(), segments)?;
 
         // responses.parquet
         let mut f = Vec::new();
@@ -270,60 +245,24 @@ impl ResultSink {
         for (name, unit) in rnum {
             f.push(with_unit(name, DataType::Float64, Some(unit)));
         }
-        let responses = Self::part(
-            outdir,
-            RESPONSES_FILE,
-            f,
-            head_len,
-            passthrough.len(),
-            segments,
-        )?;
-        Ok(ResultSink {
-            intervals,
-            responses,
-            bases,
-            committed: false,
-        })
+        let responses = Self::part(outdir, RESPONSES_FILE, f, head_len, passthrough.len(), segments)?;
+        Ok(ResultSink { intervals, responses, bases, committed: false })
     }
 
     /// Opens one file; columns after the first `head_len` are tail columns.
-    fn part(
-        outdir: &Path,
-        name: &str,
-        fields: Vec<Field>,
-        head_len: usize,
-        n_pass: usize,
-        segments: bool,
-    ) -> Result<Part, OutputError> {
+    fn part(outdir: &Path, name: &str, fields: Vec<Field>, head_len: usize, n_pass: usize, segments: bool) -> Result<Part, OutputError> {
         let final_path = outdir.join(name);
         let tmp_path = outdir.join(format!(".{name}.{}.tmp", std::process::id()));
-        let file = File::create(&tmp_path).map_err(|e| {
-            out_err(
-                &tmp_path,
-                format!("cannot write in the output directory: {e}"),
-            )
-        })?;
+        let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
         let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(
-                ZstdLevel::try_new(3).expect("valid level"),
-            ))
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
             .set_dictionary_enabled(true)
             .set_max_row_group_row_count(Some(1 << 20))
             .build();
         let schema = Arc::new(Schema::new(fields));
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
-            .map_err(|e| out_err(&tmp_path, e.to_string()))?;
-        let tail: Vec<DataType> = schema.fields()[head_len..]
-            .iter()
-            .map(|f| f.data_type().clone())
-            .collect();
-        Ok(Part {
-            final_path,
-            tmp_path,
-            writer: Some(writer),
-            schema,
-            cols: Columns::new(n_pass, segments, &tail),
-        })
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        let tail: Vec<DataType> = schema.fields()[head_len..].iter().map(|f| f.data_type().clone()).collect();
+        Ok(Part { final_path, tmp_path, writer: Some(writer), schema, cols: Columns::new(n_pass, segments, &tail) })
     }
 
     /// Appends one run's rows to both files.
@@ -336,8 +275,7 @@ impl ResultSink {
     ) -> Result<(), OutputError> {
         let repeat = |a: &ArrayRef, n: usize| -> Result<ArrayRef, OutputError> {
             let idx = UInt32Array::from(vec![0u32; n]);
-            arrow_select::take::take(a.as_ref(), &idx, None)
-                .map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))
+            arrow_select::take::take(a.as_ref(), &idx, None).map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))
         };
         match outcome {
             RunOutcome::NoIntervals { status } => {
@@ -346,25 +284,11 @@ impl ResultSink {
                     c.passthrough[k].push(repeat(a, 1)?);
                 }
                 // All null but the status (tail column 4: from, to, dx, valid, status).
-                let mut tail: Vec<Val> = c
-                    .tail
-                    .iter()
-                    .map(|b| {
-                        if matches!(b, Col::S(_)) {
-                            Val::S(None)
-                        } else {
-                            Val::N(None)
-                        }
-                    })
-                    .collect();
+                let mut tail: Vec<Val> = c.tail.iter().map(|b| if matches!(b, Col::S(_)) { Val::S(None) } else { Val::N(None) }).collect();
                 tail[4] = Val::S(Some(status));
                 c.push(run_id, None, None, &tail);
             }
-            RunOutcome::Computed {
-                result,
-                dx_m,
-                segment_ids,
-            } => {
+            RunOutcome::Computed { result, dx_m, segment_ids } => {
                 let seg = |i: usize| segment_ids.as_ref().map(|ids| ids[i].as_str());
                 let n = result.intervals.len();
                 let c = &mut self.intervals.cols;
@@ -380,17 +304,7 @@ impl ResultSink {
                         Val::S(Some(&iv.status)),
                         Val::S((!iv.flags.is_empty()).then_some(iv.flags.as_str())),
                     ];
-                    tail.extend(
-                        [
-                            iv.iri_left,
-                            iv.iri_right,
-                            iv.mri,
-                            iv.hri,
-                            iv.trri,
-                            iv.trri_td,
-                        ]
-                        .map(Val::N),
-                    );
+                    tail.extend([iv.iri_left, iv.iri_right, iv.mri, iv.hri, iv.trri, iv.trri_td].map(Val::N));
                     for stat in [&iv.rmsva, &iv.mava] {
                         for b in 0..self.bases.len() {
                             tail.extend(stat.get(b).copied().unwrap_or([None; 2]).map(Val::N));
@@ -445,26 +359,15 @@ impl ResultSink {
         for part in [&mut self.intervals, &mut self.responses] {
             part.flush()?;
             let mut w = part.writer.take().expect("open until finish");
-            w.append_key_value_metadata(KeyValue::new(
-                "trri.config".to_string(),
-                config_json.to_string(),
-            ));
-            w.close()
-                .map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
+            w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), config_json.to_string()));
+            w.close().map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
         }
         for part in [&self.intervals, &self.responses] {
-            std::fs::rename(&part.tmp_path, &part.final_path).map_err(|e| {
-                out_err(
-                    &part.final_path,
-                    format!("cannot move the result into place: {e}"),
-                )
-            })?;
+            std::fs::rename(&part.tmp_path, &part.final_path)
+                .map_err(|e| out_err(&part.final_path, format!("cannot move the result into place: {e}")))?;
         }
         self.committed = true;
-        Ok((
-            self.intervals.final_path.clone(),
-            self.responses.final_path.clone(),
-        ))
+        Ok((self.intervals.final_path.clone(), self.responses.final_path.clone()))
     }
 }
 

@@ -10,20 +10,14 @@ use crate::profile::LengthUnit;
 /// Unit named in a header token like `station_m`, `elev[mm]` or `x (ft)`.
 fn unit_in(token: &str) -> Option<LengthUnit> {
     let t = token.to_ascii_lowercase();
-    let inner = t
-        .split(['[', '('])
-        .nth(1)
-        .map(|s| s.trim_end_matches([']', ')']).to_string());
-    inner
-        .or_else(|| t.rsplit('_').next().map(str::to_string))
-        .and_then(|u| u.parse().ok())
+    let inner = t.split(['[', '(']).nth(1).map(|s| s.trim_end_matches([']', ')']).to_string());
+    inner.or_else(|| t.rsplit('_').next().map(str::to_string)).and_then(|u| u.parse().ok())
 }
 
 /// Reads a two-column text profile; stations are kept as given (irregular
 /// spacing is resampled later).
 pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
     let mut stations = Vec::new();
     let mut elev = Vec::new();
     let mut header_units: (Option<LengthUnit>, Option<LengthUnit>) = (None, None);
@@ -32,17 +26,11 @@ pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
         if line.is_empty() {
             continue;
         }
-        let toks: Vec<&str> = line
-            .split(|c: char| c.is_whitespace() || c == ',' || c == ';')
-            .filter(|t| !t.is_empty())
-            .collect();
+        let toks: Vec<&str> = line.split(|c: char| c.is_whitespace() || c == ',' || c == ';').filter(|t| !t.is_empty()).collect();
         let parsed: Vec<Option<f64>> = toks.iter().map(|t| t.parse::<f64>().ok()).collect();
         if stations.is_empty() && elev.is_empty() && parsed.iter().any(Option::is_none) {
             // Header line.
-            header_units = (
-                toks.first().and_then(|t| unit_in(t)),
-                toks.get(1).and_then(|t| unit_in(t)),
-            );
+            header_units = (toks.first().and_then(|t| unit_in(t)), toks.get(1).and_then(|t| unit_in(t)));
             continue;
         }
         match parsed.as_slice() {
@@ -50,35 +38,20 @@ pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
                 stations.push(*x);
                 elev.push(*y);
             }
-            _ => {
-                return Err(InputError::file(
-                    path,
-                    format!(
-                        "line {}: expected two numbers (station, elevation), got '{line}'",
-                        i + 1
-                    ),
-                ))
-            }
+            _ => return Err(InputError::file(path, format!("line {}: expected two numbers (station, elevation), got '{line}'", i + 1))),
         }
     }
     if stations.len() < 2 {
-        return Err(InputError::file(
-            path,
-            "fewer than 2 data rows (station, elevation)",
-        ));
+        return Err(InputError::file(path, "fewer than 2 data rows (station, elevation)"));
     }
-    let su = flags.station.or(header_units.0).ok_or_else(|| {
-        InputError::file(
-            path,
-            "station unit unknown: the file names none; pass --station-unit m|ft (or mm|in|mil)",
-        )
-    })?;
-    let eu = flags.elev.or(header_units.1).ok_or_else(|| {
-        InputError::file(
-            path,
-            "elevation unit unknown: the file names none; pass --elev-unit m|mm|in|ft|mil",
-        )
-    })?;
+    let su = flags
+        .station
+        .or(header_units.0)
+        .ok_or_else(|| InputError::file(path, "station unit unknown: the file names none; pass --station-unit m|ft (or mm|in|mil)"))?;
+    let eu = flags
+        .elev
+        .or(header_units.1)
+        .ok_or_else(|| InputError::file(path, "elevation unit unknown: the file names none; pass --elev-unit m|mm|in|ft|mil"))?;
     let stations: Vec<f64> = stations.iter().map(|x| x * su.to_m()).collect();
     for (i, w) in stations.windows(2).enumerate() {
         if !(w[1] > w[0]) {
@@ -89,26 +62,14 @@ pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
         }
     }
     let elev: Vec<f64> = elev.iter().map(|y| y * eu.to_m()).collect();
-    Ok(RawRun {
-        run_id: run_id_of(path),
-        stations: classify(stations),
-        left: Some(elev),
-        right: None,
-        metadata: Vec::new(),
-    })
+    Ok(RawRun { run_id: run_id_of(path), stations: classify(stations), left: Some(elev), right: None, metadata: Vec::new() })
 }
 
 /// Uniform when every spacing equals the first within 1e-6 relative.
 pub fn classify(stations: Vec<f64>) -> Stations {
     let dx = stations[1] - stations[0];
-    if stations
-        .windows(2)
-        .all(|w| ((w[1] - w[0]) - dx).abs() <= 1e-6 * dx)
-    {
-        Stations::Uniform {
-            start_m: stations[0],
-            dx_m: (stations[stations.len() - 1] - stations[0]) / (stations.len() - 1) as f64,
-        }
+    if stations.windows(2).all(|w| ((w[1] - w[0]) - dx).abs() <= 1e-6 * dx) {
+        Stations::Uniform { start_m: stations[0], dx_m: (stations[stations.len() - 1] - stations[0]) / (stations.len() - 1) as f64 }
     } else {
         Stations::Irregular(stations)
     }

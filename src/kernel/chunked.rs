@@ -35,12 +35,7 @@ pub struct Variant {
 
 impl Variant {
     pub fn new(vehicle: &Vehicle, d: &Discrete, z0: [f64; 4]) -> Self {
-        Variant {
-            coeffs: LaneCoeffs::new(d, vehicle),
-            st: d.st,
-            z0,
-            settle: d.settle_steps(SETTLE_TOL, 1 << 30),
-        }
+        Variant { coeffs: LaneCoeffs::new(d, vehicle), st: d.st, z0, settle: d.settle_steps(SETTLE_TOL, 1 << 30) }
     }
 }
 
@@ -70,10 +65,7 @@ fn split_segments(segments: &[Segment], n: usize, chunk: usize) -> Vec<Vec<Segme
             let j = t / chunk;
             let room = (j + 1) * chunk - t;
             let take = left.min(room);
-            out[j].push(Segment {
-                len: take as u32,
-                slot: seg.slot,
-            });
+            out[j].push(Segment { len: take as u32, slot: seg.slot });
             t += take;
             left -= take;
         }
@@ -84,13 +76,7 @@ fn split_segments(segments: &[Segment], n: usize, chunk: usize) -> Vec<Vec<Segme
 
 /// Integrates `series` (slopes) for every variant and returns, per variant,
 /// the sums of each of `n_slots` slots. `segments` must cover the series.
-pub fn integrate_series(
-    series: &[f32],
-    variants: &[Variant],
-    segments: &[Segment],
-    n_slots: usize,
-    chunk: usize,
-) -> Vec<Vec<Sums>> {
+pub fn integrate_series(series: &[f32], variants: &[Variant], segments: &[Segment], n_slots: usize, chunk: usize) -> Vec<Vec<Sums>> {
     let n = series.len();
     let chunk = chunk.max(1);
     let mut out = vec![vec![Sums::default(); n_slots]; variants.len()];
@@ -102,9 +88,7 @@ pub fn integrate_series(
     let batch = lanes_per_batch();
 
     // Pass 1: end state of every chunk but the last, from a zero state.
-    let pass1: Vec<(usize, usize)> = (0..n_chunks - 1)
-        .flat_map(|j| (0..variants.len()).map(move |v| (j, v)))
-        .collect();
+    let pass1: Vec<(usize, usize)> = (0..n_chunks - 1).flat_map(|j| (0..variants.len()).map(move |v| (j, v))).collect();
     let ends: Vec<[f32; 4]> = pass1
         .par_chunks(batch)
         .flat_map_iter(|group| {
@@ -113,12 +97,7 @@ pub fn integrate_series(
                 .map(|&(j, v)| {
                     let r = range(j);
                     let start = r.end - variants[v].settle.min(r.len());
-                    Lane {
-                        input: &series[start..r.end],
-                        coeffs: &variants[v].coeffs,
-                        z0: [0.0; 4],
-                        segments: &[],
-                    }
+                    Lane { input: &series[start..r.end], coeffs: &variants[v].coeffs, z0: [0.0; 4], segments: &[] }
                 })
                 .collect();
             integrate_batch(&lanes).end_states
@@ -145,9 +124,7 @@ pub fn integrate_series(
 
     // Pass 2: accumulate from the true start states.
     let chunk_segments = split_segments(segments, n, chunk);
-    let lanes2: Vec<(usize, usize)> = (0..n_chunks)
-        .flat_map(|j| (0..variants.len()).map(move |v| (j, v)))
-        .collect();
+    let lanes2: Vec<(usize, usize)> = (0..n_chunks).flat_map(|j| (0..variants.len()).map(move |v| (j, v))).collect();
     let results: Vec<Vec<(usize, u32, Sums)>> = lanes2
         .par_chunks(batch)
         .map(|group| {
@@ -161,10 +138,7 @@ pub fn integrate_series(
                 })
                 .collect();
             let res = integrate_batch(&lanes);
-            res.sums
-                .into_iter()
-                .map(|(l, slot, s)| (group[l].1, slot, s))
-                .collect()
+            res.sums.into_iter().map(|(l, slot, s)| (group[l].1, slot, s)).collect()
         })
         .collect();
     // Merge in lane order: the result does not depend on the schedule.

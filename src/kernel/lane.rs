@@ -143,11 +143,7 @@ pub fn integrate_batch(lanes: &[Lane]) -> BatchOut {
 
 /// [`integrate_batch`] with an explicit instruction set (tests compare them).
 pub fn integrate_batch_with(isa: Isa, lanes: &[Lane]) -> BatchOut {
-    let isa = if isa == Isa::Portable {
-        isa
-    } else {
-        detect().min_with(isa)
-    };
+    let isa = if isa == Isa::Portable { isa } else { detect().min_with(isa) };
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: only dispatched to when the CPU reports the features.
@@ -227,11 +223,7 @@ struct Acc<const N: usize> {
 }
 
 impl<const N: usize> Acc<N> {
-    const ZERO: Self = Acc {
-        sum: [[0.0; N]; 5],
-        comp: [[0.0; N]; 5],
-        a_max: [0.0; N],
-    };
+    const ZERO: Self = Acc { sum: [[0.0; N]; 5], comp: [[0.0; N]; 5], a_max: [0.0; N] };
 
     /// Kahan-adds one block's plain partial sums.
     #[inline(always)]
@@ -248,15 +240,7 @@ impl<const N: usize> Acc<N> {
 
     fn take(&mut self, l: usize, n: u64) -> Sums {
         let v = |k: usize| self.sum[k][l] as f64 - self.comp[k][l] as f64;
-        let s = Sums {
-            n,
-            r: v(0),
-            a2: v(1),
-            a_max: self.a_max[l] as f64,
-            f: v(2),
-            f2: v(3),
-            q4: v(4),
-        };
+        let s = Sums { n, r: v(0), a2: v(1), a_max: self.a_max[l] as f64, f: v(2), f2: v(3), q4: v(4) };
         for k in 0..5 {
             self.sum[k][l] = 0.0;
             self.comp[k][l] = 0.0;
@@ -318,13 +302,7 @@ struct Cursor<'a> {
 
 impl<'a> Cursor<'a> {
     fn new(segments: &'a [Segment]) -> Self {
-        let mut c = Cursor {
-            segments,
-            next: 0,
-            slot: NO_SLOT,
-            left: 0,
-            len: 0,
-        };
+        let mut c = Cursor { segments, next: 0, slot: NO_SLOT, left: 0, len: 0 };
         c.advance();
         c
     }
@@ -348,20 +326,10 @@ impl<'a> Cursor<'a> {
 
 #[inline(always)]
 fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOut {
-    assert!(
-        lanes.len() <= N,
-        "batch of {} lanes exceeds the kernel's {N}",
-        lanes.len()
-    );
+    assert!(lanes.len() <= N, "batch of {} lanes exceeds the kernel's {N}", lanes.len());
     let zero = LaneCoeffs::default();
     let coeff = |l: usize| lanes.get(l).map_or(&zero, |lane| lane.coeffs);
-    let mut c = Coeffs::<N> {
-        st: [[[0.0; N]; 4]; 4],
-        pr: [[0.0; N]; 4],
-        v: [0.0; N],
-        v_mu: [0.0; N],
-        inv_w: [0.0; N],
-    };
+    let mut c = Coeffs::<N> { st: [[[0.0; N]; 4]; 4], pr: [[0.0; N]; 4], v: [0.0; N], v_mu: [0.0; N], inv_w: [0.0; N] };
     let mut z = [[0.0f32; N]; 4];
     for l in 0..N {
         let k = coeff(l);
@@ -378,9 +346,7 @@ fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOu
     }
     let steps = lanes.iter().map(|l| l.input.len()).max().unwrap_or(0);
     let accumulate = lanes.iter().any(|l| !l.segments.is_empty());
-    let mut cursors: Vec<Cursor> = (0..N)
-        .map(|l| Cursor::new(lanes.get(l).map_or(&[][..], |lane| lane.segments)))
-        .collect();
+    let mut cursors: Vec<Cursor> = (0..N).map(|l| Cursor::new(lanes.get(l).map_or(&[][..], |lane| lane.segments))).collect();
     let mut acc = Acc::<N>::ZERO;
     let mut out = BatchOut::default();
     let mut tile = vec![[0.0f32; N]; TILE];
@@ -392,20 +358,11 @@ fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOu
         // left-aligns and pads the tail, which lands in NO_SLOT.
         let window = |l: usize| -> Option<&[f32]> {
             let lane = lanes.get(l)?;
-            let lead = if accumulate {
-                0
-            } else {
-                steps - lane.input.len()
-            };
-            (t0 >= lead)
-                .then(|| lane.input.get(t0 - lead..t0 - lead + len))
-                .flatten()
+            let lead = if accumulate { 0 } else { steps - lane.input.len() };
+            (t0 >= lead).then(|| lane.input.get(t0 - lead..t0 - lead + len)).flatten()
         };
         if let Some(full) = (0..N).map(window).collect::<Option<Vec<&[f32]>>>() {
-            if full
-                .iter()
-                .all(|s| std::ptr::eq(s.as_ptr(), full[0].as_ptr()))
-            {
+            if full.iter().all(|s| std::ptr::eq(s.as_ptr(), full[0].as_ptr())) {
                 // Lanes are vehicle variants of one chunk: broadcast, no transpose.
                 for (row, &v) in tile[..len].iter_mut().zip(full[0]) {
                     *row = [v; N];
@@ -421,22 +378,14 @@ fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOu
                 let lead = if accumulate { 0 } else { steps - input.len() };
                 for (k, row) in tile[..len].iter_mut().enumerate() {
                     let t = t0 + k;
-                    row[l] = if t < lead {
-                        0.0
-                    } else {
-                        input.get(t - lead).copied().unwrap_or(0.0)
-                    };
+                    row[l] = if t < lead { 0.0 } else { input.get(t - lead).copied().unwrap_or(0.0) };
                 }
             }
         }
         let mut p = 0;
         while p < len {
             // Steps until the tile ends, a block fills or some lane's segment ends.
-            let run = if accumulate {
-                cursors.iter().map(|c| c.left).min().unwrap_or(usize::MAX)
-            } else {
-                usize::MAX
-            };
+            let run = if accumulate { cursors.iter().map(|c| c.left).min().unwrap_or(usize::MAX) } else { usize::MAX };
             let run = run.min(len - p).min(BLOCK);
             let mut part = [[0.0f32; N]; 5];
             if accumulate {
@@ -462,9 +411,7 @@ fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOu
         }
         t0 += len;
     }
-    out.end_states = (0..lanes.len())
-        .map(|l| [z[0][l], z[1][l], z[2][l], z[3][l]])
-        .collect();
+    out.end_states = (0..lanes.len()).map(|l| [z[0][l], z[1][l], z[2][l], z[3][l]]).collect();
     // Lane order, then step order: deterministic whatever the schedule.
     out.sums.sort_by_key(|&(l, _, _)| l);
     out

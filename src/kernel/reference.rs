@@ -7,13 +7,7 @@ use crate::model::{Discrete, Vehicle};
 /// Simulates `slopes` from state `z0` and returns the sums of each segment
 /// (segments cover the steps in order; `NO_SLOT` segments are skipped) and the
 /// end state.
-pub fn simulate(
-    vehicle: &Vehicle,
-    d: &Discrete,
-    slopes: &[f64],
-    z0: [f64; 4],
-    segments: &[Segment],
-) -> (Vec<(u32, Sums)>, [f64; 4]) {
+pub fn simulate(vehicle: &Vehicle, d: &Discrete, slopes: &[f64], z0: [f64; 4], segments: &[Segment]) -> (Vec<(u32, Sums)>, [f64; 4]) {
     let w = vehicle.static_load();
     let mut z = z0;
     let mut out = Vec::new();

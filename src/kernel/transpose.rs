@@ -47,13 +47,7 @@ mod x86 {
             for b in 0..blocks {
                 // SAFETY: this build is only dispatched to on CPUs with AVX-512F;
                 // every src[l] holds `len` ≥ 16·(b+1) values and the tile as many rows.
-                unsafe {
-                    transpose16(
-                        src,
-                        b * 16,
-                        tile[b * 16..b * 16 + 16].as_mut_ptr() as *mut f32,
-                    )
-                };
+                unsafe { transpose16(src, b * 16, tile[b * 16..b * 16 + 16].as_mut_ptr() as *mut f32) };
             }
             scalar_fill(tile, src, blocks * 16, len);
         }
@@ -75,14 +69,10 @@ mod x86 {
         let mut u = [_mm512_setzero_ps(); 16];
         for g in 0..4 {
             let (a, b, c, d) = (t[4 * g], t[4 * g + 1], t[4 * g + 2], t[4 * g + 3]);
-            u[4 * g] =
-                _mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(a), _mm512_castps_pd(c)));
-            u[4 * g + 1] =
-                _mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(a), _mm512_castps_pd(c)));
-            u[4 * g + 2] =
-                _mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(b), _mm512_castps_pd(d)));
-            u[4 * g + 3] =
-                _mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(b), _mm512_castps_pd(d)));
+            u[4 * g] = _mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(a), _mm512_castps_pd(c)));
+            u[4 * g + 1] = _mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(a), _mm512_castps_pd(c)));
+            u[4 * g + 2] = _mm512_castpd_ps(_mm512_unpacklo_pd(_mm512_castps_pd(b), _mm512_castps_pd(d)));
+            u[4 * g + 3] = _mm512_castpd_ps(_mm512_unpackhi_pd(_mm512_castps_pd(b), _mm512_castps_pd(d)));
         }
         for c in 0..4 {
             let a = _mm512_shuffle_f32x4::<0x88>(u[c], u[4 + c]);
@@ -107,11 +97,7 @@ mod x86 {
                 for half in 0..2 {
                     // SAFETY: dispatched to on CPUs with AVX2 only; bounds as above.
                     unsafe {
-                        transpose8(
-                            &src[8 * half..8 * half + 8],
-                            b * 8,
-                            (tile[b * 8..b * 8 + 8].as_mut_ptr() as *mut f32).add(8 * half),
-                        )
+                        transpose8(&src[8 * half..8 * half + 8], b * 8, (tile[b * 8..b * 8 + 8].as_mut_ptr() as *mut f32).add(8 * half))
                     };
                 }
             }
@@ -137,14 +123,8 @@ mod x86 {
             u[4 * g + 3] = _mm256_shuffle_ps::<0xEE>(b, d);
         }
         for c in 0..4 {
-            _mm256_storeu_ps(
-                dst.add(16 * c),
-                _mm256_permute2f128_ps::<0x20>(u[c], u[4 + c]),
-            );
-            _mm256_storeu_ps(
-                dst.add(16 * (4 + c)),
-                _mm256_permute2f128_ps::<0x31>(u[c], u[4 + c]),
-            );
+            _mm256_storeu_ps(dst.add(16 * c), _mm256_permute2f128_ps::<0x20>(u[c], u[4 + c]));
+            _mm256_storeu_ps(dst.add(16 * (4 + c)), _mm256_permute2f128_ps::<0x31>(u[c], u[4 + c]));
         }
     }
 }
@@ -154,9 +134,7 @@ mod tests {
     use super::*;
 
     fn check<X: Interleave<16>>(len: usize) {
-        let data: Vec<Vec<f32>> = (0..16)
-            .map(|l| (0..len).map(|k| (l * 1000 + k) as f32).collect())
-            .collect();
+        let data: Vec<Vec<f32>> = (0..16).map(|l| (0..len).map(|k| (l * 1000 + k) as f32).collect()).collect();
         let src: [&[f32]; 16] = std::array::from_fn(|l| &data[l][..]);
         let mut tile = vec![[0.0f32; 16]; len];
         X::fill(&mut tile, &src, len);

@@ -72,9 +72,7 @@ impl Discrete {
 }
 
 pub(crate) fn norm_inf<const N: usize>(m: &[[f64; N]; N]) -> f64 {
-    m.iter()
-        .map(|r| r.iter().map(|x| x.abs()).sum::<f64>())
-        .fold(0.0, f64::max)
+    m.iter().map(|r| r.iter().map(|x| x.abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
 pub(crate) fn mat_mul<const N: usize>(a: &[[f64; N]; N], b: &[[f64; N]; N]) -> [[f64; N]; N] {
@@ -115,14 +113,8 @@ fn identity<const N: usize>() -> [[f64; N]; N] {
 /// [8/8] approximant's truncation error is far below f64 rounding.
 pub fn expm<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
     const P: usize = 8;
-    let norm1 = (0..N)
-        .map(|j| (0..N).map(|i| a[i][j].abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let s = if norm1 > 0.5 {
-        (norm1 / 0.5).log2().ceil() as i32
-    } else {
-        0
-    };
+    let norm1 = (0..N).map(|j| (0..N).map(|i| a[i][j].abs()).sum::<f64>()).fold(0.0, f64::max);
+    let s = if norm1 > 0.5 { (norm1 / 0.5).log2().ceil() as i32 } else { 0 };
     let scale = 0.5f64.powi(s);
     let mut x = *a;
     x.iter_mut().flatten().for_each(|v| *v *= scale);
@@ -155,9 +147,7 @@ pub fn expm<const N: usize>(a: &[[f64; N]; N]) -> [[f64; N]; N] {
 /// Solves `A·X = B` by Gaussian elimination with partial pivoting.
 fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [[f64; N]; N]) -> [[f64; N]; N] {
     for col in 0..N {
-        let pivot = (col..N)
-            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
-            .unwrap_or(col);
+        let pivot = (col..N).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap_or(col);
         a.swap(col, pivot);
         b.swap(col, pivot);
         for row in col + 1..N {

@@ -19,10 +19,7 @@ impl Complex {
         Complex { re, im }
     }
     fn mul(self, o: Self) -> Self {
-        Complex::new(
-            self.re * o.re - self.im * o.im,
-            self.re * o.im + self.im * o.re,
-        )
+        Complex::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
     }
     fn sub(self, o: Self) -> Self {
         Complex::new(self.re - o.re, self.im - o.im)
@@ -32,10 +29,7 @@ impl Complex {
     }
     fn div(self, o: Self) -> Self {
         let d = o.re * o.re + o.im * o.im;
-        Complex::new(
-            (self.re * o.re + self.im * o.im) / d,
-            (self.im * o.re - self.re * o.im) / d,
-        )
+        Complex::new((self.re * o.re + self.im * o.im) / d, (self.im * o.re - self.re * o.im) / d)
     }
     /// Modulus.
     pub fn abs(self) -> f64 {

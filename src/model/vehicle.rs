@@ -29,12 +29,7 @@ pub enum VehicleError {
     #[error("unknown vehicle preset '{0}' (known presets: {known})", known = preset_names())]
     UnknownPreset(String),
     #[error("vehicle '{vehicle}': {key} = {value} is impossible ({why})")]
-    Impossible {
-        vehicle: String,
-        key: &'static str,
-        value: f64,
-        why: &'static str,
-    },
+    Impossible { vehicle: String, key: &'static str, value: f64, why: &'static str },
 }
 
 /// (name, k1, k2, c, mu) of each preset, values from the report (SPEC §3 table).
@@ -60,18 +55,8 @@ impl Vehicle {
     /// assert!(trri::model::Vehicle::preset("tank").is_err());
     /// ```
     pub fn preset(name: &str) -> Result<Self, VehicleError> {
-        let &(n, k1, k2, c, mu) = PRESETS
-            .iter()
-            .find(|p| p.0 == name)
-            .ok_or_else(|| VehicleError::UnknownPreset(name.to_string()))?;
-        Ok(Vehicle {
-            name: n.to_string(),
-            k1,
-            k2,
-            c,
-            mu,
-            ms_kg: DEFAULT_MS_KG,
-        })
+        let &(n, k1, k2, c, mu) = PRESETS.iter().find(|p| p.0 == name).ok_or_else(|| VehicleError::UnknownPreset(name.to_string()))?;
+        Ok(Vehicle { name: n.to_string(), k1, k2, c, mu, ms_kg: DEFAULT_MS_KG })
     }
 
     /// The IRI reference vehicle (ASTM E1926).
@@ -85,22 +70,8 @@ impl Vehicle {
     }
 
     /// Explicit parameters, validated.
-    pub fn new(
-        name: &str,
-        k1: f64,
-        k2: f64,
-        c: f64,
-        mu: f64,
-        ms_kg: f64,
-    ) -> Result<Self, VehicleError> {
-        let v = Vehicle {
-            name: name.to_string(),
-            k1,
-            k2,
-            c,
-            mu,
-            ms_kg,
-        };
+    pub fn new(name: &str, k1: f64, k2: f64, c: f64, mu: f64, ms_kg: f64) -> Result<Self, VehicleError> {
+        let v = Vehicle { name: name.to_string(), k1, k2, c, mu, ms_kg };
         v.validate()?;
         Ok(v)
     }
@@ -108,18 +79,8 @@ impl Vehicle {
     /// Rejects parameters no physical vehicle has (and that would make the
     /// model singular or unstable).
     pub fn validate(&self) -> Result<(), VehicleError> {
-        let bad = |key, value: f64, why| VehicleError::Impossible {
-            vehicle: self.name.clone(),
-            key,
-            value,
-            why,
-        };
-        for (key, value) in [
-            ("k1", self.k1),
-            ("k2", self.k2),
-            ("mu", self.mu),
-            ("ms_kg", self.ms_kg),
-        ] {
+        let bad = |key, value: f64, why| VehicleError::Impossible { vehicle: self.name.clone(), key, value, why };
+        for (key, value) in [("k1", self.k1), ("k2", self.k2), ("mu", self.mu), ("ms_kg", self.ms_kg)] {
             if !value.is_finite() || value <= 0.0 {
                 return Err(bad(key, value, "must be a finite number > 0"));
             }
@@ -138,12 +99,7 @@ impl Vehicle {
     /// Continuous-time state matrix A and input vector B of the slope form (SPEC §3).
     pub fn state_space(&self) -> ([[f64; 4]; 4], [f64; 4]) {
         let Vehicle { k1, k2, c, mu, .. } = *self;
-        let a = [
-            [0.0, 1.0, 0.0, 0.0],
-            [-k2, -c, k2, c],
-            [0.0, 0.0, 0.0, 1.0],
-            [k2 / mu, c / mu, -(k1 + k2) / mu, -c / mu],
-        ];
+        let a = [[0.0, 1.0, 0.0, 0.0], [-k2, -c, k2, c], [0.0, 0.0, 0.0, 1.0], [k2 / mu, c / mu, -(k1 + k2) / mu, -c / mu]];
         (a, [0.0, 0.0, 0.0, k1 / mu])
     }
 }

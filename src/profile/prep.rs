@@ -80,10 +80,7 @@ pub struct Dropouts {
 /// in place; longer gaps split the series into sub-runs (SPEC §4.3).
 /// Leading and trailing gaps are never bridged: they just shorten the run.
 pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
-    let measured: Vec<bool> = elev
-        .iter()
-        .map(|y| y.is_finite() && y.abs() <= PLAUSIBLE_ELEVATION_M)
-        .collect();
+    let measured: Vec<bool> = elev.iter().map(|y| y.is_finite() && y.abs() <= PLAUSIBLE_ELEVATION_M).collect();
     // A gap of g missing samples spans (g + 1)·dx between the good neighbours.
     let mut sub_runs = Vec::new();
     let mut start: Option<usize> = None;
@@ -101,10 +98,7 @@ pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
                         elev[k] = y0 + t * (y1 - y0);
                     }
                 } else {
-                    sub_runs.push(SubRun {
-                        start: start.unwrap_or(g),
-                        end: g + 1,
-                    });
+                    sub_runs.push(SubRun { start: start.unwrap_or(g), end: g + 1 });
                     start = Some(i);
                 }
             }
@@ -114,10 +108,7 @@ pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
         last_good = Some(i);
     }
     if let (Some(s), Some(g)) = (start, last_good) {
-        sub_runs.push(SubRun {
-            start: s,
-            end: g + 1,
-        });
+        sub_runs.push(SubRun { start: s, end: g + 1 });
     }
     Dropouts { sub_runs, measured }
 }
@@ -134,19 +125,9 @@ pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
 /// assert!((s[0] - 2.0).abs() < 1e-12);
 /// ```
 pub fn enveloped_slopes(y: &[f64], dx: f64, base_m: f64) -> (Vec<f64>, usize) {
-    let ibase = if base_m > 0.0 {
-        ((base_m / dx).round() as usize).max(1)
-    } else {
-        1
-    };
+    let ibase = if base_m > 0.0 { ((base_m / dx).round() as usize).max(1) } else { 1 };
     let w = ibase as f64 * dx;
-    let s = if y.len() > ibase {
-        (0..y.len() - ibase)
-            .map(|i| (y[i + ibase] - y[i]) / w)
-            .collect()
-    } else {
-        Vec::new()
-    };
+    let s = if y.len() > ibase { (0..y.len() - ibase).map(|i| (y[i + ibase] - y[i]) / w).collect() } else { Vec::new() };
     (s, ibase)
 }
 
@@ -165,11 +146,7 @@ pub fn lead_in_slope(y: &[f64], dx: f64, lead_m: f64) -> Option<f64> {
     if y.is_empty() || lead_m <= 0.0 || pos > (y.len() - 1) as f64 + 1e-9 {
         return None;
     }
-    let yl = if i + 1 < y.len() {
-        y[i] + (pos - i as f64) * (y[i + 1] - y[i])
-    } else {
-        y[y.len() - 1]
-    };
+    let yl = if i + 1 < y.len() { y[i] + (pos - i as f64) * (y[i + 1] - y[i]) } else { y[y.len() - 1] };
     Some((yl - y[0]) / lead_m)
 }
 
@@ -183,10 +160,7 @@ mod tests {
         let mut y = vec![0.0, 1.0, nan, 3.0, 4.0, nan, nan, nan, nan, 9.0, 10.0];
         let d = bridge_dropouts(&mut y, 0.25, 0.5);
         assert_eq!(y[2], 2.0);
-        assert_eq!(
-            d.sub_runs,
-            vec![SubRun { start: 0, end: 5 }, SubRun { start: 9, end: 11 }]
-        );
+        assert_eq!(d.sub_runs, vec![SubRun { start: 0, end: 5 }, SubRun { start: 9, end: 11 }]);
         assert_eq!(d.measured.iter().filter(|m| **m).count(), 6);
     }
 

@@ -54,15 +54,11 @@ impl FromStr for LengthUnit {
     fn from_str(s: &str) -> Result<Self, String> {
         match s.trim().to_ascii_lowercase().as_str() {
             "m" | "metre" | "meter" | "metres" | "meters" => Ok(LengthUnit::M),
-            "mm" | "millimetre" | "millimeter" | "millimetres" | "millimeters" => {
-                Ok(LengthUnit::Mm)
-            }
+            "mm" | "millimetre" | "millimeter" | "millimetres" | "millimeters" => Ok(LengthUnit::Mm),
             "in" | "inch" | "inches" => Ok(LengthUnit::In),
             "ft" | "feet" | "foot" => Ok(LengthUnit::Ft),
             "mil" | "mils" => Ok(LengthUnit::Mil),
-            other => Err(format!(
-                "unknown length unit '{other}' (expected one of: m, mm, in, ft, mil)"
-            )),
+            other => Err(format!("unknown length unit '{other}' (expected one of: m, mm, in, ft, mil)")),
         }
     }
 }

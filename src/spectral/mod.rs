@@ -41,17 +41,9 @@ impl Welch {
     pub fn new(nfft: usize) -> Self {
         let fft = FftPlanner::new().plan_fft_forward(nfft);
         // Periodic Hann (the usual choice for Welch: exact 50 % overlap-add).
-        let window = (0..nfft)
-            .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nfft as f64).cos())
-            .collect();
+        let window = (0..nfft).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nfft as f64).cos()).collect();
         let scratch = vec![Complex::default(); fft.get_inplace_scratch_len()];
-        Welch {
-            nfft,
-            fft,
-            window,
-            buf: vec![Complex::default(); nfft],
-            scratch,
-        }
+        Welch { nfft, fft, window, buf: vec![Complex::default(); nfft], scratch }
     }
 
     pub fn nfft(&self) -> usize {
@@ -76,8 +68,7 @@ impl Welch {
             for (i, (c, &v)) in self.buf.iter_mut().zip(seg).enumerate() {
                 *c = Complex::new((v - a - b * i as f64) * self.window[i], 0.0);
             }
-            self.fft
-                .process_with_scratch(&mut self.buf, &mut self.scratch);
+            self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
             for (k, s) in acc.iter_mut().enumerate() {
                 *s += self.buf[k].norm_sqr();
             }
@@ -86,11 +77,7 @@ impl Welch {
         }
         let scale = 1.0 / (fs * w2 * count as f64);
         for (k, s) in acc.iter_mut().enumerate() {
-            let one_sided = if k == 0 || (n % 2 == 0 && k == n / 2) {
-                1.0
-            } else {
-                2.0
-            };
+            let one_sided = if k == 0 || (n % 2 == 0 && k == n / 2) { 1.0 } else { 2.0 };
             *s *= one_sided * scale;
         }
         Some(acc)
@@ -125,10 +112,7 @@ fn trend(seg: &[f64], detrend: Detrend) -> (f64, f64) {
 /// assert_eq!(w, vec![1.0 / 3.0, 4.0 / 3.0, 2.0 / 3.0, 4.0 / 3.0, 1.0 / 3.0]);
 /// ```
 pub fn simpson_weights(n: usize) -> Vec<f64> {
-    assert!(
-        n >= 3 && n % 2 == 1,
-        "Simpson's rule needs an odd number of points >= 3"
-    );
+    assert!(n >= 3 && n % 2 == 1, "Simpson's rule needs an odd number of points >= 3");
     (0..n)
         .map(|k| {
             if k == 0 || k == n - 1 {
@@ -150,18 +134,11 @@ mod tests {
     fn sinusoid_power_lands_in_its_bin() {
         // A bin-centred sinusoid of amplitude 1 has power 1/2.
         let fs = 100.0;
-        let x: Vec<f64> = (0..2560)
-            .map(|i| (2.0 * std::f64::consts::PI * 12.5 * i as f64 / fs).sin())
-            .collect();
+        let x: Vec<f64> = (0..2560).map(|i| (2.0 * std::f64::consts::PI * 12.5 * i as f64 / fs).sin()).collect();
         let s = welch(&x, 256, fs, Detrend::Mean).unwrap();
         let total: f64 = s.iter().sum::<f64>() * fs / 256.0;
         assert!((total - 0.5).abs() < 1e-3, "{total}");
-        let peak = s
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .unwrap()
-            .0;
+        let peak = s.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
         assert_eq!(peak, 32);
     }
 

@@ -27,13 +27,7 @@ pub fn iso_profile(n: usize, dx: f64, gd_n0: f64, seed: u64) -> Vec<f64> {
 
 #[test]
 fn sinusoid_steady_state_matches_frequency_response() {
-    let cases = [
-        ("golden_car", 80.0),
-        ("quarter_truck", 80.0),
-        ("trri_truck", 40.0),
-        ("trri_truck", 60.0),
-        ("trri_truck", 80.0),
-    ];
+    let cases = [("golden_car", 80.0), ("quarter_truck", 80.0), ("trri_truck", 40.0), ("trri_truck", 60.0), ("trri_truck", 80.0)];
     let amp = 0.005;
     let mut worst: f64 = 0.0;
     for (name, kmh) in cases {
@@ -47,28 +41,11 @@ fn sinusoid_steady_state_matches_frequency_response() {
             let lead = (300.0 / lambda).ceil() as usize * per;
             let cycles = (200.0 / lambda).ceil().max(4.0) as usize;
             let n = lead + cycles * per;
-            let y: Vec<f64> = (0..=n)
-                .map(|i| amp * (2.0 * PI * i as f64 * dx / lambda).sin())
-                .collect();
+            let y: Vec<f64> = (0..=n).map(|i| amp * (2.0 * PI * i as f64 * dx / lambda).sin()).collect();
             let slopes: Vec<f32> = y.windows(2).map(|w| ((w[1] - w[0]) / dx) as f32).collect();
-            let segs = [
-                Segment {
-                    len: lead as u32,
-                    slot: NO_SLOT,
-                },
-                Segment {
-                    len: (cycles * per) as u32,
-                    slot: 0,
-                },
-            ];
+            let segs = [Segment { len: lead as u32, slot: NO_SLOT }, Segment { len: (cycles * per) as u32, slot: 0 }];
             let d = Discrete::new(&vehicle, v, dx);
-            let sums = &integrate_series(
-                &slopes,
-                &[Variant::new(&vehicle, &d, [0.0; 4])],
-                &segs,
-                1,
-                8192,
-            )[0][0];
+            let sums = &integrate_series(&slopes, &[Variant::new(&vehicle, &d, [0.0; 4])], &segs, 1, 8192)[0][0];
 
             // The piecewise-linear input's fundamental is the sinusoid's times sinc²(π·dx/λ).
             let x = PI * dx / lambda;
@@ -79,11 +56,7 @@ fn sinusoid_steady_state_matches_frequency_response() {
             let want_dlc = a_eff * h.tyre_load.abs() / 2f64.sqrt() / ((1.0 + vehicle.mu) * G);
             let got_ars = 1000.0 * sums.mean_r();
             let got_dlc = sums.load_std() / ((1.0 + vehicle.mu) * G);
-            for (what, got, want) in [
-                ("ARS", got_ars, want_ars),
-                ("accel RMS", sums.accel_rms(), want_rms),
-                ("DLC", got_dlc, want_dlc),
-            ] {
+            for (what, got, want) in [("ARS", got_ars, want_ars), ("accel RMS", sums.accel_rms(), want_rms), ("DLC", got_dlc, want_dlc)] {
                 let e = rel_diff(got, want, 0.0);
                 worst = worst.max(e);
                 assert!(e < 5e-3, "{name} {kmh} km/h λ={lambda} m: {what} {got:.6e} vs analytic {want:.6e} (rel {e:.2e})");
@@ -94,12 +67,7 @@ fn sinusoid_steady_state_matches_frequency_response() {
 }
 
 fn run_profile(dx: f64, left: Vec<f64>, right: Option<Vec<f64>>) -> RunProfile {
-    RunProfile {
-        dx,
-        start_station_m: 0.0,
-        left: Some(left),
-        right,
-    }
+    RunProfile { dx, start_station_m: 0.0, left: Some(left), right }
 }
 
 #[test]
@@ -108,16 +76,7 @@ fn trri_spectral_agrees_with_time_domain_by_parseval() {
     let mut worst: f64 = 0.0;
     let mut sum_bias = 0.0;
     let mut count = 0;
-    for (c, (class, gd)) in [
-        ("A", 16e-6),
-        ("B", 64e-6),
-        ("C", 256e-6),
-        ("D", 1024e-6),
-        ("E", 4096e-6),
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for (c, (class, gd)) in [("A", 16e-6), ("B", 64e-6), ("C", 256e-6), ("D", 1024e-6), ("E", 4096e-6)].into_iter().enumerate() {
         for seed in (1..=3).map(|s| s + 10 * c as u64) {
             let n = (1500.0 / dx) as usize;
             let l = iso_profile(n, dx, gd, seed);
@@ -148,24 +107,11 @@ fn indices_scale_linearly_with_the_profile() {
     let dx = 0.05;
     let l = iso_profile(20_000, dx, 256e-6, 5);
     let r = iso_profile(20_000, dx, 256e-6, 6);
-    let fleet = [FleetEntry {
-        vehicle: Vehicle::trri_truck(),
-        speed_kmh: 80.0,
-    }];
+    let fleet = [FleetEntry { vehicle: Vehicle::trri_truck(), speed_kmh: 80.0 }];
     let iv = fixed(0.0, 999.0, 160.9344);
-    let base = analyze_run(
-        &run_profile(dx, l.clone(), Some(r.clone())),
-        &iv,
-        &fleet,
-        &Settings::default(),
-    );
+    let base = analyze_run(&run_profile(dx, l.clone(), Some(r.clone())), &iv, &fleet, &Settings::default());
     let twice = |v: &Vec<f64>| v.iter().map(|y| 2.0 * y).collect::<Vec<f64>>();
-    let doubled = analyze_run(
-        &run_profile(dx, twice(&l), Some(twice(&r))),
-        &iv,
-        &fleet,
-        &Settings::default(),
-    );
+    let doubled = analyze_run(&run_profile(dx, twice(&l), Some(twice(&r))), &iv, &fleet, &Settings::default());
     for (a, b) in base.intervals.iter().zip(&doubled.intervals) {
         for (what, x, y) in [
             ("IRI left", a.iri_left, b.iri_left),
@@ -192,33 +138,16 @@ fn flat_and_constant_grade_profiles_give_zero_roughness() {
     for grade in [0.0, 0.03] {
         let y: Vec<f64> = (0..5000).map(|i| 120.0 + grade * i as f64 * dx).collect();
         let iv = fixed(0.0, 499.9, 100.0);
-        let fleet = [FleetEntry {
-            vehicle: Vehicle::preset("quarter_truck").unwrap(),
-            speed_kmh: 60.0,
-        }];
-        let res = analyze_run(
-            &run_profile(dx, y.clone(), Some(y)),
-            &iv,
-            &fleet,
-            &Settings::default(),
-        );
+        let fleet = [FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 60.0 }];
+        let res = analyze_run(&run_profile(dx, y.clone(), Some(y)), &iv, &fleet, &Settings::default());
         for i in &res.intervals {
             assert_eq!(i.status, "ok");
-            for (what, v) in [
-                ("IRI", i.iri_left),
-                ("HRI", i.hri),
-                ("TRRI", i.trri),
-                ("TRRI_td", i.trri_td),
-                ("RMSVA", i.rmsva[0][0]),
-            ] {
+            for (what, v) in [("IRI", i.iri_left), ("HRI", i.hri), ("TRRI", i.trri), ("TRRI_td", i.trri_td), ("RMSVA", i.rmsva[0][0])] {
                 assert!(v.unwrap().abs() < 1e-6, "grade {grade}: {what} = {v:?}");
             }
         }
         for r in &res.responses {
-            assert!(
-                r.accel_rms.unwrap() < 1e-5 && r.dlc.unwrap() < 1e-6,
-                "grade {grade}: {r:?}"
-            );
+            assert!(r.accel_rms.unwrap() < 1e-5 && r.dlc.unwrap() < 1e-6, "grade {grade}: {r:?}");
             assert!((r.road_stress_factor.unwrap() - 1.0).abs() < 1e-6);
         }
     }
@@ -231,19 +160,9 @@ fn hri_never_exceeds_mri() {
         let common = iso_profile(8000, dx, 512e-6, seed);
         let own = iso_profile(8000, dx, 256e-6, seed + 50);
         let right: Vec<f64> = common.iter().zip(&own).map(|(c, o)| c + o).collect();
-        let res = analyze_run(
-            &run_profile(dx, common, Some(right)),
-            &fixed(0.0, 799.9, 100.0),
-            &[],
-            &Settings::default(),
-        );
+        let res = analyze_run(&run_profile(dx, common, Some(right)), &fixed(0.0, 799.9, 100.0), &[], &Settings::default());
         for i in &res.intervals {
-            assert!(
-                i.hri.unwrap() <= i.mri.unwrap() * (1.0 + 1e-6),
-                "seed {seed}: HRI {:?} > MRI {:?}",
-                i.hri,
-                i.mri
-            );
+            assert!(i.hri.unwrap() <= i.mri.unwrap() * (1.0 + 1e-6), "seed {seed}: HRI {:?} > MRI {:?}", i.hri, i.mri);
         }
     }
 }
@@ -251,26 +170,12 @@ fn hri_never_exceeds_mri() {
 #[test]
 fn iso8608_recovers_the_class_of_synthetic_profiles() {
     let dx = 0.05;
-    for (class, gd) in [
-        ("A", 16e-6),
-        ("B", 64e-6),
-        ("C", 256e-6),
-        ("D", 1024e-6),
-        ("E", 4096e-6),
-    ] {
+    for (class, gd) in [("A", 16e-6), ("B", 64e-6), ("C", 256e-6), ("D", 1024e-6), ("E", 4096e-6)] {
         let p = iso_profile(40_000, dx, gd, 9);
-        let res = analyze_run(
-            &run_profile(dx, p, None),
-            &fixed(0.0, 1999.9, 200.0),
-            &[],
-            &Settings::default(),
-        );
+        let res = analyze_run(&run_profile(dx, p, None), &fixed(0.0, 1999.9, 200.0), &[], &Settings::default());
         let est: Vec<f64> = res.intervals.iter().map(|i| i.iso_gd_n0.unwrap()).collect();
         let geo = (est.iter().map(|g| g.ln()).sum::<f64>() / est.len() as f64).exp();
-        assert!(
-            (geo / gd - 1.0).abs() < 0.25,
-            "class {class}: estimated Gd(n0) {geo:.3e} vs true {gd:.3e}"
-        );
+        assert!((geo / gd - 1.0).abs() < 0.25, "class {class}: estimated Gd(n0) {geo:.3e} vs true {gd:.3e}");
         for i in &res.intervals {
             assert_eq!(i.iso_class, Some(class), "Gd(n0) = {:?}", i.iso_gd_n0);
         }
@@ -282,23 +187,11 @@ fn road_stress_factor_matches_gaussian_identity() {
     // For Gaussian loads, E[(1 + f/W)⁴] = 1 + 6·DLC² + 3·DLC⁴.
     let dx = 0.1;
     let p = iso_profile(50_000, dx, 4096e-6, 21);
-    let fleet = [FleetEntry {
-        vehicle: Vehicle::preset("quarter_truck").unwrap(),
-        speed_kmh: 80.0,
-    }];
-    let res = analyze_run(
-        &run_profile(dx, p, None),
-        &fixed(0.0, 4999.0, 5000.0),
-        &fleet,
-        &Settings::default(),
-    );
+    let fleet = [FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 80.0 }];
+    let res = analyze_run(&run_profile(dx, p, None), &fixed(0.0, 4999.0, 5000.0), &fleet, &Settings::default());
     let r = &res.responses[0];
     let dlc = r.dlc.unwrap();
     let want = 1.0 + 6.0 * dlc * dlc + 3.0 * dlc.powi(4);
     assert!(dlc > 0.05, "test needs a rough road, DLC = {dlc}");
-    assert!(
-        rel_diff(r.road_stress_factor.unwrap(), want, 0.0) < 0.01,
-        "RSF {:?} vs Gaussian {want}",
-        r.road_stress_factor
-    );
+    assert!(rel_diff(r.road_stress_factor.unwrap(), want, 0.0) < 0.01, "RSF {:?} vs Gaussian {want}", r.road_stress_factor);
 }

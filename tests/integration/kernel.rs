@@ -21,10 +21,7 @@ fn fixed_segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
     let mut slot = 0;
     while t < n {
         let l = len.min(n - t);
-        segs.push(Segment {
-            len: l as u32,
-            slot,
-        });
+        segs.push(Segment { len: l as u32, slot });
         slot += 1;
         t += l;
     }
@@ -33,41 +30,19 @@ fn fixed_segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
 
 fn assert_sums_close(what: &str, a: &Sums, b: &Sums, tol: f64) {
     assert_eq!(a.n, b.n, "{what}: step counts");
-    for (name, x, y) in [
-        ("r", a.r, b.r),
-        ("a2", a.a2, b.a2),
-        ("a_max", a.a_max, b.a_max),
-        ("f2", a.f2, b.f2),
-        ("q4", a.q4, b.q4),
-    ] {
+    for (name, x, y) in [("r", a.r, b.r), ("a2", a.a2, b.a2), ("a_max", a.a_max, b.a_max), ("f2", a.f2, b.f2), ("q4", a.q4, b.q4)] {
         let e = rel_diff(x, y, 1e-7 * a.n as f64);
-        assert!(
-            e < tol,
-            "{what}: {name}: {x} vs {y} (rel {e:.2e} > {tol:.0e})"
-        );
+        assert!(e < tol, "{what}: {name}: {x} vs {y} (rel {e:.2e} > {tol:.0e})");
     }
     // Σf is a sum of zero-mean terms: compare against the scale of Σ|f| ~ sqrt(n·Σf²).
     let scale = (a.f2 * a.n as f64).sqrt().max(1e-12);
-    assert!(
-        (a.f - b.f).abs() / scale < tol,
-        "{what}: f: {} vs {}",
-        a.f,
-        b.f
-    );
+    assert!((a.f - b.f).abs() / scale < tol, "{what}: f: {} vs {}", a.f, b.f);
 }
 
 fn variants(dx: f64, z0: f64) -> (Vec<Vehicle>, Vec<f64>, Vec<Variant>) {
-    let vehicles = vec![
-        Vehicle::golden_car(),
-        Vehicle::trri_truck(),
-        Vehicle::preset("quarter_truck").unwrap(),
-    ];
+    let vehicles = vec![Vehicle::golden_car(), Vehicle::trri_truck(), Vehicle::preset("quarter_truck").unwrap()];
     let speeds = vec![80.0 / 3.6, 60.0 / 3.6, 100.0 / 3.6];
-    let vars = vehicles
-        .iter()
-        .zip(&speeds)
-        .map(|(v, &s)| Variant::new(v, &Discrete::new(v, s, dx), [z0, 0.0, z0, 0.0]))
-        .collect();
+    let vars = vehicles.iter().zip(&speeds).map(|(v, &s)| Variant::new(v, &Discrete::new(v, s, dx), [z0, 0.0, z0, 0.0])).collect();
     (vehicles, speeds, vars)
 }
 
@@ -82,20 +57,9 @@ fn f32_chunked_kernel_matches_f64_reference() {
     for (v, vehicle) in vehicles.iter().enumerate() {
         // The reference sees the same f32-rounded input: this measures the kernel.
         let input: Vec<f64> = series.iter().map(|&s| s as f64).collect();
-        let (want, _) = reference::simulate(
-            vehicle,
-            &Discrete::new(vehicle, speeds[v], dx),
-            &input,
-            vars[v].z0,
-            &segs,
-        );
+        let (want, _) = reference::simulate(vehicle, &Discrete::new(vehicle, speeds[v], dx), &input, vars[v].z0, &segs);
         for (slot, w) in want {
-            assert_sums_close(
-                &format!("{} slot {slot}", vehicle.name),
-                &got[v][slot as usize],
-                &w,
-                1e-4,
-            );
+            assert_sums_close(&format!("{} slot {slot}", vehicle.name), &got[v][slot as usize], &w, 1e-4);
         }
     }
 }
@@ -107,10 +71,7 @@ fn every_isa_build_agrees() {
     let series: Vec<f32> = slopes.iter().map(|&s| s as f32).collect();
     let car = Vehicle::golden_car();
     let coeffs = LaneCoeffs::new(&Discrete::new(&car, 22.0, dx), &car);
-    let segs = [
-        Segment { len: 2000, slot: 0 },
-        Segment { len: 3000, slot: 1 },
-    ];
+    let segs = [Segment { len: 2000, slot: 0 }, Segment { len: 3000, slot: 1 }];
     let lanes: Vec<Lane> = (0..5)
         .map(|k| Lane {
             input: &series[k * 10..k * 10 + 5000.min(series.len() - k * 10)],
@@ -126,10 +87,7 @@ fn every_isa_build_agrees() {
             l
         })
         .collect();
-    let segs_short = [
-        Segment { len: 2000, slot: 0 },
-        Segment { len: 2950, slot: 1 },
-    ];
+    let segs_short = [Segment { len: 2000, slot: 0 }, Segment { len: 2950, slot: 1 }];
     let lanes: Vec<Lane> = lanes
         .into_iter()
         .map(|mut l| {
@@ -143,12 +101,7 @@ fn every_isa_build_agrees() {
         assert_eq!(base.sums.len(), other.sums.len());
         for (a, b) in base.sums.iter().zip(&other.sums) {
             assert_eq!((a.0, a.1), (b.0, b.1));
-            assert_sums_close(
-                &format!("{isa:?} lane {} slot {}", a.0, a.1),
-                &a.2,
-                &b.2,
-                1e-5,
-            );
+            assert_sums_close(&format!("{isa:?} lane {} slot {}", a.0, a.1), &a.2, &b.2, 1e-5);
         }
     }
 }
@@ -172,12 +125,7 @@ fn chunk_size_and_thread_count_do_not_change_results() {
         let got = run(chunk, threads);
         for v in 0..vars.len() {
             for s in 0..n_slots {
-                assert_sums_close(
-                    &format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"),
-                    &got[v][s],
-                    &base[v][s],
-                    1e-6,
-                );
+                assert_sums_close(&format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"), &got[v][s], &base[v][s], 1e-6);
             }
         }
     }

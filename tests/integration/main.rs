@@ -1,5 +1,6 @@
 //! Integration tests: one target, a module per concern.
 
+mod cli;
 mod common;
 mod indices;
 mod kernel;

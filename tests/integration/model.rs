@@ -17,29 +17,15 @@ fn golden_car_st_pr_match_published_check_values() {
     for i in 0..4 {
         for j in 0..4 {
             let e = rel_diff(d.st[i][j], st[i][j], 0.0);
-            assert!(
-                e < 1e-4,
-                "ST[{i}][{j}] = {} vs published {} (rel {e:.2e})",
-                d.st[i][j],
-                st[i][j]
-            );
+            assert!(e < 1e-4, "ST[{i}][{j}] = {} vs published {} (rel {e:.2e})", d.st[i][j], st[i][j]);
         }
     }
     // The published PR1 (0.005476107) carries the report's rounding; the exact
     // f64 value is 0.0054762056, within 2e-5 of it.
-    assert!(
-        rel_diff(d.pr[0], 0.0054762056, 0.0) < 1e-7,
-        "PR1 = {}",
-        d.pr[0]
-    );
+    assert!(rel_diff(d.pr[0], 0.0054762056, 0.0) < 1e-7, "PR1 = {}", d.pr[0]);
     for i in 0..4 {
         let e = rel_diff(d.pr[i], pr[i], 0.0);
-        assert!(
-            e < 1e-4,
-            "PR[{i}] = {} vs published {} (rel {e:.2e})",
-            d.pr[i],
-            pr[i]
-        );
+        assert!(e < 1e-4, "PR[{i}] = {} vs published {} (rel {e:.2e})", d.pr[i], pr[i]);
     }
 }
 
@@ -70,13 +56,9 @@ fn pr_equals_a_inverse_st_minus_i_b() {
 
 #[test]
 fn impossible_vehicles_are_rejected_with_the_key() {
-    let e = Vehicle::new("soft", -1.0, 118.0, 4.7, 0.146, 4536.0)
-        .unwrap_err()
-        .to_string();
+    let e = Vehicle::new("soft", -1.0, 118.0, 4.7, 0.146, 4536.0).unwrap_err().to_string();
     assert!(e.contains("soft") && e.contains("k1"), "{e}");
-    let e = Vehicle::new("x", 200.0, 118.0, 4.7, 0.0, 4536.0)
-        .unwrap_err()
-        .to_string();
+    let e = Vehicle::new("x", 200.0, 118.0, 4.7, 0.0, 4536.0).unwrap_err().to_string();
     assert!(e.contains("mu"), "{e}");
     let e = Vehicle::preset("tank").unwrap_err().to_string();
     assert!(e.contains("tank") && e.contains("golden_car"), "{e}");

@@ -24,23 +24,14 @@ fn reference_iri(y: &[f64], dx: f64, x0: f64, intervals: &[Interval]) -> Vec<f64
         let last = intervals.len() - 1;
         let slot = intervals
             .iter()
-            .position(|i| {
-                x >= i.from_m
-                    && (x < i.to_m || (x <= i.to_m + 1e-9 && std::ptr::eq(i, &intervals[last])))
-            })
+            .position(|i| x >= i.from_m && (x < i.to_m || (x <= i.to_m + 1e-9 && std::ptr::eq(i, &intervals[last]))))
             .map_or(NO_SLOT, |p| p as u32);
         match segs.last_mut() {
             Some(s) if s.slot == slot => s.len += 1,
             _ => segs.push(Segment { len: 1, slot }),
         }
     }
-    let (sums, _) = reference::simulate(
-        &car,
-        &Discrete::new(&car, v, dx),
-        &slopes,
-        [s0, 0.0, s0, 0.0],
-        &segs,
-    );
+    let (sums, _) = reference::simulate(&car, &Discrete::new(&car, v, dx), &slopes, [s0, 0.0, s0, 0.0], &segs);
     let mut out = vec![f64::NAN; intervals.len()];
     for (slot, s) in sums {
         out[slot as usize] = 1000.0 * s.mean_r();
@@ -50,23 +41,14 @@ fn reference_iri(y: &[f64], dx: f64, x0: f64, intervals: &[Interval]) -> Vec<f64
 
 #[test]
 fn profile_1_iri_in_20_m_intervals_matches_f64_reference() {
-    let units = UnitFlags {
-        elev: Some(LengthUnit::M),
-        station: Some(LengthUnit::M),
-    };
+    let units = UnitFlags { elev: Some(LengthUnit::M), station: Some(LengthUnit::M) };
     let run = read_text(&repo_path("datasets/real/profile_1.txt"), units).unwrap();
-    let Stations::Uniform { start_m, dx_m } = run.stations else {
-        panic!("profile_1 is uniformly spaced")
-    };
+    let Stations::Uniform { start_m, dx_m } = run.stations else { panic!("profile_1 is uniformly spaced") };
     assert!((dx_m - 0.25).abs() < 1e-9 && start_m == 478.0);
     let y = run.left.clone().unwrap();
     let p = run.to_profile(None).unwrap();
     let iv = fixed(p.start_station_m, p.end_station_m(), 20.0);
-    assert_eq!(
-        iv.len(),
-        27,
-        "544 m in 20 m intervals: 27 (the 4 m tail is dropped)"
-    );
+    assert_eq!(iv.len(), 27, "544 m in 20 m intervals: 27 (the 4 m tail is dropped)");
     let got = analyze_run(&p, &iv, &[], &Settings::default());
     let want = reference_iri(&y, dx_m, start_m, &iv);
     let mut worst: f64 = 0.0;
@@ -74,40 +56,27 @@ fn profile_1_iri_in_20_m_intervals_matches_f64_reference() {
         let g = g.iri_left.unwrap();
         let e = rel_diff(g, *w, 0.0);
         worst = worst.max(e);
-        assert!(
-            e < 1e-4,
-            "interval {k}: engine {g} vs reference {w} m/km (rel {e:.1e})"
-        );
+        assert!(e < 1e-4, "interval {k}: engine {g} vs reference {w} m/km (rel {e:.1e})");
     }
-    eprintln!("profile_1: {} intervals, IRI {:.3}–{:.3} m/km, worst rel. deviation from f64 reference {worst:.1e}", iv.len(),
-        want.iter().cloned().fold(f64::INFINITY, f64::min), want.iter().cloned().fold(0.0, f64::max));
+    eprintln!(
+        "profile_1: {} intervals, IRI {:.3}–{:.3} m/km, worst rel. deviation from f64 reference {worst:.1e}",
+        iv.len(),
+        want.iter().cloned().fold(f64::INFINITY, f64::min),
+        want.iter().cloned().fold(0.0, f64::max)
+    );
 }
 
 #[test]
 fn profile_2_irregular_resampling_reproduces_profile_1() {
     // profile_2 is the same road irregularly resampled by the same authors.
-    let units = UnitFlags {
-        elev: Some(LengthUnit::M),
-        station: Some(LengthUnit::M),
-    };
-    let p1 = read_text(&repo_path("datasets/real/profile_1.txt"), units)
-        .unwrap()
-        .to_profile(None)
-        .unwrap();
+    let units = UnitFlags { elev: Some(LengthUnit::M), station: Some(LengthUnit::M) };
+    let p1 = read_text(&repo_path("datasets/real/profile_1.txt"), units).unwrap().to_profile(None).unwrap();
     let raw2 = read_text(&repo_path("datasets/real/profile_2.txt"), units).unwrap();
     assert!(matches!(raw2.stations, Stations::Irregular(_)));
     let p2 = raw2.to_profile(Some(0.25)).unwrap();
-    let iv = [Interval {
-        from_m: 480.0,
-        to_m: 1020.0,
-        segment_id: None,
-    }];
-    let a = analyze_run(&p1, &iv, &[], &Settings::default()).intervals[0]
-        .iri_left
-        .unwrap();
-    let b = analyze_run(&p2, &iv, &[], &Settings::default()).intervals[0]
-        .iri_left
-        .unwrap();
+    let iv = [Interval { from_m: 480.0, to_m: 1020.0, segment_id: None }];
+    let a = analyze_run(&p1, &iv, &[], &Settings::default()).intervals[0].iri_left.unwrap();
+    let b = analyze_run(&p2, &iv, &[], &Settings::default()).intervals[0].iri_left.unwrap();
     eprintln!("profile_1 IRI {a:.4} m/km, profile_2 (irregular, resampled to 0.25 m) {b:.4} m/km");
     // Linear interpolation onto the irregular stations and back smooths the
     // profile twice: IRI drops (6.5 % here), it must not grow or collapse.
@@ -117,37 +86,18 @@ fn profile_2_irregular_resampling_reproduces_profile_1() {
 #[test]
 fn basic_erd_iri_matches_the_profilers_header_within_1_in_per_mi() {
     let run = read_erd(&repo_path("datasets/real/basic.erd"), UnitFlags::default()).unwrap();
-    let header = |k: &str| {
-        run.metadata
-            .iter()
-            .find(|(key, _)| key == k)
-            .map(|(_, v)| v.parse::<f64>().unwrap())
-            .unwrap()
-    };
+    let header = |k: &str| run.metadata.iter().find(|(key, _)| key == k).map(|(_, v)| v.parse::<f64>().unwrap()).unwrap();
     let (want_l, want_r) = (header("irilwp"), header("irirwp"));
     assert_eq!((want_l, want_r), (183.0, 163.0));
     let p = run.to_profile(None).unwrap();
     assert_eq!(p.len(), 25_544);
-    let iv = [Interval {
-        from_m: p.start_station_m,
-        to_m: p.end_station_m(),
-        segment_id: None,
-    }];
+    let iv = [Interval { from_m: p.start_station_m, to_m: p.end_station_m(), segment_id: None }];
     let r = &analyze_run(&p, &iv, &[], &Settings::default()).intervals[0];
     let in_per_mi = 63.36;
-    let (l, rr) = (
-        r.iri_left.unwrap() * in_per_mi,
-        r.iri_right.unwrap() * in_per_mi,
-    );
+    let (l, rr) = (r.iri_left.unwrap() * in_per_mi, r.iri_right.unwrap() * in_per_mi);
     eprintln!("basic.erd: IRI left {l:.2} in/mi (header 183), right {rr:.2} in/mi (header 163)");
-    assert!(
-        (l - want_l).abs() <= 1.0,
-        "left IRI {l:.2} in/mi vs header {want_l}"
-    );
-    assert!(
-        (rr - want_r).abs() <= 1.0,
-        "right IRI {rr:.2} in/mi vs header {want_r}"
-    );
+    assert!((l - want_l).abs() <= 1.0, "left IRI {l:.2} in/mi vs header {want_l}");
+    assert!((rr - want_r).abs() <= 1.0, "right IRI {rr:.2} in/mi vs header {want_r}");
 }
 
 #[test]
@@ -155,11 +105,7 @@ fn erd_without_units_or_with_garbage_is_a_clear_error() {
     let dir = std::env::temp_dir().join(format!("trri-erd-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("nounit.erd");
-    std::fs::write(
-        &f,
-        "ERDFILEV2.00\n 1, 3, -1, 1, 5, 0.25, -1,\nSHORTNAMLElev.\nEND\n0.1\n0.2\n0.3\n",
-    )
-    .unwrap();
+    std::fs::write(&f, "ERDFILEV2.00\n 1, 3, -1, 1, 5, 0.25, -1,\nSHORTNAMLElev.\nEND\n0.1\n0.2\n0.3\n").unwrap();
     let e = read_erd(&f, UnitFlags::default()).unwrap_err().to_string();
     assert!(e.contains("nounit.erd") && e.contains("--elev-unit"), "{e}");
     let g = dir.join("garbage.erd");

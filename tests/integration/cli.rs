@@ -1,0 +1,298 @@
+//! The `trri` binary end to end: inventories written by pyarrow (an
+//! independent writer), results read back by pyarrow and DuckDB, and every
+//! kind of bad input from the data-pipeline issue.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use crate::common::repo_path;
+
+/// Fixture directory, written once per test process by tests/python/fixtures.py.
+fn fixtures() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = std::env::temp_dir().join(format!("trri-fixtures-{}", std::process::id()));
+        let out = python(&[repo_path("tests/python/fixtures.py").to_str().unwrap(), dir.to_str().unwrap()]);
+        assert!(out.status.success(), "fixtures.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
+        dir
+    })
+}
+
+fn python(args: &[&str]) -> Output {
+    Command::new("python3")
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("python3 is needed for the interop tests (pip install pyarrow duckdb; .ci/run does this): {e}"))
+}
+
+fn trri(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_trri")).args(args).output().expect("run the trri binary")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A fresh, empty output directory path (not created).
+fn outdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("trri-out-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn fx(name: &str) -> String {
+    fixtures().join(name).display().to_string()
+}
+
+/// No result file and no temporary file left in `dir`.
+fn assert_no_output(dir: &Path) {
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        let names: Vec<String> = entries.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        assert!(names.is_empty(), "{} should hold nothing, has {names:?}", dir.display());
+    }
+}
+
+/// Runs `trri run` on a fixture expecting a usage/input error (exit 2) whose
+/// message holds every one of `needles`; no output may be left behind.
+fn expect_input_error(args: &[&str], needles: &[&str]) {
+    let out = outdir(&args.join("-").replace(['/', '.'], "_"));
+    let mut full = vec!["run"];
+    full.extend_from_slice(args);
+    full.extend_from_slice(&["-o", out.to_str().unwrap()]);
+    let o = trri(&full);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "expected exit 2 for {args:?}, got {:?}:\n{err}", o.status.code());
+    for n in needles {
+        assert!(err.contains(n), "message for {args:?} should mention '{n}':\n{err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert_no_output(&out);
+}
+
+#[test]
+fn wide_layout_results_open_in_pyarrow_and_duckdb_and_match_a_python_reference() {
+    let out = outdir("wide");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--interval", "100"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("3 runs (0 failed)"), "{}", stderr(&o));
+    let c =
+        python(&[repo_path("tests/python/check_results.py").to_str().unwrap(), fixtures().to_str().unwrap(), out.to_str().unwrap(), "100"]);
+    assert!(c.status.success(), "check_results.py:\n{}{}", String::from_utf8_lossy(&c.stdout), String::from_utf8_lossy(&c.stderr));
+    eprintln!("{}", String::from_utf8_lossy(&c.stdout));
+}
+
+/// Every interval column of two result directories, as text, via pyarrow.
+fn interval_dump(dir: &Path) -> String {
+    let code = format!(
+        "import pyarrow.parquet as pq\nt = pq.read_table('{}/intervals.parquet').drop_columns(['route']).sort_by([('run_id','ascending'),('interval_index','ascending')])\nprint(t.to_pylist())",
+        dir.display()
+    );
+    let o = python(&["-c", &code]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn long_layout_and_metre_units_give_the_same_results_as_wide_mm() {
+    let (a, b, c) = (outdir("wide-ref"), outdir("long"), outdir("wide-m"));
+    for (file, dir) in [("wide.parquet", &a), ("long.parquet", &b), ("wide_m.parquet", &c)] {
+        let o = trri(&["run", &fx(file), "-o", dir.to_str().unwrap(), "--interval", "100"]);
+        assert!(o.status.success(), "{file}: {}", stderr(&o));
+    }
+    let reference = interval_dump(&a);
+    assert_eq!(reference, interval_dump(&b), "long layout (shuffled rows) differs from wide");
+    // mm ×1e-3 in f64 vs metres: equal to rounding.
+    let o = python(&["-c", &format!(
+        "import duckdb\nc = duckdb.connect()\nprint(c.sql(\"select max(abs(a.iri_left_m_per_km / b.iri_left_m_per_km - 1)) + max(abs(a.trri_m_s2 / b.trri_m_s2 - 1)) from '{}/intervals.parquet' a join '{}/intervals.parquet' b using (run_id, interval_index)\").fetchall()[0][0])",
+        a.display(), c.display()
+    )]);
+    let d: f64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&o.stderr)));
+    assert!(d < 1e-6, "mm vs m inventories differ by {d}");
+}
+
+#[test]
+fn one_bad_run_among_good_ones_is_reported_and_the_rest_computed() {
+    for (file, run, why) in [
+        ("bad_lengths.parquet", "bad-lengths", "right_elev has 1000"),
+        ("bad_dx.parquet", "run-1", "dx_m = -0.25"),
+        ("all_nan.parquet", "run-1", "no valid elevation sample"),
+        ("decreasing_stations.parquet", "run-0", "decreasing station"),
+        ("duplicate_stations_long.parquet", "run-0", "duplicate station"),
+    ] {
+        let out = outdir(file);
+        let o = trri(&["run", &fx(file), "-o", out.to_str().unwrap(), "--interval", "100"]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{file}: exit code says some runs failed:\n{err}");
+        assert!(err.contains(&format!("run '{run}' failed")) && err.contains(why), "{file}:\n{err}");
+        let code = format!(
+            "import duckdb\nc = duckdb.connect()\nprint(c.sql(\"select status from '{}/intervals.parquet' where run_id = '{run}'\").fetchall())\nprint(c.sql(\"select count(*) from '{}/intervals.parquet' where status = 'ok'\").fetchall()[0][0])",
+            out.display(),
+            out.display()
+        );
+        let p = python(&["-c", &code]);
+        let text = String::from_utf8_lossy(&p.stdout);
+        assert!(text.contains("failed: ") && text.contains(why), "{file}: status column: {text}");
+        let ok: usize = text.lines().nth(1).unwrap_or("0").trim().parse().unwrap();
+        let good_expected = match file {
+            "bad_lengths.parquet" => 12,
+            "bad_dx.parquet" => 8,
+            "all_nan.parquet" => 5,
+            _ => 0,
+        };
+        assert_eq!(ok, good_expected, "{file}: good runs' intervals");
+    }
+}
+
+#[test]
+fn file_level_bad_input_is_a_clear_error_with_no_output() {
+    expect_input_error(&[&fx("does_not_exist.parquet")], &["does_not_exist.parquet", "cannot open"]);
+    expect_input_error(&[&fx("not_parquet.parquet")], &["not_parquet.parquet", "not a readable Parquet file"]);
+    expect_input_error(&[&fx("truncated.parquet")], &["truncated.parquet", "Parquet"]);
+    expect_input_error(&[&fx("missing_columns.parquet")], &["missing_columns.parquet", "left_elev", "expected wide layout"]);
+    expect_input_error(&[&fx("no_run_id.parquet")], &["no_run_id.parquet", "run_id", "missing"]);
+    expect_input_error(&[&fx("bad_unit.parquet")], &["bad_unit.parquet", "left_elev", "furlong"]);
+    expect_input_error(&[&fx("no_unit.parquet")], &["no_unit.parquet", "left_elev", "--elev-unit"]);
+    expect_input_error(&[&fx("empty.parquet")], &["empty.parquet", "no runs"]);
+    expect_input_error(
+        &[&fx("wide.parquet"), "--fleet", &fx("fleet_unknown_preset.toml")],
+        &["fleet_unknown_preset.toml", "tank", "abrams"],
+    );
+    expect_input_error(&[&fx("wide.parquet"), "--fleet", &fx("fleet_negative.toml")], &["fleet_negative.toml", "weird", "k1"]);
+    expect_input_error(&[&fx("wide.parquet"), "--backend", "gpu"], &["GPU", "--backend cpu"]);
+    expect_input_error(&[&fx("wide.parquet"), "--method", "spectral"], &["spectral", "not implemented"]);
+    expect_input_error(&[&fx("wide.parquet"), "--interval=-5"], &["--interval", "> 0"]);
+}
+
+#[test]
+fn no_units_flag_fixes_a_file_without_unit_metadata() {
+    let out = outdir("elev-unit");
+    let o = trri(&["run", &fx("no_unit.parquet"), "-o", out.to_str().unwrap(), "--elev-unit", "mm"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn output_directory_not_writable_is_an_error() {
+    // Root ignores permission bits, so make the "directory" a regular file's child.
+    let blocker = std::env::temp_dir().join(format!("trri-blocker-{}", std::process::id()));
+    std::fs::write(&blocker, "not a directory").unwrap();
+    let out = blocker.join("out");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot create the output directory"), "{}", stderr(&o));
+}
+
+#[test]
+fn existing_results_are_kept_without_overwrite() {
+    let out = outdir("keep");
+    let args = ["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--interval", "100"];
+    assert!(trri(&args).status.success());
+    let before = std::fs::read(out.join("intervals.parquet")).unwrap();
+    let o = trri(&["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    assert_eq!(before, std::fs::read(out.join("intervals.parquet")).unwrap(), "earlier result clobbered");
+    let o = trri(&["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50", "--overwrite"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert_eq!(names.len(), 2, "only the two result files remain: {names:?}");
+}
+
+#[test]
+fn segments_and_fleet_files_shape_the_outputs() {
+    let out = outdir("segments");
+    let o = trri(&[
+        "run",
+        &fx("wide.parquet"),
+        "-o",
+        out.to_str().unwrap(),
+        "--segments",
+        &fx("segments.parquet"),
+        "--fleet",
+        &fx("fleet_ok.toml"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let code = format!(
+        "import duckdb\nc = duckdb.connect()\nprint(c.sql(\"select run_id, segment_id, from_m, to_m, status from '{0}/intervals.parquet' order by run_id, interval_index\").fetchall())\nprint(c.sql(\"select vehicle, speed_kmh, count(*) from '{0}/responses.parquet' group by all order by all\").fetchall())",
+        out.display()
+    );
+    let p = python(&["-c", &code]);
+    let text = String::from_utf8_lossy(&p.stdout);
+    assert!(
+        text.contains("('run-0', 'S1', 0.0, 200.0, 'ok'), ('run-0', 'S2', 250.0, 500.0, 'ok'), ('run-1', 'S3', 1100.0, 1300.0, 'ok')"),
+        "{text}"
+    );
+    assert!(text.contains("no_segments"), "run-2 has no segment: {text}");
+    // 3 segments × 3 wheel paths per fleet entry.
+    assert!(
+        text.contains("('car', 80.0, 9)") && text.contains("('soft_truck', 40.0, 9)") && text.contains("('soft_truck', 80.0, 9)"),
+        "{text}"
+    );
+}
+
+#[test]
+fn basic_erd_imported_and_run_matches_the_header_iri() {
+    let dir = outdir("erd");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("erd.parquet");
+    let o = trri(&["import", repo_path("datasets/real/basic.erd").to_str().unwrap(), "-o", inv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.join("res");
+    // One interval over the whole 1-mile run.
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", res.to_str().unwrap(), "--interval", "1609.344"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let code = format!(
+        "import pyarrow.parquet as pq, json\nt = pq.read_table('{}/intervals.parquet').to_pylist()[0]\nh = json.loads(t['source_header'])\nprint(t['iri_left_m_per_km'] * 63.36, t['iri_right_m_per_km'] * 63.36, h['irilwp'], h['irirwp'])",
+        res.display()
+    );
+    let p = python(&["-c", &code]);
+    let v: Vec<f64> = String::from_utf8_lossy(&p.stdout).split_whitespace().map(|x| x.parse().unwrap()).collect();
+    assert_eq!(v.len(), 4, "{}", String::from_utf8_lossy(&p.stderr));
+    assert!((v[0] - v[2]).abs() <= 1.0 && (v[1] - v[3]).abs() <= 1.0, "IRI {:.2}/{:.2} in/mi vs header {}/{}", v[0], v[1], v[2], v[3]);
+}
+
+#[test]
+fn text_import_needs_units_and_info_explains_files() {
+    let dir = outdir("text");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("p1.parquet");
+    let o = trri(&["import", repo_path("datasets/real/profile_1.txt").to_str().unwrap(), "-o", inv.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("profile_1.txt") && stderr(&o).contains("--station-unit"), "{}", stderr(&o));
+    let o = trri(&[
+        "import",
+        repo_path("datasets/real/profile_1.txt").to_str().unwrap(),
+        "-o",
+        inv.to_str().unwrap(),
+        "--elev-unit",
+        "m",
+        "--station-unit",
+        "m",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = trri(&["info", inv.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("1 runs (0 unusable)") && text.contains("unit=m"), "{text}");
+    let o = trri(&["info", &fx("truncated.parquet")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("not a readable Parquet file"), "{}", stderr(&o));
+}
+
+#[test]
+fn transfer_writes_the_analytic_gains() {
+    let dir = outdir("transfer");
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("tf.parquet");
+    let o = trri(&["transfer", "--vehicle", "trri_truck", "--speed", "80", "-o", f.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let code = format!(
+        "import pyarrow.parquet as pq\nt = pq.read_table('{}')\nprint(t.num_rows, t.column_names, t.schema.field('accel_gain').metadata)",
+        f.display()
+    );
+    let p = python(&["-c", &code]);
+    let text = String::from_utf8_lossy(&p.stdout);
+    assert!(text.starts_with("500 ['freq_hz', 'accel_gain', 'stroke_rate_gain', 'tyre_load_gain', 'wavelength_m']"), "{text}");
+    let o = trri(&["transfer", "--vehicle", "tank", "-o", f.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("unknown vehicle preset 'tank'"), "{}", stderr(&o));
+}
