@@ -62,18 +62,18 @@ enum Computed {
     Failed(String),
 }
 
-fn compute(item: &RunItem, cfg: &JobConfig) -> Computed {
-    let raw = match &item.run {
+fn compute(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig) -> Computed {
+    let raw = match run {
         Ok(r) => r,
-        Err(why) => return Computed::Failed(why.clone()),
+        Err(why) => return Computed::Failed(why),
     };
-    let profile = match raw.to_profile(cfg.dx) {
+    let profile = match raw.into_profile(cfg.dx) {
         Ok(p) => p,
         Err(why) => return Computed::Failed(why),
     };
     let (intervals, segment_ids) = match &cfg.reporting {
         Reporting::Interval(len) => (fixed(profile.start_station_m, profile.end_station_m(), *len), None),
-        Reporting::Segments { table, .. } => match table.get(&item.run_id) {
+        Reporting::Segments { table, .. } => match table.get(run_id) {
             Some(segs) => (segs.clone(), Some(segs.iter().map(|s| s.segment_id.clone().unwrap_or_default()).collect())),
             None => return Computed::NoIntervals("no_segments: the segment table has no row for this run".into()),
         },
@@ -152,30 +152,52 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         progress.total_rows += if r.layout == crate::io::inventory::Layout::Wide { r.rows } else { 0 };
         readers.push(r);
     }
-    let budget_points = (cfg.memory_budget / BYTES_PER_POINT).max(1);
-    for reader in readers {
-        let mut reader = reader.peekable();
-        loop {
-            // A group of runs that fits the memory budget (at least one run).
-            let mut group: Vec<RunItem> = Vec::new();
-            let mut points = 0u64;
-            while let Some(next) = reader.peek() {
-                let size = match next {
-                    Ok(item) => item.run.as_ref().map_or(0, |r| r.len() as u64),
-                    Err(_) => 0,
-                };
-                if !group.is_empty() && points + size > budget_points {
-                    break;
+    // One group is computed while the next is read and decoded on its own
+    // thread, and a third may wait in the queue: each gets a third of the budget.
+    let budget_points = (cfg.memory_budget / BYTES_PER_POINT / 3).max(1);
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<RunItem>, crate::io::InputError>>(1);
+        scope.spawn(move || {
+            for reader in readers {
+                let mut reader = reader.peekable();
+                loop {
+                    // A group of runs that fits the budget (at least one run).
+                    let mut group: Vec<RunItem> = Vec::new();
+                    let mut points = 0u64;
+                    while let Some(next) = reader.peek() {
+                        let size = next.as_ref().map_or(0, |item| item.run.as_ref().map_or(0, |r| r.len() as u64));
+                        if !group.is_empty() && points + size > budget_points {
+                            break;
+                        }
+                        match reader.next().expect("peeked") {
+                            Ok(item) => group.push(item),
+                            Err(e) => {
+                                let _ = tx.send(Err(e));
+                                return;
+                            }
+                        }
+                        points += size;
+                    }
+                    if group.is_empty() {
+                        break;
+                    }
+                    if tx.send(Ok(group)).is_err() {
+                        return; // the consumer stopped on an error
+                    }
                 }
-                let item = reader.next().expect("peeked")?;
-                points += size;
-                group.push(item);
             }
-            if group.is_empty() {
-                break;
-            }
-            let computed: Vec<Computed> = group.par_iter().map(|item| compute(item, cfg)).collect();
-            for (item, c) in group.iter().zip(&computed) {
+        });
+        for group in rx {
+            let group = group?;
+            let computed: Vec<(RunItem, Computed)> = group
+                .into_par_iter()
+                .map(|mut item| {
+                    let run = std::mem::replace(&mut item.run, Err(String::new()));
+                    let c = compute(&item.run_id, run, cfg);
+                    (item, c)
+                })
+                .collect();
+            for (item, c) in &computed {
                 summary.runs += 1;
                 let outcome = match c {
                     Computed::Ok { result, dx, segment_ids } => {
@@ -196,7 +218,8 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
             }
             progress.update(summary.runs, summary.samples, summary.failed.len());
         }
-    }
+        Ok(())
+    })?;
     progress.clear();
     if summary.runs == 0 {
         let names: Vec<String> = cfg.inputs.iter().map(|p| p.display().to_string()).collect();

@@ -241,7 +241,9 @@ fn simulate_path(
 fn longest_pieces(sub_runs: &[SubRun], ranges: &[std::ops::Range<usize>]) -> Vec<Option<(usize, usize)>> {
     ranges
         .iter()
-        .map(|range| sub_runs.iter().map(|r| (range.start.max(r.start), range.end.min(r.end))).filter(|(s, e)| e > s).max_by_key(|(s, e)| e - s))
+        .map(|range| {
+            sub_runs.iter().map(|r| (range.start.max(r.start), range.end.min(r.end))).filter(|(s, e)| e > s).max_by_key(|(s, e)| e - s)
+        })
         .collect()
 }
 

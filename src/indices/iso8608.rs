@@ -38,28 +38,31 @@ pub fn gd_n0(y: &[f64], dx: f64, cache: &mut HashMap<usize, Welch>) -> Option<f6
     let nfft = (1usize << (usize::BITS - 1 - y.len().leading_zeros())).min(1 << 16);
     let psd = cache.entry(nfft).or_insert_with(|| Welch::new(nfft)).psd(y, 1.0 / dx, Detrend::Linear)?;
     let dn = 1.0 / (nfft as f64 * dx);
-    // Third-octave bands centred on n0·2^(j/3).
+    // Third-octave bands centred on n0·2^(j/3): bin n is in band round(3·log2(n/n0)).
+    // Only bands lying wholly inside the fit range count.
+    let j_min = (3.0 * (N_MIN / N0).log2() + 0.5).ceil() as i32;
+    let j_max = (3.0 * (N_MAX / N0).log2() - 0.5).floor() as i32;
+    let bands = (j_max - j_min + 1) as usize;
+    let (mut psum, mut lnsum, mut nb) = (vec![0.0; bands], vec![0.0; bands], vec![0usize; bands]);
+    let k_lo = ((N_MIN / dn).floor() as usize).max(1);
+    let k_hi = ((N_MAX / dn).ceil() as usize).min(psd.len() - 1);
+    for (k, &g) in psd.iter().enumerate().take(k_hi + 1).skip(k_lo) {
+        let n = k as f64 * dn;
+        let j = (3.0 * (n / N0).log2()).round() as i32;
+        if (j_min..=j_max).contains(&j) {
+            let b = (j - j_min) as usize;
+            psum[b] += g;
+            lnsum[b] += n.ln();
+            nb[b] += 1;
+        }
+    }
     let (mut sum, mut count) = (0.0, 0usize);
-    for j in -10..=15 {
-        let centre = N0 * 2f64.powf(j as f64 / 3.0);
-        let (lo, hi) = (centre * 2f64.powf(-1.0 / 6.0), centre * 2f64.powf(1.0 / 6.0));
-        if lo < N_MIN * 0.999 || hi > N_MAX * 1.001 {
+    for b in 0..bands {
+        if nb[b] == 0 || psum[b] <= 0.0 {
             continue;
         }
-        let (mut band, mut nb, mut nsum) = (0.0, 0usize, 0.0);
-        for (k, &g) in psd.iter().enumerate().skip(1) {
-            let n = k as f64 * dn;
-            if n >= lo && n < hi {
-                band += g;
-                nsum += n.ln();
-                nb += 1;
-            }
-        }
-        if nb == 0 || band <= 0.0 {
-            continue;
-        }
-        let n_mid = (nsum / nb as f64).exp();
-        sum += (band / nb as f64).ln() + 2.0 * (n_mid / N0).ln();
+        let n_mid = (lnsum[b] / nb[b] as f64).exp();
+        sum += (psum[b] / nb[b] as f64).ln() + 2.0 * (n_mid / N0).ln();
         count += 1;
     }
     (count > 0).then(|| (sum / count as f64).exp())

@@ -39,13 +39,31 @@ pub fn accumulate(y: &[f64], dx: f64, sub_runs: &[SubRun], k: usize, ranges: &[s
     for r in sub_runs.iter().filter(|r| r.len() > 2 * k) {
         for (slot, range) in ranges.iter().enumerate() {
             let (lo, hi) = (range.start.max(r.start + k), range.end.min(r.end - k));
-            let o = &mut out[slot];
-            for i in lo..hi {
-                let s = (y[i + k] + y[i - k] - 2.0 * y[i]) / b2;
-                o.n += 1;
-                o.s2 += s * s;
-                o.s_abs += s.abs();
+            if hi <= lo {
+                continue;
             }
+            // Second differences, summed in 4 independent f64 lanes (vectorisable),
+            // scaled by the base once at the end.
+            let (mut sq, mut ab) = ([0.0f64; 4], [0.0f64; 4]);
+            let (ahead, here, behind) = (&y[lo + k..hi + k], &y[lo..hi], &y[lo - k..hi - k]);
+            let n = hi - lo;
+            for c in 0..n / 4 {
+                for l in 0..4 {
+                    let i = 4 * c + l;
+                    let d = ahead[i] + behind[i] - 2.0 * here[i];
+                    sq[l] += d * d;
+                    ab[l] += d.abs();
+                }
+            }
+            for i in n / 4 * 4..n {
+                let d = ahead[i] + behind[i] - 2.0 * here[i];
+                sq[0] += d * d;
+                ab[0] += d.abs();
+            }
+            let o = &mut out[slot];
+            o.n += n as u64;
+            o.s2 += sq.iter().sum::<f64>() / (b2 * b2);
+            o.s_abs += ab.iter().sum::<f64>() / b2;
         }
     }
 }

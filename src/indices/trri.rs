@@ -40,19 +40,27 @@ pub fn resample_to_ref(y: &[f64], dx: f64, dx_ref: f64) -> (Vec<f64>, Resampling
     if dx > dx_ref {
         return ((0..m).map(|j| at((j as f64 + 0.5) * dx_ref)).collect(), Resampling::Interpolated);
     }
-    // Integral of the profile from 0 to x, accumulated cell by cell within a window.
+    // Running integral of the piecewise-linear profile: c[i] = ∫₀^{x_i} y.
+    // (Elevations are relative to the run start, so the sums stay small.)
+    let mut c = Vec::with_capacity(y.len());
+    let mut acc = 0.0;
+    c.push(0.0);
+    for w in y.windows(2) {
+        acc += 0.5 * (w[0] + w[1]) * dx;
+        c.push(acc);
+    }
+    let integral = |x: f64| {
+        let p = x / dx;
+        let i = (p.floor() as usize).min(y.len() - 2);
+        let t = p - i as f64;
+        c[i] + dx * t * (y[i] + 0.5 * t * (y[i + 1] - y[i]))
+    };
     let mut out = Vec::with_capacity(m);
+    let mut left = integral(0.0);
     for j in 0..m {
-        let (a, b) = (j as f64 * dx_ref, (j + 1) as f64 * dx_ref);
-        let (ia, ib) = ((a / dx).floor() as usize, ((b / dx).floor() as usize).min(y.len() - 2));
-        let mut area = 0.0;
-        for i in ia..=ib {
-            let (c0, c1) = ((i as f64 * dx).max(a), ((i + 1) as f64 * dx).min(b));
-            if c1 > c0 {
-                area += 0.5 * (at(c0) + at(c1)) * (c1 - c0);
-            }
-        }
-        out.push(area / dx_ref);
+        let right = integral((j + 1) as f64 * dx_ref);
+        out.push((right - left) / dx_ref);
+        left = right;
     }
     (out, Resampling::BoxAverage)
 }

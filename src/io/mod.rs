@@ -81,6 +81,11 @@ impl RawRun {
     /// Validates the run and brings it onto a uniform grid (`dx` override or,
     /// for irregular stations, their median spacing), SPEC §4.1–4.2.
     pub fn to_profile(&self, dx: Option<f64>) -> Result<crate::indices::RunProfile, String> {
+        self.clone().into_profile(dx)
+    }
+
+    /// [`RawRun::to_profile`], reusing the run's buffers.
+    pub fn into_profile(self, dx: Option<f64>) -> Result<crate::indices::RunProfile, String> {
         let (l, r) = (self.left.as_ref(), self.right.as_ref());
         if let (Some(l), Some(r)) = (l, r) {
             if l.len() != r.len() {
@@ -105,22 +110,23 @@ impl RawRun {
         }
         match &self.stations {
             Stations::Uniform { start_m, dx_m } => {
-                if !(*dx_m > 0.0 && dx_m.is_finite()) {
+                let (start_m, dx_m) = (*start_m, *dx_m);
+                if !(dx_m > 0.0 && dx_m.is_finite()) {
                     return Err(format!("dx_m = {dx_m}: the sample interval must be > 0"));
                 }
                 let resample = dx.filter(|d| (d - dx_m).abs() > 1e-9 * dx_m);
-                let grid = |y: &Vec<f64>| match resample {
+                let grid = |y: Vec<f64>| match resample {
                     Some(d) => {
                         let x: Vec<f64> = (0..y.len()).map(|i| start_m + i as f64 * dx_m).collect();
-                        crate::profile::resample_uniform(&x, y, d)
+                        crate::profile::resample_uniform(&x, &y, d)
                     }
-                    None => y.clone(),
+                    None => y,
                 };
                 Ok(crate::indices::RunProfile {
-                    dx: resample.unwrap_or(*dx_m),
-                    start_station_m: *start_m,
-                    left: l.map(grid),
-                    right: r.map(grid),
+                    dx: resample.unwrap_or(dx_m),
+                    start_station_m: start_m,
+                    left: self.left.map(grid),
+                    right: self.right.map(grid),
                 })
             }
             Stations::Irregular(x) => {

@@ -80,6 +80,10 @@ pub struct Dropouts {
 /// in place; longer gaps split the series into sub-runs (SPEC §4.3).
 /// Leading and trailing gaps are never bridged: they just shorten the run.
 pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
+    // Fast path: a clean series (the common case) is one sub-run.
+    if elev.iter().all(|y| y.abs() <= PLAUSIBLE_ELEVATION_M) {
+        return Dropouts { sub_runs: vec![SubRun { start: 0, end: elev.len() }], measured: vec![true; elev.len()] };
+    }
     let measured: Vec<bool> = elev.iter().map(|y| y.is_finite() && y.abs() <= PLAUSIBLE_ELEVATION_M).collect();
     // A gap of g missing samples spans (g + 1)·dx between the good neighbours.
     let mut sub_runs = Vec::new();

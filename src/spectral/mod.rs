@@ -61,19 +61,32 @@ impl Welch {
         let mut acc = vec![0.0; bins];
         let mut count = 0usize;
         let w2: f64 = self.window.iter().map(|w| w * w).sum();
-        let mut start = 0;
-        while start + n <= x.len() {
-            let seg = &x[start..start + n];
-            let (a, b) = trend(seg, detrend);
-            for (i, (c, &v)) in self.buf.iter_mut().zip(seg).enumerate() {
-                *c = Complex::new((v - a - b * i as f64) * self.window[i], 0.0);
+        // Two real segments per complex FFT (z = x + i·y): X_k = (Z_k + Z*_{N−k})/2,
+        // Y_k = (Z_k − Z*_{N−k})/2i, so |X_k|² + |Y_k|² = (|Z_k + Z*_{N−k}|² + |Z_k − Z*_{N−k}|²)/4.
+        let starts: Vec<usize> = (0..).map(|i| i * step).take_while(|s| s + n <= x.len()).collect();
+        for pair in starts.chunks(2) {
+            let a = &x[pair[0]..pair[0] + n];
+            let (a0, a1) = trend(a, detrend);
+            let w = &self.window;
+            if let [_, second] = *pair {
+                let b = &x[second..second + n];
+                let (b0, b1) = trend(b, detrend);
+                for (i, c) in self.buf.iter_mut().enumerate() {
+                    let t = i as f64;
+                    *c = Complex::new((a[i] - a0 - a1 * t) * w[i], (b[i] - b0 - b1 * t) * w[i]);
+                }
+            } else {
+                for (i, c) in self.buf.iter_mut().enumerate() {
+                    *c = Complex::new((a[i] - a0 - a1 * i as f64) * w[i], 0.0);
+                }
             }
             self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
             for (k, s) in acc.iter_mut().enumerate() {
-                *s += self.buf[k].norm_sqr();
+                let zk = self.buf[k];
+                let zn = self.buf[(n - k) % n].conj();
+                *s += if pair.len() == 2 { 0.5 * ((zk + zn).norm_sqr() + (zk - zn).norm_sqr()) / 2.0 } else { zk.norm_sqr() };
             }
-            count += 1;
-            start += step;
+            count += pair.len();
         }
         let scale = 1.0 / (fs * w2 * count as f64);
         for (k, s) in acc.iter_mut().enumerate() {
@@ -84,21 +97,21 @@ impl Welch {
     }
 }
 
-/// Offset and slope (per sample) removed from a segment.
+/// Offset and slope (per sample) removed from a segment, in one pass.
 fn trend(seg: &[f64], detrend: Detrend) -> (f64, f64) {
     let n = seg.len() as f64;
-    let mean = seg.iter().sum::<f64>() / n;
+    let (mut sv, mut siv) = (0.0, 0.0);
+    for (i, &v) in seg.iter().enumerate() {
+        sv += v;
+        siv += i as f64 * v;
+    }
+    let mean = sv / n;
     match detrend {
         Detrend::Mean => (mean, 0.0),
         Detrend::Linear => {
+            // Least squares about the centre tm: b = Σ(i − tm)(v − mean) / Σ(i − tm)².
             let tm = (n - 1.0) / 2.0;
-            let (mut sxy, mut sxx) = (0.0, 0.0);
-            for (i, &v) in seg.iter().enumerate() {
-                let t = i as f64 - tm;
-                sxy += t * (v - mean);
-                sxx += t * t;
-            }
-            let b = sxy / sxx;
+            let b = (siv - tm * sv) / (n * (n * n - 1.0) / 12.0);
             (mean - b * tm, b)
         }
     }
