@@ -28,15 +28,19 @@ fn fixed_segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
     (segs, slot as usize)
 }
 
-fn assert_sums_close(what: &str, a: &Sums, b: &Sums, tol: f64) {
+/// Asserts every sum agrees within `tol` (relative) and returns the worst deviation.
+fn assert_sums_close(what: &str, a: &Sums, b: &Sums, tol: f64) -> f64 {
     assert_eq!(a.n, b.n, "{what}: step counts");
+    let mut worst: f64 = 0.0;
     for (name, x, y) in [("r", a.r, b.r), ("a2", a.a2, b.a2), ("a_max", a.a_max, b.a_max), ("f2", a.f2, b.f2), ("q4", a.q4, b.q4)] {
         let e = rel_diff(x, y, 1e-7 * a.n as f64);
         assert!(e < tol, "{what}: {name}: {x} vs {y} (rel {e:.2e} > {tol:.0e})");
+        worst = worst.max(e);
     }
     // Σf is a sum of zero-mean terms: compare against the scale of Σ|f| ~ sqrt(n·Σf²).
     let scale = (a.f2 * a.n as f64).sqrt().max(1e-12);
     assert!((a.f - b.f).abs() / scale < tol, "{what}: f: {} vs {}", a.f, b.f);
+    worst
 }
 
 fn variants(dx: f64, z0: f64) -> (Vec<Vehicle>, Vec<f64>, Vec<Variant>) {
@@ -58,9 +62,11 @@ fn f32_chunked_kernel_matches_f64_reference() {
         // The reference sees the same f32-rounded input: this measures the kernel.
         let input: Vec<f64> = series.iter().map(|&s| s as f64).collect();
         let (want, _) = reference::simulate(vehicle, &Discrete::new(vehicle, speeds[v], dx), &input, vars[v].z0, &segs);
+        let mut worst: f64 = 0.0;
         for (slot, w) in want {
-            assert_sums_close(&format!("{} slot {slot}", vehicle.name), &got[v][slot as usize], &w, 1e-4);
+            worst = worst.max(assert_sums_close(&format!("{} slot {slot}", vehicle.name), &got[v][slot as usize], &w, 1e-4));
         }
+        eprintln!("f32 kernel vs f64 reference, {}: worst relative deviation {worst:.1e}", vehicle.name);
     }
 }
 
@@ -121,12 +127,14 @@ fn chunk_size_and_thread_count_do_not_change_results() {
             .install(|| integrate_series(&series, &vars, &segs, n_slots, chunk))
     };
     let base = run(8192, 2);
+    let mut worst: f64 = 0.0;
     for (chunk, threads) in [(64, 2), (1000, 1), (8192, 1), (65536, 2), (200_000, 1)] {
         let got = run(chunk, threads);
         for v in 0..vars.len() {
             for s in 0..n_slots {
-                assert_sums_close(&format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"), &got[v][s], &base[v][s], 1e-6);
+                worst = worst.max(assert_sums_close(&format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"), &got[v][s], &base[v][s], 1e-6));
             }
         }
     }
+    eprintln!("chunk sizes 64…200000, 1 and 2 threads: worst relative deviation {worst:.1e}");
 }

@@ -14,9 +14,11 @@ fn golden_car_st_pr_match_published_check_values() {
         [3.335013, 0.3376467, -39.12762, 0.4347564],
     ];
     let pr = [0.005476107, 1.388776, 0.2275968, 35.79262];
+    let mut worst: f64 = 0.0;
     for i in 0..4 {
         for j in 0..4 {
             let e = rel_diff(d.st[i][j], st[i][j], 0.0);
+            worst = worst.max(e);
             assert!(e < 1e-4, "ST[{i}][{j}] = {} vs published {} (rel {e:.2e})", d.st[i][j], st[i][j]);
         }
     }
@@ -25,8 +27,10 @@ fn golden_car_st_pr_match_published_check_values() {
     assert!(rel_diff(d.pr[0], 0.0054762056, 0.0) < 1e-7, "PR1 = {}", d.pr[0]);
     for i in 0..4 {
         let e = rel_diff(d.pr[i], pr[i], 0.0);
+        worst = worst.max(e);
         assert!(e < 1e-4, "PR[{i}] = {} vs published {} (rel {e:.2e})", d.pr[i], pr[i]);
     }
+    eprintln!("golden car ST/PR at 0.25 m: worst relative deviation from the published values {worst:.1e}");
 }
 
 #[test]
