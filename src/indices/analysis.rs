@@ -8,7 +8,7 @@ use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
 use crate::kernel::chunked::auto_chunk;
 use crate::kernel::{integrate_series, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
 use crate::model::{Discrete, Vehicle, G};
-use crate::profile::{bridge_dropouts, enveloped_slopes, lead_in_slope, Dropouts, SubRun};
+use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, SubRun};
 
 /// Profile-preparation and engine settings (recorded in `trri.config`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -194,18 +194,18 @@ fn simulate_path(
         PathSums { sums: vec![vec![Sums::default(); n_slots]; models.len()], lead_in_short: vec![vec![false; n_slots]; models.len()] };
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
-        let (slopes, ibase) = enveloped_slopes(y, dx, base_m);
-        if slopes.is_empty() {
+        // A constant slope moves z1 = z3 together and nothing else, so the
+        // sub-run's mean grade is taken out of input and state: same
+        // response, without f32 rounding of a large common offset.
+        let grade = mean_grade(y, dx);
+        let (series, ibase) = kernel_slopes(y, dx, base_m, grade);
+        if series.is_empty() {
             continue;
         }
         // Step k's slope spans the base [x_k, x_k+ibase]; its state is reported
         // half a sample past the base centre (x_k+1 when ibase = 1).
         let first = x0 + (r.start as f64 + (ibase as f64 + 1.0) / 2.0) * dx;
-        let segments = loc.segments(slopes.len(), first, dx);
-        // A constant slope moves z1 = z3 together and nothing else, so the
-        // sub-run's mean grade is taken out of input and state: same
-        // response, without f32 rounding of a large common offset.
-        let grade = mean_grade(y, dx);
+        let segments = loc.segments(series.len(), first, dx);
         let mut active = Vec::new();
         let mut variants = Vec::new();
         for (m, (vehicle, d)) in models.iter().enumerate() {
@@ -225,7 +225,6 @@ fn simulate_path(
         if variants.is_empty() {
             continue;
         }
-        let series: Vec<f32> = slopes.iter().map(|&s| (s - grade) as f32).collect();
         let chunk = auto_chunk(series.len(), variants.len(), chunk);
         let sums = integrate_series(&series, &variants, &segments, n_slots, chunk);
         for (k, m) in active.into_iter().enumerate() {
@@ -333,11 +332,10 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
                 }
             }
             // Time domain: d as the displacement input of the truck at the implied speed.
-            let (slopes, _) = enveloped_slopes(&d, DX_REF_M, 0.0);
             if let Some(s0) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
-                let segments = loc.segments(slopes.len(), d_x0 + DX_REF_M, DX_REF_M);
                 let grade = mean_grade(&d, DX_REF_M);
-                let series: Vec<f32> = slopes.iter().map(|&s| (s - grade) as f32).collect();
+                let (series, _) = kernel_slopes(&d, DX_REF_M, 0.0, grade);
+                let segments = loc.segments(series.len(), d_x0 + DX_REF_M, DX_REF_M);
                 let z = s0 - grade;
                 let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
                 let sums = integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);

@@ -129,9 +129,26 @@ pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
 /// assert!((s[0] - 2.0).abs() < 1e-12);
 /// ```
 pub fn enveloped_slopes(y: &[f64], dx: f64, base_m: f64) -> (Vec<f64>, usize) {
-    let ibase = if base_m > 0.0 { ((base_m / dx).round() as usize).max(1) } else { 1 };
+    let ibase = enveloping_base_samples(dx, base_m);
     let w = ibase as f64 * dx;
     let s = if y.len() > ibase { (0..y.len() - ibase).map(|i| (y[i + ibase] - y[i]) / w).collect() } else { Vec::new() };
+    (s, ibase)
+}
+
+/// `ibase = max(round(base_m/dx), 1)`; 1 when enveloping is off (`base_m = 0`).
+pub fn enveloping_base_samples(dx: f64, base_m: f64) -> usize {
+    if base_m > 0.0 {
+        ((base_m / dx).round() as usize).max(1)
+    } else {
+        1
+    }
+}
+
+/// The kernel's input: [`enveloped_slopes`] less `grade`, in f32, in one pass.
+pub fn kernel_slopes(y: &[f64], dx: f64, base_m: f64, grade: f64) -> (Vec<f32>, usize) {
+    let ibase = enveloping_base_samples(dx, base_m);
+    let w = ibase as f64 * dx;
+    let s = if y.len() > ibase { y.windows(ibase + 1).map(|v| ((v[ibase] - v[0]) / w - grade) as f32).collect() } else { Vec::new() };
     (s, ibase)
 }
 
