@@ -190,8 +190,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the worker threads")?;
             }
             let interval = interval.unwrap_or(DEFAULT_INTERVAL_M);
-            if !(interval > 0.0 && interval.is_finite()) {
-                bail!("--interval {interval}: must be > 0 metres");
+            if !(interval >= 0.01 && interval.is_finite()) {
+                bail!("--interval {interval}: must be > 0 metres (at least 0.01 m)");
             }
             for (flag, v) in [("--enveloping-base-m", enveloping_base_m), ("--max-gap-m", max_gap_m)] {
                 if !(v >= 0.0 && v.is_finite()) {
@@ -267,8 +267,26 @@ pub fn run() -> anyhow::Result<ExitCode> {
     }
 }
 
+/// Writes one batch to `output` via a temporary file (no partial file on failure).
+fn write_parquet(output: &Path, schema: arrow_schema::SchemaRef, batch: &RecordBatch) -> anyhow::Result<()> {
+    let tmp = crate::io::TempFile::new(output);
+    let file = std::fs::File::create(tmp.path()).with_context(|| format!("{}: cannot create", tmp.path().display()))?;
+    let mut w = ArrowWriter::try_new(file, schema, None)?;
+    w.write(batch)?;
+    w.close()?;
+    tmp.commit().with_context(|| format!("{}: cannot move into place", output.display()))
+}
+
+/// The first bytes of a file (format sniffing without reading it all).
+fn file_head(path: &Path) -> anyhow::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(8);
+    std::fs::File::open(path).and_then(|f| f.take(8).read_to_end(&mut head)).with_context(|| format!("{}: cannot read", path.display()))?;
+    Ok(head)
+}
+
 fn read_profile_file(path: &Path, units: UnitFlags) -> anyhow::Result<RawRun> {
-    let head = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let head = file_head(path)?;
     if head.starts_with(b"ERDFILEV") || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("erd")) {
         Ok(erd::read_erd(path, units)?)
     } else {
@@ -348,18 +366,13 @@ fn import(files: &[PathBuf], output: &Path, units: UnitFlags, overwrite: bool) -
         list(&|r| r.right.as_ref()),
     ];
     let batch = RecordBatch::try_new(schema.clone(), cols)?;
-    let tmp = output.with_extension("parquet.tmp");
-    let file = std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
-    let mut w = ArrowWriter::try_new(file, schema, None)?;
-    w.write(&batch)?;
-    w.close()?;
-    std::fs::rename(&tmp, output).with_context(|| format!("{}: cannot move into place", output.display()))?;
+    write_parquet(output, schema, &batch)?;
     eprintln!("trri import: {} runs → {}", runs.len(), output.display());
     Ok(ExitCode::SUCCESS)
 }
 
 fn info(path: &Path) -> anyhow::Result<ExitCode> {
-    let head = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let head = file_head(path)?;
     if !head.starts_with(b"PAR1") {
         let run = read_profile_file(path, UnitFlags::default())?;
         let p = run.to_profile(None).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
@@ -435,12 +448,7 @@ fn transfer(name: &str, speed: Option<f64>, output: &Path) -> anyhow::Result<Exi
     }
     let schema = Arc::new(Schema::new(fields));
     let batch = RecordBatch::try_new(schema.clone(), cols)?;
-    let tmp = output.with_extension("parquet.tmp");
-    let mut w =
-        ArrowWriter::try_new(std::fs::File::create(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?, schema, None)?;
-    w.write(&batch)?;
-    w.close()?;
-    std::fs::rename(&tmp, output)?;
+    write_parquet(output, schema, &batch)?;
     eprintln!("trri transfer: {name}, 0.1–50 Hz → {}", output.display());
     Ok(ExitCode::SUCCESS)
 }

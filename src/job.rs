@@ -67,7 +67,7 @@ fn compute(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig
         Ok(r) => r,
         Err(why) => return Computed::Failed(why),
     };
-    let profile = match raw.into_profile(cfg.dx) {
+    let profile = match raw.into_profile(cfg.dx, cfg.settings.max_gap_m) {
         Ok(p) => p,
         Err(why) => return Computed::Failed(why),
     };
@@ -124,7 +124,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         bail!("no inventory given");
     }
     let first = InventoryReader::open(&cfg.inputs[0], cfg.elev_unit)?;
-    let passthrough = first.passthrough_fields().to_vec();
+    let passthrough = crate::io::results::passthrough_fields(&cfg.inputs[0], first.passthrough_fields())?;
     let segments = matches!(cfg.reporting, Reporting::Segments { .. });
     let mut sink = ResultSink::create(&cfg.outdir, cfg.overwrite, &passthrough, segments, &cfg.settings.rmsva_bases_m)?;
     let mut summary = JobSummary::default();
@@ -136,16 +136,17 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         last: start,
         total_rows: if first.layout == crate::io::inventory::Layout::Wide { total_rows } else { 0 },
     };
+    let first_fields = &first.passthrough_fields().to_vec();
     let mut readers = vec![first];
     for p in &cfg.inputs[1..] {
         let r = InventoryReader::open(p, cfg.elev_unit)?;
         let names = |f: &[arrow_schema::FieldRef]| f.iter().map(|f| format!("{}: {}", f.name(), f.data_type())).collect::<Vec<_>>();
-        if names(r.passthrough_fields()) != names(&passthrough) {
+        if names(r.passthrough_fields()) != names(first_fields) {
             bail!(
                 "{}: its passthrough columns {:?} differ from {:?} in {}; inventories of one job must share them",
                 p.display(),
                 names(r.passthrough_fields()),
-                names(&passthrough),
+                names(first_fields),
                 cfg.inputs[0].display()
             );
         }

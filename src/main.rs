@@ -3,10 +3,16 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    match trri::cli::run() {
-        Ok(code) => code,
-        Err(e) => {
+    // A panic is a bug, but it still must not break the exit-code contract
+    // (0 ok, 1 some runs failed, 2 stopped): report it and exit 2.
+    match std::panic::catch_unwind(trri::cli::run) {
+        Ok(Ok(code)) => code,
+        Ok(Err(e)) => {
             eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+        Err(_) => {
+            eprintln!("error: internal error (a bug in trri, please report it with the command line); no result was written");
             ExitCode::from(2)
         }
     }

@@ -122,8 +122,14 @@ struct SynthRun {
 
 /// Writes a wide-layout inventory of about `lane_km` lane-kilometres.
 pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, String> {
-    if !(cfg.lane_km > 0.0) || !(cfg.dx_m > 0.0) || cfg.routes == 0 {
-        return Err(format!("--lane-km ({}) and --dx ({}) must be > 0 and --routes ({}) ≥ 1", cfg.lane_km, cfg.dx_m, cfg.routes));
+    if !(cfg.lane_km > 0.0 && cfg.lane_km.is_finite() && cfg.lane_km <= 1e6)
+        || !(cfg.dx_m >= 1e-4 && cfg.dx_m.is_finite())
+        || cfg.routes == 0
+    {
+        return Err(format!(
+            "--lane-km ({}) must be in (0, 1e6], --dx ({}) at least 0.1 mm and --routes ({}) ≥ 1",
+            cfg.lane_km, cfg.dx_m, cfg.routes
+        ));
     }
     let unit = HashMap::from([("unit".to_string(), "m".to_string())]);
     let item = Arc::new(Field::new("item", DataType::Float32, true));
@@ -139,8 +145,8 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
         Field::new("left_elev", DataType::List(item.clone()), true).with_metadata(unit.clone()),
         Field::new("right_elev", DataType::List(item.clone()), true).with_metadata(unit),
     ]));
-    let tmp = path.with_extension("parquet.tmp");
-    let file = File::create(&tmp).map_err(|e| format!("{}: cannot create: {e}", tmp.display()))?;
+    let tmp = crate::io::TempFile::new(path);
+    let file = File::create(tmp.path()).map_err(|e| format!("{}: cannot create: {e}", tmp.path().display()))?;
     let props = WriterProperties::builder().set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid"))).build();
     let mut writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| e.to_string())?;
     let mut rng = Rng::new(cfg.seed);
@@ -220,6 +226,6 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
     }
     flush(&mut rows, &mut writer)?;
     writer.close().map_err(|e| e.to_string())?;
-    std::fs::rename(&tmp, path).map_err(|e| format!("{}: cannot move into place: {e}", path.display()))?;
+    tmp.commit().map_err(|e| format!("{}: cannot move into place: {e}", path.display()))?;
     Ok(SynthSummary { runs, samples_per_path: samples })
 }

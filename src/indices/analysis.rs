@@ -109,7 +109,7 @@ pub struct IntervalResult {
     pub to_m: f64,
     pub valid_fraction: f64,
     pub status: String,
-    /// Comma-separated notes: `single_path`, `trri_interpolated`, `trri_short`, `lead_in_short`.
+    /// Comma-separated notes: `single_path` (one usable wheel path), `trri_interpolated` (input coarser than 6 in).
     pub flags: String,
     pub iri_left: Option<f64>,
     pub iri_right: Option<f64>,
@@ -170,11 +170,21 @@ fn prepare(raw: &[f64], dx: f64, max_gap_m: f64) -> PathSeries {
     PathSeries { y, drop }
 }
 
-/// Per variant and slot: the sums, and whether some sub-run in that slot was
-/// too short for the variant's lead-in.
+/// Per variant and slot: the sums, and the steps left out because their
+/// sub-run was shorter than the variant's lead-in; per slot: all steps.
 struct PathSums {
     sums: Vec<Vec<Sums>>,
-    lead_in_short: Vec<Vec<bool>>,
+    skipped: Vec<Vec<u64>>,
+    steps: Vec<u64>,
+}
+
+impl PathSums {
+    /// Too few of the slot's steps were simulated for model `m` (short sub-runs
+    /// are left out as long as the rest covers `min_valid` of the slot).
+    fn lead_in_short(&self, m: usize, slot: usize, min_valid: f64) -> bool {
+        let steps = self.steps[slot] as f64;
+        self.skipped[m][slot] as f64 > (1.0 - min_valid) * steps || self.sums[m][slot].n == 0
+    }
 }
 
 /// Simulates every variant over every sub-run of a path.
@@ -190,8 +200,11 @@ fn simulate_path(
     n_slots: usize,
     chunk: usize,
 ) -> PathSums {
-    let mut out =
-        PathSums { sums: vec![vec![Sums::default(); n_slots]; models.len()], lead_in_short: vec![vec![false; n_slots]; models.len()] };
+    let mut out = PathSums {
+        sums: vec![vec![Sums::default(); n_slots]; models.len()],
+        skipped: vec![vec![0; n_slots]; models.len()],
+        steps: vec![0; n_slots],
+    };
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
         // A constant slope moves z1 = z3 together and nothing else, so the
@@ -206,6 +219,9 @@ fn simulate_path(
         // half a sample past the base centre (x_k+1 when ibase = 1).
         let first = x0 + (r.start as f64 + (ibase as f64 + 1.0) / 2.0) * dx;
         let segments = loc.segments(series.len(), first, dx);
+        for seg in segments.iter().filter(|s| s.slot != NO_SLOT) {
+            out.steps[seg.slot as usize] += seg.len as u64;
+        }
         let mut active = Vec::new();
         let mut variants = Vec::new();
         for (m, (vehicle, d)) in models.iter().enumerate() {
@@ -217,7 +233,7 @@ fn simulate_path(
                 }
                 None => {
                     for seg in segments.iter().filter(|s| s.slot != NO_SLOT) {
-                        out.lead_in_short[m][seg.slot as usize] = true;
+                        out.skipped[m][seg.slot as usize] += seg.len as u64;
                     }
                 }
             }
@@ -256,8 +272,12 @@ fn mean_path(left: &[f64], right: &[f64]) -> Vec<f64> {
 }
 
 /// Computes every index of one run over `intervals` (sorted, non-overlapping,
-/// absolute stations) for the IRI car, the TRRI truck and `fleet`.
+/// absolute stations) for the IRI car, the TRRI truck and `fleet`. Both wheel
+/// paths must have the same length ([`crate::io::RawRun::into_profile`] checks).
 pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> RunResult {
+    if let (Some(l), Some(r)) = (&profile.left, &profile.right) {
+        assert_eq!(l.len(), r.len(), "analyze_run: left and right wheel paths differ in length");
+    }
     let dx = profile.dx;
     let x0 = profile.start_station_m;
     let n_slots = intervals.len();
@@ -280,10 +300,12 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         }
     }
 
-    let left = profile.left.as_deref().map(|y| prepare(y, dx, settings.max_gap_m));
-    let right = profile.right.as_deref().map(|y| prepare(y, dx, settings.max_gap_m));
+    // A path with no usable stretch (all dropouts) counts as absent.
+    let prepared = |y: Option<&[f64]>| y.map(|y| prepare(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
+    let left = prepared(profile.left.as_deref());
+    let right = prepared(profile.right.as_deref());
     let mean = match (profile.left.as_deref(), profile.right.as_deref()) {
-        (Some(l), Some(r)) => Some(prepare(&mean_path(l, r), dx, settings.max_gap_m)),
+        (Some(l), Some(r)) if left.is_some() && right.is_some() => prepared(Some(&mean_path(l, r))),
         _ => None,
     };
     let paths: Vec<(PathKind, &PathSeries)> = [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)]
@@ -295,17 +317,19 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         .map(|(_, p)| simulate_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk))
         .collect();
 
-    // Valid fraction: grid points measured on every available path.
+    // Valid fraction: grid points measured on every usable path, out of the
+    // points the interval would hold (a segment reaching past the run counts
+    // its missing part as unmeasured).
     let grid = loc.index_ranges(profile.len(), x0, dx);
     let path_measured: Vec<&Vec<bool>> = [&left, &right].iter().filter_map(|p| p.as_ref().map(|p| &p.drop.measured)).collect();
-    let total: Vec<u64> = grid.iter().map(|r| r.len() as u64).collect();
+    let total: Vec<u64> =
+        grid.iter().zip(intervals).map(|(r, iv)| (r.len() as u64).max((iv.length() / dx + 1e-9).floor() as u64)).collect();
     let measured: Vec<u64> = grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect();
 
     // TRRI and TRRI_td on the mean profile (or the one path there is).
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
     let mut trri = vec![None; n_slots];
     let mut trri_td = vec![None; n_slots];
-    let mut trri_short = vec![false; n_slots];
     let mut trri_piece = vec![0usize; n_slots];
     let mut interpolated = false;
     if let Some(p) = trri_path {
@@ -321,8 +345,8 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
                 continue;
             }
             let d: Vec<f64> = pr.windows(2).map(|w| w[1] - w[0]).collect();
-            // d_j lies between resampled points j and j+1 (centres (j+½)·dx_ref).
-            let d_x0 = x0 + r.start as f64 * dx + DX_REF_M;
+            // d_j lies between resampled points j and j+1.
+            let d_x0 = x0 + r.start as f64 * dx + how.first_sample_m(DX_REF_M) + 0.5 * DX_REF_M;
             let whole = [SubRun { start: 0, end: d.len() }];
             for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), d_x0, DX_REF_M)).into_iter().enumerate() {
                 // An interval split by a long gap: TRRI of its longest piece.
@@ -345,11 +369,8 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
             }
         }
         for slot in 0..n_slots {
-            // Both TRRI forms need one Welch segment's worth of samples.
-            if trri[slot].is_none() || td_sums[slot].n < NFFT as u64 {
-                trri[slot] = None;
-                trri_short[slot] = true;
-            } else {
+            // TRRI_td over as many steps as one Welch segment, at least.
+            if td_sums[slot].n >= NFFT as u64 {
                 trri_td[slot] = Some(td_sums[slot].accel_rms());
             }
         }
@@ -374,10 +395,10 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
     }
 
     let single_path = left.is_none() || right.is_none();
+    let min_valid = settings.min_valid_fraction;
     let iri_of = |path: PathKind, slot: usize| -> Option<f64> {
         let i = paths.iter().position(|(k, _)| *k == path)?;
-        let s = &sims[i].sums[0][slot];
-        (s.n > 0 && !sims[i].lead_in_short[0][slot]).then(|| 1000.0 * s.mean_r())
+        (!sims[i].lead_in_short(0, slot, min_valid)).then(|| 1000.0 * sims[i].sums[0][slot].mean_r())
     };
     let mut results =
         RunResult { samples: samples as u64, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
@@ -386,13 +407,18 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         let mut r = IntervalResult { from_m: iv.from_m, to_m: iv.to_m, valid_fraction: valid, ..Default::default() };
         r.rmsva = vec![[None; 2]; bases.len()];
         r.mava = vec![[None; 2]; bases.len()];
-        if valid < settings.min_valid_fraction {
+        if grid[slot].is_empty() {
+            r.status = "outside_run".into();
+            results.intervals.push(r);
+            continue;
+        }
+        if valid < min_valid {
             r.status = "insufficient_data".into();
             results.intervals.push(r);
             continue;
         }
-        r.status = "ok".into();
         let mut flags = Vec::new();
+        let mut missing = Vec::new();
         if single_path {
             flags.push("single_path");
         }
@@ -400,17 +426,22 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         r.iri_right = iri_of(PathKind::Right, slot);
         r.mri = r.iri_left.zip(r.iri_right).map(|(a, b)| 0.5 * (a + b));
         r.hri = iri_of(PathKind::Mean, slot);
-        if sims.iter().any(|s| s.lead_in_short.iter().any(|m| m[slot])) {
-            flags.push("lead_in_short");
+        if sims.iter().any(|s| (0..models.len()).any(|m| s.lead_in_short(m, slot, min_valid))) {
+            missing.push("lead_in_short");
         }
         r.trri = trri[slot];
         r.trri_td = trri_td[slot];
         if trri_path.is_some() && interpolated {
             flags.push("trri_interpolated");
         }
-        if trri_short[slot] {
-            flags.push("trri_short");
+        if r.trri.is_none() {
+            missing.push("trri_short");
         }
+        if r.trri_td.is_none() {
+            missing.push("trri_td_short");
+        }
+        // "ok", or which indices are null and why.
+        r.status = if missing.is_empty() { "ok".into() } else { format!("partial: {}", missing.join(",")) };
         for b in 0..bases.len() {
             for side in 0..2 {
                 r.rmsva[b][side] = va[b][side][slot].rmsva();
@@ -428,12 +459,12 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
 
     // Responses: every fleet entry on every available path.
     for (slot, iv) in results.intervals.iter().enumerate() {
-        let ok = iv.status == "ok";
+        let computed = iv.status == "ok" || iv.status.starts_with("partial");
         for (e, entry) in fleet.iter().enumerate() {
             let m = model_of[e];
             for (i, (path, _)) in paths.iter().enumerate() {
                 let s = &sims[i].sums[m][slot];
-                let good = ok && s.n > 0 && !sims[i].lead_in_short[m][slot];
+                let good = computed && !sims[i].lead_in_short(m, slot, min_valid);
                 let val = |f: &dyn Fn(&Sums) -> f64| good.then(|| f(s));
                 let w = (1.0 + entry.vehicle.mu) * G;
                 results.responses.push(ResponseRow {

@@ -15,17 +15,33 @@ pub const NFFT: usize = 256;
 /// How the profile was brought to `DX_REF_M`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Resampling {
+    /// Already at the reference interval: samples used as they are.
+    None,
     /// Box average (input finer than the reference interval).
     BoxAverage,
     /// Linear interpolation (input coarser: flagged).
     Interpolated,
 }
 
+impl Resampling {
+    /// Position of output sample 0 from the series' start [m].
+    pub fn first_sample_m(self, dx_ref: f64) -> f64 {
+        match self {
+            Resampling::None => 0.0,
+            _ => 0.5 * dx_ref,
+        }
+    }
+}
+
 /// Resamples a uniform series at `dx` to `dx_ref`. Finer input: exact area
 /// average of the piecewise-linear profile over windows
 /// `[j·dx_ref, (j+1)·dx_ref)`; coarser input: linear interpolation at the
-/// window centres. Sample j of the output sits at `(j + 0.5)·dx_ref`.
+/// window centres (output sample j at `(j + 0.5)·dx_ref` in both); input
+/// already at `dx_ref`: unchanged (a box over two linear pieces would smooth it).
 pub fn resample_to_ref(y: &[f64], dx: f64, dx_ref: f64) -> (Vec<f64>, Resampling) {
+    if (dx - dx_ref).abs() <= 1e-9 * dx_ref {
+        return (y.to_vec(), Resampling::None);
+    }
     if y.len() < 2 {
         return (Vec::new(), Resampling::BoxAverage);
     }
@@ -104,6 +120,15 @@ mod tests {
             let want = 2.0 + 0.3 * (j as f64 + 0.5) * DX_REF_M;
             assert!((v - want).abs() < 1e-12, "{j}: {v} vs {want}");
         }
+    }
+
+    #[test]
+    fn input_at_six_inches_is_used_unchanged() {
+        // Regression: a "box average" at dx = dx_ref acted as a [½, ½] smoother.
+        let y: Vec<f64> = (0..50).map(|i| if i % 2 == 0 { 1.0 } else { -1.0 }).collect();
+        let (r, how) = resample_to_ref(&y, DX_REF_M, DX_REF_M);
+        assert_eq!(how, Resampling::None);
+        assert_eq!(r, y);
     }
 
     #[test]

@@ -32,6 +32,9 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     if channels == 0 || channels > 64 {
         return Err(InputError::file(path, format!("line 2: {channels} channels is not a profile file")));
     }
+    if !(samples >= 1.0 && samples <= 1e10 && samples.fract() == 0.0) {
+        return Err(InputError::file(path, format!("line 2: {samples} samples per channel is not a whole, plausible count")));
+    }
     let mut metadata = Vec::new();
     let mut names: Vec<String> = Vec::new();
     let mut units: Vec<String> = Vec::new();
@@ -58,7 +61,7 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let n = samples as usize;
     let data: Vec<f64> = match format {
         5 => {
-            let mut v = Vec::with_capacity(n * channels);
+            let mut v = Vec::new();
             for (row, line) in lines.enumerate() {
                 for tok in line.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
                     v.push(
@@ -77,10 +80,10 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
             raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64).collect()
         }
     };
-    if data.len() != n * channels {
+    if Some(data.len()) != n.checked_mul(channels) {
         return Err(InputError::file(
             path,
-            format!("header promises {n} samples × {channels} channels = {} values, the data holds {}", n * channels, data.len()),
+            format!("header promises {n} samples × {channels} channels, the data holds {} values", data.len()),
         ));
     }
     let unit_of = |c: usize| -> Result<LengthUnit, InputError> {
@@ -95,11 +98,19 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let mut left = None;
     let mut right = None;
     for c in 0..channels {
+        // Elevation channels: LElev./RElev. (or Left…/Right…); a lone Elev. is the left path.
         let name = names.get(c).map(|s| s.to_ascii_lowercase()).unwrap_or_default();
-        let target = if name.starts_with('l') || (names.is_empty() && c == 0) {
-            &mut left
-        } else if name.starts_with('r') || (names.is_empty() && c == 1) {
+        let elevation = name.contains("elev") || name.contains("prof") || name.starts_with("left") || name.starts_with("right");
+        let target = if names.is_empty() {
+            match c {
+                0 => &mut left,
+                1 => &mut right,
+                _ => continue,
+            }
+        } else if elevation && name.starts_with('r') {
             &mut right
+        } else if elevation {
+            &mut left
         } else {
             continue;
         };

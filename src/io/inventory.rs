@@ -88,7 +88,15 @@ fn field_unit(path: &Path, field: &Field, flag: Option<LengthUnit>) -> Result<Le
         _ => None,
     });
     match (meta, flag) {
-        (_, Some(f)) => Ok(f),
+        (Some(u), Some(f)) => match u.parse::<LengthUnit>() {
+            Ok(m) if m == f => Ok(f),
+            _ => Err(InputError::column(
+                path,
+                field.name(),
+                format!("metadata says unit '{u}' but --elev-unit says '{f}'; drop the flag or fix the metadata"),
+            )),
+        },
+        (None, Some(f)) => Ok(f),
         (Some(u), None) => u.parse().map_err(|e: String| InputError::column(path, field.name(), format!("metadata unit: {e}"))),
         (None, None) => Err(InputError::column(
             path,
@@ -99,8 +107,8 @@ fn field_unit(path: &Path, field: &Field, flag: Option<LengthUnit>) -> Result<Le
 }
 
 impl InventoryReader {
-    /// Opens an inventory and checks its schema. `batch_rows` bounds the rows
-    /// decoded at a time (a wide-layout row is a whole run).
+    /// Opens an inventory and checks its schema. Wide-layout batches hold one
+    /// row (a whole run), long-layout batches 65 536 samples.
     pub fn open(path: &Path, elev_unit: Option<LengthUnit>) -> Result<Self, InputError> {
         let builder = open_builder(path)?;
         let schema = builder.schema().clone();
@@ -289,6 +297,7 @@ impl InventoryReader {
         let x: Vec<f64> = order.iter().map(|&i| r.stations[i]).collect();
         let pick = |v: &Vec<f64>| (!v.is_empty()).then(|| order.iter().map(|&i| v[i]).collect::<Vec<f64>>());
         let run = match x.windows(2).position(|w| !(w[1] > w[0])) {
+            _ if n < 2 => Err(format!("{n} sample: a run needs at least 2")),
             Some(k) if x[k] == x[k + 1] => Err(format!("duplicate station {} m (two rows of this run at the same station)", x[k])),
             Some(k) => Err(format!("station_m is not a number near {} m", x[k])),
             None => Ok(RawRun {
@@ -388,7 +397,8 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
     if let Some(kv) = md.file_metadata().key_value_metadata() {
         for e in kv.iter().filter(|e| e.key.starts_with("trri.")) {
             let v = e.value.clone().unwrap_or_default();
-            out += &format!("  metadata {}: {}\n", e.key, if v.len() > 400 { format!("{}…", &v[..400]) } else { v });
+            let short: String = v.chars().take(400).collect();
+            out += &format!("  metadata {}: {}{}\n", e.key, short, if short.len() < v.len() { "…" } else { "" });
         }
     }
     Ok(out)

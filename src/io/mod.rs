@@ -81,11 +81,13 @@ impl RawRun {
     /// Validates the run and brings it onto a uniform grid (`dx` override or,
     /// for irregular stations, their median spacing), SPEC §4.1–4.2.
     pub fn to_profile(&self, dx: Option<f64>) -> Result<crate::indices::RunProfile, String> {
-        self.clone().into_profile(dx)
+        self.clone().into_profile(dx, 1.0)
     }
 
-    /// [`RawRun::to_profile`], reusing the run's buffers.
-    pub fn into_profile(self, dx: Option<f64>) -> Result<crate::indices::RunProfile, String> {
+    /// [`RawRun::to_profile`], reusing the run's buffers. Resampled points
+    /// between stations more than `max_gap_m` apart are dropouts (NaN), so a
+    /// hole in irregular stations is not bridged silently.
+    pub fn into_profile(self, dx: Option<f64>, max_gap_m: f64) -> Result<crate::indices::RunProfile, String> {
         let (l, r) = (self.left.as_ref(), self.right.as_ref());
         if let (Some(l), Some(r)) = (l, r) {
             if l.len() != r.len() {
@@ -114,11 +116,15 @@ impl RawRun {
                 if !(dx_m > 0.0 && dx_m.is_finite()) {
                     return Err(format!("dx_m = {dx_m}: the sample interval must be > 0"));
                 }
+                if !start_m.is_finite() {
+                    return Err(format!("start_station_m = {start_m} is not a finite station"));
+                }
+                check_resample(n, (n - 1) as f64 * dx_m, dx)?;
                 let resample = dx.filter(|d| (d - dx_m).abs() > 1e-9 * dx_m);
                 let grid = |y: Vec<f64>| match resample {
                     Some(d) => {
                         let x: Vec<f64> = (0..y.len()).map(|i| start_m + i as f64 * dx_m).collect();
-                        crate::profile::resample_uniform(&x, &y, d)
+                        crate::profile::resample_uniform(&x, &y, d, max_gap_m)
                     }
                     None => y,
                 };
@@ -146,13 +152,60 @@ impl RawRun {
                     ));
                 }
                 let d = dx.unwrap_or_else(|| crate::profile::median_spacing(x).unwrap_or(1.0));
+                check_resample(n, x[n - 1] - x[0], Some(d))?;
                 Ok(crate::indices::RunProfile {
                     dx: d,
                     start_station_m: x[0],
-                    left: l.map(|y| crate::profile::resample_uniform(x, y, d)),
-                    right: r.map(|y| crate::profile::resample_uniform(x, y, d)),
+                    left: l.map(|y| crate::profile::resample_uniform(x, y, d, max_gap_m)),
+                    right: r.map(|y| crate::profile::resample_uniform(x, y, d, max_gap_m)),
                 })
             }
+        }
+    }
+}
+
+/// Refuses resampling that would multiply a run's samples beyond reason
+/// (a typo in `--dx`, or stations in the wrong unit).
+fn check_resample(n: usize, length_m: f64, dx: Option<f64>) -> Result<(), String> {
+    if let Some(d) = dx {
+        let points = length_m / d + 1.0;
+        if points > 64.0 * n as f64 + 1e6 {
+            return Err(format!(
+                "resampling {n} samples over {length_m:.1} m at {d} m would make {points:.3e} points; check --dx and the station unit"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A file written under a temporary name, moved into place by
+/// [`TempFile::commit`] and removed if dropped before that.
+pub struct TempFile {
+    tmp: PathBuf,
+    target: PathBuf,
+    committed: bool,
+}
+
+impl TempFile {
+    /// `.<name>.tmp-<pid>` beside the target.
+    pub fn new(target: &Path) -> Self {
+        let name = format!(".{}.tmp-{}", target.file_name().unwrap_or_default().to_string_lossy(), std::process::id());
+        TempFile { tmp: target.with_file_name(name), target: target.to_path_buf(), committed: false }
+    }
+    pub fn path(&self) -> &Path {
+        &self.tmp
+    }
+    pub fn commit(mut self) -> std::io::Result<()> {
+        std::fs::rename(&self.tmp, &self.target)?;
+        self.committed = true;
+        Ok(())
+    }
+}
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
         }
     }
 }

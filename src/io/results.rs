@@ -44,6 +44,54 @@ fn with_unit(name: &str, t: DataType, unit: Option<&str>) -> Field {
     }
 }
 
+/// Names of the columns the result files write themselves.
+const OWN_COLUMNS: [&str; 16] = [
+    "run_id",
+    "segment_id",
+    "interval_index",
+    "from_m",
+    "to_m",
+    "dx_m",
+    "valid_fraction",
+    "status",
+    "flags",
+    "vehicle",
+    "speed_kmh",
+    "wheel_path",
+    "iso8608_class",
+    "iso8608_gd_n0_m3",
+    "trri_m_s2",
+    "trri_td_m_s2",
+];
+
+/// Passthrough fields as written: a name that clashes with a result column is
+/// an error (Arrow tools reject duplicate names); numeric fields keep their
+/// `unit` metadata or get `unit = "unspecified"`.
+pub fn passthrough_fields(path: &Path, fields: &[FieldRef]) -> Result<Vec<FieldRef>, crate::io::InputError> {
+    const OWN_PREFIXES: [&str; 11] =
+        ["iri_", "mri_", "hri_", "rmsva_", "mava_", "ars_", "arv_", "accel_", "dlc", "dyn_load", "road_stress"];
+    fields
+        .iter()
+        .map(|f| {
+            let name = f.name().as_str();
+            if OWN_COLUMNS.contains(&name) || OWN_PREFIXES.iter().any(|p| name.starts_with(p)) {
+                return Err(crate::io::InputError::column(
+                    path,
+                    name,
+                    "clashes with a result column of the same name; rename it in the inventory",
+                ));
+            }
+            let mut f = f.as_ref().clone();
+            if (f.data_type().is_numeric() || f.data_type().is_temporal()) && !f.metadata().contains_key("unit") {
+                let mut m = f.metadata().clone();
+                m.insert("unit".to_string(), "unspecified".to_string());
+                f = f.with_metadata(m);
+            }
+            Ok(Arc::new(f))
+        })
+        .collect()
+}
+
 /// Column tag of an RMSVA base: the report's names for the defaults, else metres.
 pub fn base_tag(base_m: f64) -> String {
     for (b, t) in crate::indices::rmsva::DEFAULT_BASES_M.iter().zip(crate::indices::rmsva::BASE_TAGS) {
@@ -362,9 +410,44 @@ impl ResultSink {
             w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), config_json.to_string()));
             w.close().map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
         }
-        for part in [&self.intervals, &self.responses] {
-            std::fs::rename(&part.tmp_path, &part.final_path)
-                .map_err(|e| out_err(&part.final_path, format!("cannot move the result into place: {e}")))?;
+        // Replace both files or neither: earlier results step aside first and
+        // come back if a rename fails.
+        let backup =
+            |p: &Path| p.with_file_name(format!(".{}.{}.old", p.file_name().unwrap_or_default().to_string_lossy(), std::process::id()));
+        let parts = [&self.intervals, &self.responses];
+        let mut moved: Vec<(PathBuf, PathBuf)> = Vec::new();
+        let mut placed: Vec<PathBuf> = Vec::new();
+        let mut result = Ok(());
+        for part in parts {
+            if part.final_path.exists() {
+                let b = backup(&part.final_path);
+                if let Err(e) = std::fs::rename(&part.final_path, &b) {
+                    result = Err(out_err(&part.final_path, format!("cannot move the earlier result aside: {e}")));
+                    break;
+                }
+                moved.push((b, part.final_path.clone()));
+            }
+        }
+        if result.is_ok() {
+            for part in parts {
+                if let Err(e) = std::fs::rename(&part.tmp_path, &part.final_path) {
+                    result = Err(out_err(&part.final_path, format!("cannot move the result into place: {e}")));
+                    break;
+                }
+                placed.push(part.final_path.clone());
+            }
+        }
+        if result.is_err() {
+            for p in &placed {
+                let _ = std::fs::remove_file(p);
+            }
+            for (b, p) in &moved {
+                let _ = std::fs::rename(b, p);
+            }
+            result?;
+        }
+        for (b, _) in &moved {
+            let _ = std::fs::remove_file(b);
         }
         self.committed = true;
         Ok((self.intervals.final_path.clone(), self.responses.final_path.clone()))

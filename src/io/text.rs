@@ -14,6 +14,26 @@ fn unit_in(token: &str) -> Option<LengthUnit> {
     inner.or_else(|| t.rsplit('_').next().map(str::to_string)).and_then(|u| u.parse().ok())
 }
 
+/// The two column names of a header line, with bracketed units kept with
+/// their name (`station [m], elev [ft]`, `x (ft) z (in)`, `station_m elev_mm`).
+/// `None` unless the header names exactly two columns.
+fn header_fields(line: &str) -> Option<(String, String)> {
+    let mut fields: Vec<String> = Vec::new();
+    let separated = line.contains(',') || line.contains(';') || line.contains('\t');
+    let parts: Vec<&str> = if separated { line.split([',', ';', '\t']).collect() } else { line.split_whitespace().collect() };
+    for p in parts.iter().map(|p| p.trim()).filter(|p| !p.is_empty()) {
+        match fields.last_mut() {
+            // A bare "[m]" or "(ft)" belongs to the name before it.
+            Some(last) if !separated && (p.starts_with('[') || p.starts_with('(')) => last.push_str(p),
+            _ => fields.push(p.to_string()),
+        }
+    }
+    match fields.as_slice() {
+        [a, b] => Some((a.clone(), b.clone())),
+        _ => None,
+    }
+}
+
 /// Reads a two-column text profile; stations are kept as given (irregular
 /// spacing is resampled later).
 pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
@@ -29,8 +49,7 @@ pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
         let toks: Vec<&str> = line.split(|c: char| c.is_whitespace() || c == ',' || c == ';').filter(|t| !t.is_empty()).collect();
         let parsed: Vec<Option<f64>> = toks.iter().map(|t| t.parse::<f64>().ok()).collect();
         if stations.is_empty() && elev.is_empty() && parsed.iter().any(Option::is_none) {
-            // Header line.
-            header_units = (toks.first().and_then(|t| unit_in(t)), toks.get(1).and_then(|t| unit_in(t)));
+            header_units = header_fields(line).map_or((None, None), |(a, b)| (unit_in(&a), unit_in(&b)));
             continue;
         }
         match parsed.as_slice() {
@@ -67,10 +86,29 @@ pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
 
 /// Uniform when every spacing equals the first within 1e-6 relative.
 pub fn classify(stations: Vec<f64>) -> Stations {
+    if stations.len() < 2 {
+        return Stations::Irregular(stations);
+    }
     let dx = stations[1] - stations[0];
     if stations.windows(2).all(|w| ((w[1] - w[0]) - dx).abs() <= 1e-6 * dx) {
         Stations::Uniform { start_m: stations[0], dx_m: (stations[stations.len() - 1] - stations[0]) / (stations.len() - 1) as f64 }
     } else {
         Stations::Irregular(stations)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_units_stay_with_their_column() {
+        let f = |l: &str| header_fields(l).map(|(a, b)| (unit_in(&a), unit_in(&b)));
+        assert_eq!(f("station [m], elev [ft]"), Some((Some(LengthUnit::M), Some(LengthUnit::Ft))));
+        assert_eq!(f("station [m] elev [ft]"), Some((Some(LengthUnit::M), Some(LengthUnit::Ft))));
+        assert_eq!(f("x (ft)\tz (in)"), Some((Some(LengthUnit::Ft), Some(LengthUnit::In))));
+        assert_eq!(f("station_m elev_mm"), Some((Some(LengthUnit::M), Some(LengthUnit::Mm))));
+        assert_eq!(f("station elevation"), Some((None, None)));
+        assert_eq!(f("a b c"), None);
     }
 }

@@ -5,9 +5,10 @@
 //! true start, accumulating per-slot sums. Both passes run lanes
 //! (chunk × variant) in parallel.
 //!
-//! Pass 1 integrates only the last `settle` steps of a chunk: the vehicle
-//! forgets its state (‖ST^settle‖∞ < 1e-9, far below f32 rounding), so
-//! earlier inputs cannot change the chunk's end state.
+//! Pass 1 integrates only the last `settle` steps of a chunk: a damped
+//! vehicle forgets its state (‖ST^settle‖∞ < 1e-9, far below f32 rounding), so
+//! earlier inputs cannot change the chunk's end state. An undamped one (c = 0)
+//! never forgets: `settle` is then capped at 2³⁰ steps, i.e. the whole chunk.
 
 use rayon::prelude::*;
 

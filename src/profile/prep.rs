@@ -1,8 +1,10 @@
 //! Resampling, dropout handling, enveloping and initial slope.
 
 /// Elevations whose magnitude exceeds this [m] are treated as dropouts
-/// (sensor saturation codes such as ±9999 in a metre or foot file).
-pub const PLAUSIBLE_ELEVATION_M: f64 = 5000.0;
+/// (sensor codes such as ±9999 m or ±99999 ft); the highest roads are below
+/// 5 900 m. A code of −9999 ft (−3 048 m) is not caught: profilers that use
+/// it should write NaN/null instead.
+pub const PLAUSIBLE_ELEVATION_M: f64 = 6000.0;
 
 /// Median spacing of increasing stations; `None` for fewer than 2 points.
 ///
@@ -21,8 +23,9 @@ pub fn median_spacing(stations: &[f64]) -> Option<f64> {
 
 /// Linear interpolation of `(stations, elev)` (stations strictly increasing)
 /// onto `stations[0] + k·dx`. NaN elevations stay NaN in every output sample
-/// whose interpolation uses them, so dropouts survive resampling.
-pub fn resample_uniform(stations: &[f64], elev: &[f64], dx: f64) -> Vec<f64> {
+/// whose interpolation uses them, so dropouts survive resampling; so do
+/// output samples between stations more than `max_gap_m` apart.
+pub fn resample_uniform(stations: &[f64], elev: &[f64], dx: f64, max_gap_m: f64) -> Vec<f64> {
     let (Some(&first), Some(&last)) = (stations.first(), stations.last()) else {
         return Vec::new();
     };
@@ -40,6 +43,10 @@ pub fn resample_uniform(stations: &[f64], elev: &[f64], dx: f64) -> Vec<f64> {
         }
         let (x0, x1) = (stations[j], stations[j + 1]);
         let t = ((x - x0) / (x1 - x0)).clamp(0.0, 1.0);
+        if x1 - x0 > max_gap_m + 1e-9 && t > 0.0 && t < 1.0 {
+            out.push(f64::NAN);
+            continue;
+        }
         out.push(if t == 0.0 {
             elev[j]
         } else if t == 1.0 {
@@ -194,10 +201,21 @@ mod tests {
     }
 
     #[test]
+    fn resample_marks_holes_longer_than_max_gap() {
+        let x = [0.0, 0.25, 0.5, 5.0, 5.25];
+        let y = [0.0, 1.0, 2.0, 20.0, 21.0];
+        let r = resample_uniform(&x, &y, 0.25, 1.0);
+        assert_eq!(r.len(), 22);
+        assert_eq!(r[2], 2.0);
+        assert!(r[3..20].iter().all(|v| v.is_nan()));
+        assert_eq!(r[20], 20.0);
+    }
+
+    #[test]
     fn resample_keeps_exact_points_and_interpolates() {
         let x = [0.0, 0.3, 1.0];
         let y = [0.0, 3.0, 10.0];
-        let r = resample_uniform(&x, &y, 0.1);
+        let r = resample_uniform(&x, &y, 0.1, 1.0);
         assert_eq!(r.len(), 11);
         assert!((r[3] - 3.0).abs() < 1e-12);
         assert!((r[2] - 2.0).abs() < 1e-12);

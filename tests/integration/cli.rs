@@ -119,6 +119,8 @@ fn one_bad_run_among_good_ones_is_reported_and_the_rest_computed() {
         ("all_nan.parquet", "run-1", "no valid elevation sample"),
         ("decreasing_stations.parquet", "run-0", "decreasing station"),
         ("duplicate_stations_long.parquet", "run-0", "duplicate station"),
+        // Regression: a one-row run in the long layout panicked the reader.
+        ("long_one_row.parquet", "lonely", "a run needs at least 2"),
     ] {
         let out = outdir(file);
         let o = trri(&["run", &fx(file), "-o", out.to_str().unwrap(), "--interval", "100"]);
@@ -138,6 +140,7 @@ fn one_bad_run_among_good_ones_is_reported_and_the_rest_computed() {
             "bad_lengths.parquet" => 12,
             "bad_dx.parquet" => 8,
             "all_nan.parquet" => 5,
+            "long_one_row.parquet" => 5,
             _ => 0,
         };
         assert_eq!(ok, good_expected, "{file}: good runs' intervals");
@@ -162,6 +165,9 @@ fn file_level_bad_input_is_a_clear_error_with_no_output() {
     expect_input_error(&[&fx("wide.parquet"), "--backend", "gpu"], &["GPU", "--backend cpu"]);
     expect_input_error(&[&fx("wide.parquet"), "--method", "spectral"], &["spectral", "not implemented"]);
     expect_input_error(&[&fx("wide.parquet"), "--interval=-5"], &["--interval", "> 0"]);
+    expect_input_error(&[&fx("clashing_column.parquet")], &["clashing_column.parquet", "'status'", "rename"]);
+    // The metadata says mm: a contradicting flag is an error, not a silent 1000× override.
+    expect_input_error(&[&fx("wide.parquet"), "--elev-unit", "m"], &["left_elev", "'mm'", "--elev-unit"]);
 }
 
 #[test]
@@ -218,14 +224,14 @@ fn segments_and_fleet_files_shape_the_outputs() {
     );
     let p = python(&["-c", &code]);
     let text = String::from_utf8_lossy(&p.stdout);
-    assert!(
-        text.contains("('run-0', 'S1', 0.0, 200.0, 'ok'), ('run-0', 'S2', 250.0, 500.0, 'ok'), ('run-1', 'S3', 1100.0, 1300.0, 'ok')"),
-        "{text}"
-    );
+    assert!(text.contains("('run-0', 'S1', 0.0, 200.0, 'ok'), ('run-0', 'S2', 250.0, 350.0, 'ok')"), "{text}");
+    // Regression: a segment reaching past the run's end reported valid_fraction 1.
+    assert!(text.contains("('run-0', 'S4', 400.0, 700.0, 'insufficient_data'), ('run-0', 'S5', 800.0, 900.0, 'outside_run')"), "{text}");
+    assert!(text.contains("('run-1', 'S3', 1100.0, 1300.0, 'ok')"), "{text}");
     assert!(text.contains("no_segments"), "run-2 has no segment: {text}");
-    // 3 segments × 3 wheel paths per fleet entry.
+    // 5 segments × 3 wheel paths per fleet entry.
     assert!(
-        text.contains("('car', 80.0, 9)") && text.contains("('soft_truck', 40.0, 9)") && text.contains("('soft_truck', 80.0, 9)"),
+        text.contains("('car', 80.0, 15)") && text.contains("('soft_truck', 40.0, 15)") && text.contains("('soft_truck', 80.0, 15)"),
         "{text}"
     );
 }
@@ -295,4 +301,18 @@ fn transfer_writes_the_analytic_gains() {
     let o = trri(&["transfer", "--vehicle", "tank", "-o", f.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("unknown vehicle preset 'tank'"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_missing_wheel_path_leaves_the_other_computed() {
+    // Regression: an all-null left path made every interval insufficient_data.
+    let out = outdir("one-path");
+    let o = trri(&["run", &fx("one_path_missing.parquet"), "-o", out.to_str().unwrap(), "--interval", "100"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let code = format!(
+        "import duckdb\nc = duckdb.connect()\nprint(c.sql(\"select status, flags, iri_left_m_per_km is null, iri_right_m_per_km > 0, trri_m_s2 > 0 from '{}/intervals.parquet'\").fetchall())",
+        out.display()
+    );
+    let text = String::from_utf8_lossy(&python(&["-c", &code]).stdout).into_owned();
+    assert_eq!(text.trim(), format!("[{}]", vec!["('ok', 'single_path,trri_interpolated', True, True, True)"; 5].join(", ")), "{text}");
 }

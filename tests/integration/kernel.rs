@@ -132,7 +132,12 @@ fn chunk_size_and_thread_count_do_not_change_results() {
         let got = run(chunk, threads);
         for v in 0..vars.len() {
             for s in 0..n_slots {
-                worst = worst.max(assert_sums_close(&format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"), &got[v][s], &base[v][s], 1e-6));
+                worst = worst.max(assert_sums_close(
+                    &format!("chunk {chunk}, {threads} threads, variant {v}, slot {s}"),
+                    &got[v][s],
+                    &base[v][s],
+                    1e-6,
+                ));
             }
         }
     }

@@ -108,10 +108,33 @@ fn erd_without_units_or_with_garbage_is_a_clear_error() {
     std::fs::write(&f, "ERDFILEV2.00\n 1, 3, -1, 1, 5, 0.25, -1,\nSHORTNAMLElev.\nEND\n0.1\n0.2\n0.3\n").unwrap();
     let e = read_erd(&f, UnitFlags::default()).unwrap_err().to_string();
     assert!(e.contains("nounit.erd") && e.contains("--elev-unit"), "{e}");
+    // Regression: a huge sample count in the header overflowed.
+    let h = dir.join("huge.erd");
+    std::fs::write(&h, "ERDFILEV2.00\n 2, 1e30, -1, 1, 5, 0.25, -1,\nEND\n0.1 0.2\n").unwrap();
+    let e = read_erd(&h, UnitFlags::default()).unwrap_err().to_string();
+    assert!(e.contains("huge.erd") && e.contains("samples per channel"), "{e}");
     let g = dir.join("garbage.erd");
     std::fs::write(&g, "hello\n").unwrap();
     let e = read_erd(&g, UnitFlags::default()).unwrap_err().to_string();
     assert!(e.contains("not an ERD file"), "{e}");
     let _ = Path::new(&dir);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_hole_in_irregular_stations_is_a_dropout_not_a_bridge() {
+    // Regression: resampling bridged a 50 m hole and reported it as measured.
+    let dx = 0.25;
+    let mut x: Vec<f64> = (0..800).map(|i| i as f64 * dx).collect();
+    x.extend((1000..2000).map(|i| i as f64 * dx)); // nothing between 199.75 m and 250 m
+    let y: Vec<f64> = x.iter().map(|x| 0.001 * (x * 0.7).sin()).collect();
+    let run = trri::io::RawRun { run_id: "hole".into(), stations: Stations::Irregular(x), left: Some(y), right: None, metadata: vec![] };
+    let p = run.into_profile(Some(dx), 1.0).unwrap();
+    let iv = fixed(0.0, p.end_station_m(), 100.0);
+    let r = analyze_run(&p, &iv, &[], &Settings::default());
+    let status: Vec<&str> = r.intervals.iter().map(|i| i.status.as_str()).collect();
+    assert_eq!(status[0], "ok");
+    assert_eq!(status[2], "insufficient_data", "200–300 m holds the hole: {status:?}");
+    assert!((r.intervals[2].valid_fraction - 0.5).abs() < 0.01, "{}", r.intervals[2].valid_fraction);
+    assert_eq!(status[3], "ok", "the profile after the hole is a new sub-run: {status:?}");
 }

@@ -113,6 +113,19 @@ def main(out):
     t = long_table(rs[:1], shuffle=False).to_pydict()
     t["station_m"][10] = t["station_m"][9]
     pq.write_table(pa.table(t, schema=long_table(rs[:1]).schema), out / "duplicate_stations_long.parquet")
+    # Long layout with a one-row run beside a good one.
+    t = long_table(rs[:1], shuffle=False).to_pydict()
+    for k in t:
+        t[k].append({"run_id": "lonely", "route": "R0", "station_m": 0.0, "left_elev": 1.0, "right_elev": 1.0}[k])
+    pq.write_table(pa.table(t, schema=long_table(rs[:1]).schema), out / "long_one_row.parquet")
+    # One wheel path entirely missing: the other is still computed.
+    t = wide_table(rs[:1])
+    lefts = [[None] * rs[0][2]]
+    t = t.set_column(4, t.schema.field("left_elev"), pa.array(lefts, t.schema.field("left_elev").type))
+    pq.write_table(t, out / "one_path_missing.parquet")
+    # A passthrough column whose name the results use.
+    t = wide_table(rs[:1])
+    pq.write_table(t.append_column("status", pa.array(["surveyed"])), out / "clashing_column.parquet")
     # Units: unknown and missing.
     pq.write_table(wide_table(rs[:1], unit="furlong"), out / "bad_unit.parquet")
     pq.write_table(wide_table(rs[:1], unit=None), out / "no_unit.parquet")
@@ -125,12 +138,13 @@ def main(out):
     (out / "not_parquet.parquet").write_text("run_id,left_elev\nA,1.0\n")
     data = (out / "wide.parquet").read_bytes()
     (out / "truncated.parquet").write_bytes(data[: len(data) // 2])
-    # Segments for the wide file.
+    # Segments for the wide file (run-0 is 0-500 m, run-1 1000-1400 m): the
+    # last two reach past and lie beyond run-0's end.
     pq.write_table(pa.table({
-        "run_id": ["run-0", "run-0", "run-1"],
-        "from_m": [0.0, 250.0, 1100.0],
-        "to_m": [200.0, 500.0, 1300.0],
-        "segment_id": ["S1", "S2", "S3"],
+        "run_id": ["run-0", "run-0", "run-1", "run-0", "run-0"],
+        "from_m": [0.0, 250.0, 1100.0, 400.0, 800.0],
+        "to_m": [200.0, 350.0, 1300.0, 700.0, 900.0],
+        "segment_id": ["S1", "S2", "S3", "S4", "S5"],
     }), out / "segments.parquet")
     # Fleets.
     (out / "fleet_ok.toml").write_text(
