@@ -37,24 +37,35 @@ mod x86 {
     use super::{scalar_fill, Interleave};
     use std::arch::x86_64::*;
 
-    /// 16×16 blocks with AVX-512.
+    /// 16×16 blocks with AVX-512 (16 or 32 lanes: one or two blocks per 16 steps).
     pub(crate) struct Avx512;
 
-    impl Interleave<16> for Avx512 {
+    impl<const N: usize> Interleave<N> for Avx512 {
         #[inline(always)]
-        fn fill(tile: &mut [[f32; 16]], src: &[&[f32]; 16], len: usize) {
+        fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize) {
+            debug_assert!(N % 16 == 0);
             let blocks = len / 16;
             for b in 0..blocks {
-                // SAFETY: this build is only dispatched to on CPUs with AVX-512F;
-                // every src[l] holds `len` ≥ 16·(b+1) values and the tile as many rows.
-                unsafe { transpose16(src, b * 16, tile[b * 16..b * 16 + 16].as_mut_ptr() as *mut f32) };
+                for half in 0..N / 16 {
+                    // SAFETY: this build is only dispatched to on CPUs with AVX-512F;
+                    // every src[l] holds `len` ≥ 16·(b+1) values and the tile as many rows.
+                    unsafe {
+                        transpose16(
+                            &src[16 * half..16 * half + 16],
+                            b * 16,
+                            (tile[b * 16..b * 16 + 16].as_mut_ptr() as *mut f32).add(16 * half),
+                            N,
+                        )
+                    };
+                }
             }
             scalar_fill(tile, src, blocks * 16, len);
         }
     }
 
+    /// Transposes 16 lanes × 16 steps into rows of `stride` floats.
     #[target_feature(enable = "avx512f")]
-    unsafe fn transpose16(src: &[&[f32]; 16], k: usize, dst: *mut f32) {
+    unsafe fn transpose16(src: &[&[f32]], k: usize, dst: *mut f32, stride: usize) {
         let r: [__m512; 16] = std::array::from_fn(|l| _mm512_loadu_ps(src[l].as_ptr().add(k)));
         // 16 input streams defeat the hardware prefetcher: fetch 1 KiB ahead.
         for s in src {
@@ -77,12 +88,12 @@ mod x86 {
         for c in 0..4 {
             let a = _mm512_shuffle_f32x4::<0x88>(u[c], u[4 + c]);
             let b = _mm512_shuffle_f32x4::<0x88>(u[8 + c], u[12 + c]);
-            _mm512_storeu_ps(dst.add(16 * c), _mm512_shuffle_f32x4::<0x88>(a, b));
-            _mm512_storeu_ps(dst.add(16 * (8 + c)), _mm512_shuffle_f32x4::<0xdd>(a, b));
+            _mm512_storeu_ps(dst.add(stride * c), _mm512_shuffle_f32x4::<0x88>(a, b));
+            _mm512_storeu_ps(dst.add(stride * (8 + c)), _mm512_shuffle_f32x4::<0xdd>(a, b));
             let a = _mm512_shuffle_f32x4::<0xdd>(u[c], u[4 + c]);
             let b = _mm512_shuffle_f32x4::<0xdd>(u[8 + c], u[12 + c]);
-            _mm512_storeu_ps(dst.add(16 * (4 + c)), _mm512_shuffle_f32x4::<0x88>(a, b));
-            _mm512_storeu_ps(dst.add(16 * (12 + c)), _mm512_shuffle_f32x4::<0xdd>(a, b));
+            _mm512_storeu_ps(dst.add(stride * (4 + c)), _mm512_shuffle_f32x4::<0x88>(a, b));
+            _mm512_storeu_ps(dst.add(stride * (12 + c)), _mm512_shuffle_f32x4::<0xdd>(a, b));
         }
     }
 
@@ -133,10 +144,10 @@ mod x86 {
 mod tests {
     use super::*;
 
-    fn check<X: Interleave<16>>(len: usize) {
-        let data: Vec<Vec<f32>> = (0..16).map(|l| (0..len).map(|k| (l * 1000 + k) as f32).collect()).collect();
-        let src: [&[f32]; 16] = std::array::from_fn(|l| &data[l][..]);
-        let mut tile = vec![[0.0f32; 16]; len];
+    fn check<const N: usize, X: Interleave<N>>(len: usize) {
+        let data: Vec<Vec<f32>> = (0..N).map(|l| (0..len).map(|k| (l * 1000 + k) as f32).collect()).collect();
+        let src: [&[f32]; N] = std::array::from_fn(|l| &data[l][..]);
+        let mut tile = vec![[0.0f32; N]; len];
         X::fill(&mut tile, &src, len);
         for (k, row) in tile.iter().enumerate() {
             for (l, &v) in row.iter().enumerate() {
@@ -147,12 +158,13 @@ mod tests {
 
     #[test]
     fn simd_transposes_match_the_definition() {
-        check::<Scalar>(37);
+        check::<16, Scalar>(37);
         if is_x86_feature_detected!("avx2") {
-            check::<Avx2>(37);
+            check::<16, Avx2>(37);
         }
         if is_x86_feature_detected!("avx512f") {
-            check::<Avx512>(37);
+            check::<16, Avx512>(37);
+            check::<32, Avx512>(53);
         }
     }
 }
