@@ -56,6 +56,9 @@ pub struct JobSummary {
 /// prepared f64 paths, mean path, slope series, f32 copies).
 const BYTES_PER_POINT: u64 = 160;
 
+/// Largest group of profile points computed at once.
+const MAX_GROUP_POINTS: u64 = 4 << 20;
+
 enum Computed {
     Ok { result: RunResult, dx: f64, segment_ids: Option<Vec<String>> },
     NoIntervals(String),
@@ -155,7 +158,9 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     }
     // One group is computed while the next is read and decoded on its own
     // thread, and a third may wait in the queue: each gets a third of the budget.
-    let budget_points = (cfg.memory_budget / BYTES_PER_POINT / 3).max(1);
+    // Groups are also kept small enough (a few million points) that the first
+    // read and the last computation, which cannot overlap, stay short.
+    let budget_points = (cfg.memory_budget / BYTES_PER_POINT / 3).clamp(1, MAX_GROUP_POINTS);
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<RunItem>, crate::io::InputError>>(1);
         scope.spawn(move || {

@@ -158,8 +158,7 @@ struct PathSeries {
     drop: Dropouts,
 }
 
-fn prepare(raw: &[f64], dx: f64, max_gap_m: f64) -> PathSeries {
-    let mut y = raw.to_vec();
+fn prepare(mut y: Vec<f64>, dx: f64, max_gap_m: f64) -> PathSeries {
     let mut drop = bridge_dropouts(&mut y, dx, max_gap_m);
     if let Some(first) = drop.sub_runs.first() {
         let y0 = y[first.start];
@@ -301,11 +300,11 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
     }
 
     // A path with no usable stretch (all dropouts) counts as absent.
-    let prepared = |y: Option<&[f64]>| y.map(|y| prepare(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
-    let left = prepared(profile.left.as_deref());
-    let right = prepared(profile.right.as_deref());
+    let prepared = |y: Option<Vec<f64>>| y.map(|y| prepare(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
+    let left = prepared(profile.left.clone());
+    let right = prepared(profile.right.clone());
     let mean = match (profile.left.as_deref(), profile.right.as_deref()) {
-        (Some(l), Some(r)) if left.is_some() && right.is_some() => prepared(Some(&mean_path(l, r))),
+        (Some(l), Some(r)) if left.is_some() && right.is_some() => prepared(Some(mean_path(l, r))),
         _ => None,
     };
     let paths: Vec<(PathKind, &PathSeries)> = [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)]
