@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use arrow_array::{Array, ArrayRef, RecordBatch};
-use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
+use arrow_schema::{DataType, Field, FieldRef, SchemaRef};
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 use parquet::arrow::ProjectionMask;
 
@@ -402,11 +402,6 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
         }
     }
     Ok(out)
-}
-
-/// Empty schema helper used by writers.
-pub fn schema_of(fields: Vec<Field>) -> SchemaRef {
-    Arc::new(Schema::new(fields))
 }
 
 /// Reads a segment table (run_id, from_m, to_m, segment_id): per run, sorted,
