@@ -1,8 +1,8 @@
 //! UMTRI ERD files (SPEC §8): line 1 `ERDFILEV2.00`; line 2 comma-separated
 //! channels, samples per channel, …, format key (5 = text), x increment;
-//! 8-character keyword lines up to `END`; then one row per sample (text) or
-//! the data in `<name>.bin` beside the header (binary, f32 little-endian,
-//! channel-interleaved rows).
+//! 8-character keyword lines up to `END`; then one row per sample. The
+//! binary variant (data in `<name>.bin`) is refused with a clear error: no
+//! sample file was available to check its layout.
 
 use std::path::Path;
 
@@ -72,12 +72,16 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
             v
         }
         _ => {
-            // Binary variant: 32-bit floats in <name>.bin beside the header.
-            let bin = path.with_extension("bin");
-            let raw = std::fs::read(&bin).map_err(|e| {
-                InputError::file(path, format!("format key {format} means binary data in {}, which cannot be read: {e}", bin.display()))
-            })?;
-            raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]) as f64).collect()
+            // The binary variant keeps its samples in <name>.bin; its layout
+            // could not be checked against a real file, so it is refused
+            // rather than read on a guess.
+            return Err(InputError::file(
+                path,
+                format!(
+                    "format key {format}: binary ERD data ({}) is not supported in this version; export the run as text ERD (format key 5)",
+                    path.with_extension("bin").display()
+                ),
+            ));
         }
     };
     if Some(data.len()) != n.checked_mul(channels) {

@@ -195,3 +195,29 @@ fn road_stress_factor_matches_gaussian_identity() {
     assert!(dlc > 0.05, "test needs a rough road, DLC = {dlc}");
     assert!(rel_diff(r.road_stress_factor.unwrap(), want, 0.0) < 0.01, "RSF {:?} vs Gaussian {want}", r.road_stress_factor);
 }
+
+#[test]
+fn tyre_enveloping_attenuates_a_sinusoid_like_a_250_mm_moving_average() {
+    // The slope over the 250 mm base is the slope of the moving-averaged
+    // profile: a sinusoid's amplitude scales by sin(πB/λ)/(πB/λ).
+    let car = Vehicle::golden_car();
+    let v = 80.0 / 3.6;
+    let (amp, dx, base) = (0.002, 0.025, 0.25);
+    for lambda in [0.5f64, 1.0, 2.0, 4.0] {
+        let per = (lambda / dx).round() as usize;
+        let lead = (300.0 / lambda).ceil() as usize * per;
+        let n = lead + 40 * per;
+        let y: Vec<f64> = (0..=n + 10).map(|i| amp * (2.0 * PI * i as f64 * dx / lambda).sin()).collect();
+        let (slopes, ibase) = trri::profile::enveloped_slopes(&y, dx, base);
+        assert_eq!(ibase, 10);
+        let series: Vec<f32> = slopes[..n].iter().map(|&s| s as f32).collect();
+        let segs = [Segment { len: lead as u32, slot: NO_SLOT }, Segment { len: (40 * per) as u32, slot: 0 }];
+        let d = Discrete::new(&car, v, dx);
+        let sums = &integrate_series(&series, &[Variant::new(&car, &d, [0.0; 4])], &segs, 1, 8192)[0][0];
+        let sinc = |x: f64| x.sin() / x;
+        let a_eff = amp * sinc(PI * dx / lambda).powi(2) * sinc(PI * base / lambda);
+        let want = 1000.0 * (2.0 / PI) * a_eff * response::at(&car, v / lambda).stroke_rate.abs() / v;
+        let got = 1000.0 * sums.mean_r();
+        assert!(rel_diff(got, want, 0.0) < 5e-3, "λ = {lambda} m: ARS {got:.5e} vs moving-average analytic {want:.5e}");
+    }
+}

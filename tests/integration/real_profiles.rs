@@ -138,3 +138,14 @@ fn a_hole_in_irregular_stations_is_a_dropout_not_a_bridge() {
     assert!((r.intervals[2].valid_fraction - 0.5).abs() < 0.01, "{}", r.intervals[2].valid_fraction);
     assert_eq!(status[3], "ok", "the profile after the hole is a new sub-run: {status:?}");
 }
+
+#[test]
+fn binary_erd_is_refused_not_guessed() {
+    let dir = std::env::temp_dir().join(format!("trri-erd-bin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bin.erd");
+    std::fs::write(&f, "ERDFILEV2.00\n 2, 3, -1, 1, 4, 0.25, -1,\nSHORTNAMLElev.  RElev.  \nUNITSNAMm       m       \nEND\n").unwrap();
+    let e = read_erd(&f, UnitFlags::default()).unwrap_err().to_string();
+    assert!(e.contains("bin.erd") && e.contains("binary ERD") && e.contains("not supported"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
