@@ -12,7 +12,7 @@ use arrow_schema::{DataType, Field, FieldRef, SchemaRef};
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 use parquet::arrow::ProjectionMask;
 
-use super::arrays::{is_numeric, is_string, list_item, list_row_f64, string_at, to_f64};
+use super::arrays::{is_numeric, is_string, list_item, list_row_f64, string_at, to_f64, Strings};
 use super::{InputError, RawRun, Stations};
 use crate::profile::LengthUnit;
 
@@ -292,21 +292,22 @@ impl InventoryReader {
     fn finish_long(&mut self) {
         let Some(r) = self.long.take() else { return };
         let n = r.stations.len();
-        let mut order: Vec<usize> = (0..n).collect();
-        order.sort_by(|&a, &b| r.stations[a].total_cmp(&r.stations[b]));
-        let x: Vec<f64> = order.iter().map(|&i| r.stations[i]).collect();
-        let pick = |v: &Vec<f64>| (!v.is_empty()).then(|| order.iter().map(|&i| v[i]).collect::<Vec<f64>>());
+        let sorted = r.stations.windows(2).all(|w| w[0] <= w[1]);
+        let (x, left, right) = if sorted {
+            // The usual case: rows already in station order.
+            let some = |v: Vec<f64>| (!v.is_empty()).then_some(v);
+            (r.stations, some(r.left), some(r.right))
+        } else {
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&a, &b| r.stations[a].total_cmp(&r.stations[b]));
+            let pick = |v: &Vec<f64>| (!v.is_empty()).then(|| order.iter().map(|&i| v[i]).collect::<Vec<f64>>());
+            (order.iter().map(|&i| r.stations[i]).collect::<Vec<f64>>(), pick(&r.left), pick(&r.right))
+        };
         let run = match x.windows(2).position(|w| !(w[1] > w[0])) {
             _ if n < 2 => Err(format!("{n} sample: a run needs at least 2")),
             Some(k) if x[k] == x[k + 1] => Err(format!("duplicate station {} m (two rows of this run at the same station)", x[k])),
             Some(k) => Err(format!("station_m is not a number near {} m", x[k])),
-            None => Ok(RawRun {
-                run_id: r.run_id.clone(),
-                stations: super::text::classify(x),
-                left: pick(&r.left),
-                right: pick(&r.right),
-                metadata: Vec::new(),
-            }),
+            None => Ok(RawRun { run_id: r.run_id.clone(), stations: super::text::classify(x), left, right, metadata: Vec::new() }),
         };
         let mut item = RunItem { run_id: r.run_id, run, passthrough: r.passthrough };
         self.check_unique(&mut item);
@@ -320,30 +321,39 @@ impl InventoryReader {
         let left = c.left.map(|j| to_f64(b.column(j).as_ref()).expect("checked numeric"));
         let right = c.right.map(|j| to_f64(b.column(j).as_ref()).expect("checked numeric"));
         let (sl, sr) = (scale(0), scale(1));
-        let ids = b.column(c.run_id);
-        for i in 0..b.num_rows() {
-            let id = string_at(ids.as_ref(), i)
-                .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every sample needs its run's id"))?;
+        let ids = Strings::of(b.column(c.run_id).as_ref()).expect("checked string");
+        let path = self.path.clone();
+        let null_id = || InputError::column(&path, "run_id", "a row has a null run_id; every sample needs its run's id");
+        let n = b.num_rows();
+        let mut i = 0;
+        while i < n {
+            // Rows i..j belong to one run.
+            let id = ids.get(i).ok_or_else(null_id)?;
+            let mut j = i + 1;
+            while j < n && ids.get(j) == Some(id) {
+                j += 1;
+            }
             if self.long.as_ref().is_none_or(|r| r.run_id != id) {
                 self.finish_long();
-                if self.seen.contains(&id) {
+                if self.seen.contains(id) {
                     return Err(InputError::run(
                         &self.path,
-                        &id,
+                        id,
                         "rows of this run are not contiguous; sort the long-layout file by run_id (then station_m) so runs can be streamed",
                     ));
                 }
                 let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
-                self.long = Some(LongRun { run_id: id, stations: Vec::new(), left: Vec::new(), right: Vec::new(), passthrough });
+                self.long = Some(LongRun { run_id: id.to_string(), stations: Vec::new(), left: Vec::new(), right: Vec::new(), passthrough });
             }
             let r = self.long.as_mut().expect("started above");
-            r.stations.push(station[i]);
+            r.stations.extend_from_slice(&station[i..j]);
             if let Some(l) = &left {
-                r.left.push(l[i] * sl);
+                r.left.extend(l[i..j].iter().map(|v| v * sl));
             }
             if let Some(rv) = &right {
-                r.right.push(rv[i] * sr);
+                r.right.extend(rv[i..j].iter().map(|v| v * sr));
             }
+            i = j;
         }
         Ok(())
     }
