@@ -343,7 +343,8 @@ impl InventoryReader {
                     ));
                 }
                 let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
-                self.long = Some(LongRun { run_id: id.to_string(), stations: Vec::new(), left: Vec::new(), right: Vec::new(), passthrough });
+                self.long =
+                    Some(LongRun { run_id: id.to_string(), stations: Vec::new(), left: Vec::new(), right: Vec::new(), passthrough });
             }
             let r = self.long.as_mut().expect("started above");
             r.stations.extend_from_slice(&station[i..j]);

@@ -316,3 +316,22 @@ fn a_missing_wheel_path_leaves_the_other_computed() {
     let text = String::from_utf8_lossy(&python(&["-c", &code]).stdout).into_owned();
     assert_eq!(text.trim(), format!("[{}]", vec!["('ok', 'single_path,trri_interpolated', True, True, True)"; 5].join(", ")), "{text}");
 }
+
+#[test]
+fn thread_count_does_not_change_results_beyond_1e_6() {
+    // Chunk lengths follow the thread count, so results may differ by f32
+    // rounding only (SPEC §7: 1e-6 relative).
+    let (a, b) = (outdir("threads-1"), outdir("threads-2"));
+    for (dir, n) in [(&a, "1"), (&b, "2")] {
+        let o = trri(&["run", &fx("wide.parquet"), "-o", dir.to_str().unwrap(), "--interval", "100", "--threads", n, "--chunk", "64"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let code = format!(
+        "import duckdb\nc = duckdb.connect()\nq = \"select max(abs(a.{{0}} / b.{{0}} - 1)) from '{}/responses.parquet' a join '{}/responses.parquet' b using (run_id, interval_index, vehicle, speed_kmh, wheel_path)\"\nprint(max(c.sql(q.format(col)).fetchall()[0][0] for col in ['ars_m_per_km', 'accel_rms_m_s2', 'dlc', 'road_stress_factor']))",
+        a.display(),
+        b.display()
+    );
+    let p = python(&["-c", &code]);
+    let d: f64 = String::from_utf8_lossy(&p.stdout).trim().parse().unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&p.stderr)));
+    assert!(d < 1e-6, "1 vs 2 threads differ by {d:.1e}");
+}
