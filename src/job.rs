@@ -193,8 +193,15 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                 }
             }
         });
+        let mut seen = std::collections::HashSet::new();
         for group in rx {
-            let group = group?;
+            let mut group = group?;
+            // Run ids are unique across all inventories of a job, not only within one.
+            for item in &mut group {
+                if !seen.insert(item.run_id.clone()) && item.run.is_ok() {
+                    item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
+                }
+            }
             let computed: Vec<(RunItem, Computed)> = group
                 .into_par_iter()
                 .map(|mut item| {
@@ -233,7 +240,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     }
     summary.seconds = start.elapsed().as_secs_f64();
     let config = config_json(cfg, &summary, &dx_seen);
-    let (a, b) = sink.finish(&config)?;
+    let (a, b) = sink.finish(&config, cfg.overwrite)?;
     summary.outputs = vec![a, b];
     Ok(summary)
 }

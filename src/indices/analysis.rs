@@ -181,8 +181,14 @@ impl PathSums {
     /// Too few of the slot's steps were simulated for model `m` (short sub-runs
     /// are left out as long as the rest covers `min_valid` of the slot).
     fn lead_in_short(&self, m: usize, slot: usize, min_valid: f64) -> bool {
-        let steps = self.steps[slot] as f64;
-        self.skipped[m][slot] as f64 > (1.0 - min_valid) * steps || self.sums[m][slot].n == 0
+        let skipped = self.skipped[m][slot];
+        skipped > 0 && skipped as f64 > (1.0 - min_valid) * self.steps[slot] as f64
+    }
+
+    /// The slot's sums for model `m`, unless too few steps were simulated.
+    fn usable(&self, m: usize, slot: usize, min_valid: f64) -> Option<&Sums> {
+        let s = &self.sums[m][slot];
+        (s.n > 0 && !self.lead_in_short(m, slot, min_valid)).then_some(s)
     }
 }
 
@@ -323,7 +329,11 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
     let path_measured: Vec<&Vec<bool>> = [&left, &right].iter().filter_map(|p| p.as_ref().map(|p| &p.drop.measured)).collect();
     let total: Vec<u64> =
         grid.iter().zip(intervals).map(|(r, iv)| (r.len() as u64).max((iv.length() / dx + 1e-9).floor() as u64)).collect();
-    let measured: Vec<u64> = grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect();
+    let measured: Vec<u64> = if path_measured.is_empty() {
+        vec![0; n_slots] // no usable path at all
+    } else {
+        grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect()
+    };
 
     // TRRI and TRRI_td on the mean profile (or the one path there is).
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
@@ -397,7 +407,7 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
     let min_valid = settings.min_valid_fraction;
     let iri_of = |path: PathKind, slot: usize| -> Option<f64> {
         let i = paths.iter().position(|(k, _)| *k == path)?;
-        (!sims[i].lead_in_short(0, slot, min_valid)).then(|| 1000.0 * sims[i].sums[0][slot].mean_r())
+        sims[i].usable(0, slot, min_valid).map(|s| 1000.0 * s.mean_r())
     };
     let mut results =
         RunResult { samples: samples as u64, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
@@ -406,7 +416,7 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         let mut r = IntervalResult { from_m: iv.from_m, to_m: iv.to_m, valid_fraction: valid, ..Default::default() };
         r.rmsva = vec![[None; 2]; bases.len()];
         r.mava = vec![[None; 2]; bases.len()];
-        if grid[slot].is_empty() {
+        if iv.to_m <= x0 || iv.from_m > profile.end_station_m() {
             r.status = "outside_run".into();
             results.intervals.push(r);
             continue;
@@ -439,8 +449,6 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         if r.trri_td.is_none() {
             missing.push("trri_td_short");
         }
-        // "ok", or which indices are null and why.
-        r.status = if missing.is_empty() { "ok".into() } else { format!("partial: {}", missing.join(",")) };
         for b in 0..bases.len() {
             for side in 0..2 {
                 r.rmsva[b][side] = va[b][side][slot].rmsva();
@@ -452,6 +460,14 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
             r.iso_gd_n0 = Some(g);
             r.iso_class = Some(iso8608::class(g));
         }
+        if (0..bases.len()).any(|b| (0..2).any(|side| lr[side].is_some() && r.rmsva[b][side].is_none())) {
+            missing.push("rmsva_short");
+        }
+        if r.iso_gd_n0.is_none() {
+            missing.push("iso8608_short");
+        }
+        // "ok", or which indices are null and why.
+        r.status = if missing.is_empty() { "ok".into() } else { format!("partial: {}", missing.join(",")) };
         r.flags = flags.join(",");
         results.intervals.push(r);
     }
@@ -462,9 +478,8 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         for (e, entry) in fleet.iter().enumerate() {
             let m = model_of[e];
             for (i, (path, _)) in paths.iter().enumerate() {
-                let s = &sims[i].sums[m][slot];
-                let good = computed && !sims[i].lead_in_short(m, slot, min_valid);
-                let val = |f: &dyn Fn(&Sums) -> f64| good.then(|| f(s));
+                let s = sims[i].usable(m, slot, min_valid).filter(|_| computed);
+                let val = |f: &dyn Fn(&Sums) -> f64| s.map(f);
                 let w = (1.0 + entry.vehicle.mu) * G;
                 results.responses.push(ResponseRow {
                     interval: slot,

@@ -49,6 +49,12 @@ pub fn fixed(start: f64, end: f64, length: f64) -> Vec<Interval> {
     out
 }
 
+/// Rounding allowance for "the run's end station lies in its last interval"
+/// (relative, so that stations of hundreds of kilometres keep it).
+fn end_tolerance(to_m: f64) -> f64 {
+    1e-9 * to_m.abs().max(1.0)
+}
+
 /// Interval slot of each station, for sorted, non-overlapping intervals.
 pub struct Locator<'a> {
     intervals: &'a [Interval],
@@ -69,7 +75,7 @@ impl<'a> Locator<'a> {
         }
         let v = &iv[i - 1];
         let last = i == iv.len();
-        if x < v.to_m || (last && x <= v.to_m + 1e-9) {
+        if x < v.to_m || (last && x <= v.to_m + end_tolerance(v.to_m)) {
             (i - 1) as u32
         } else {
             NO_SLOT
@@ -100,7 +106,7 @@ impl<'a> Locator<'a> {
             .enumerate()
             .map(|(i, v)| {
                 let start = first_not(&|x| x < v.from_m);
-                let end = if i == last { first_not(&|x| x <= v.to_m + 1e-9) } else { first_not(&|x| x < v.to_m) };
+                let end = if i == last { first_not(&|x| x <= v.to_m + end_tolerance(v.to_m)) } else { first_not(&|x| x < v.to_m) };
                 start..end.max(start)
             })
             .collect()

@@ -65,5 +65,8 @@ pub fn gd_n0(y: &[f64], dx: f64, cache: &mut HashMap<usize, Welch>) -> Option<f6
         sum += (psum[b] / nb[b] as f64).ln() + 2.0 * (n_mid / N0).ln();
         count += 1;
     }
+    if count == 0 && nb.iter().any(|&n| n > 0) {
+        return Some(0.0); // bins in range, all without power: a perfectly smooth profile
+    }
     (count > 0).then(|| (sum / count as f64).exp())
 }

@@ -102,8 +102,11 @@ impl RawRun {
         if n < 2 {
             return Err(format!("{n} samples: a run needs at least 2"));
         }
-        if ![l, r].iter().flatten().any(|p| p.iter().any(|y| y.is_finite())) {
-            return Err("no valid elevation sample (all NaN/null)".into());
+        if ![l, r].iter().flatten().any(|p| p.iter().any(|y| y.abs() <= crate::profile::PLAUSIBLE_ELEVATION_M)) {
+            return Err(format!(
+                "no valid elevation sample (all NaN/null, or beyond ±{} m: check the elevation unit)",
+                crate::profile::PLAUSIBLE_ELEVATION_M
+            ));
         }
         if let Some(d) = dx {
             if !(d > 0.0 && d.is_finite()) {
@@ -124,7 +127,7 @@ impl RawRun {
                 let grid = |y: Vec<f64>| match resample {
                     Some(d) => {
                         let x: Vec<f64> = (0..y.len()).map(|i| start_m + i as f64 * dx_m).collect();
-                        crate::profile::resample_uniform(&x, &y, d, max_gap_m)
+                        crate::profile::resample_uniform(&x, &y, d, hole_threshold(max_gap_m, dx_m))
                     }
                     None => y,
                 };
@@ -151,17 +154,26 @@ impl RawRun {
                         x[i]
                     ));
                 }
-                let d = dx.unwrap_or_else(|| crate::profile::median_spacing(x).unwrap_or(1.0));
+                let median = crate::profile::median_spacing(x).unwrap_or(1.0);
+                let d = dx.unwrap_or(median);
                 check_resample(n, x[n - 1] - x[0], Some(d))?;
+                let hole = hole_threshold(max_gap_m, median);
                 Ok(crate::indices::RunProfile {
                     dx: d,
                     start_station_m: x[0],
-                    left: l.map(|y| crate::profile::resample_uniform(x, y, d, max_gap_m)),
-                    right: r.map(|y| crate::profile::resample_uniform(x, y, d, max_gap_m)),
+                    left: l.map(|y| crate::profile::resample_uniform(x, y, d, hole)),
+                    right: r.map(|y| crate::profile::resample_uniform(x, y, d, hole)),
                 })
             }
         }
     }
+}
+
+/// Station spacing beyond which resampling leaves a dropout instead of
+/// interpolating: the bridging limit, but never below three typical spacings
+/// (coarse but regular stations are not holes).
+fn hole_threshold(max_gap_m: f64, spacing_m: f64) -> f64 {
+    max_gap_m.max(3.0 * spacing_m)
 }
 
 /// Refuses resampling that would multiply a run's samples beyond reason

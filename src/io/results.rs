@@ -403,7 +403,13 @@ impl ResultSink {
     }
 
     /// Writes the configuration, closes both files and renames them into place.
-    pub fn finish(mut self, config_json: &str) -> Result<(PathBuf, PathBuf), OutputError> {
+    pub fn finish(mut self, config_json: &str, overwrite: bool) -> Result<(PathBuf, PathBuf), OutputError> {
+        for part in [&self.intervals, &self.responses] {
+            // Something may have written the result while the job ran.
+            if !overwrite && part.final_path.exists() {
+                return Err(out_err(&part.final_path, "appeared while the job ran; pass --overwrite to replace it (nothing was written)"));
+            }
+        }
         for part in [&mut self.intervals, &mut self.responses] {
             part.flush()?;
             let mut w = part.writer.take().expect("open until finish");

@@ -373,7 +373,9 @@ fn batch<const N: usize, M: MulAdd, X: Interleave<N>>(lanes: &[Lane]) -> BatchOu
                 }
             } else {
                 let src: [&[f32]; N] = std::array::from_fn(|l| full[l]);
-                X::fill(&mut tile[..len], &src, len);
+                // SAFETY: `batch` is instantiated with X only inside the
+                // #[target_feature] function of X's instruction set.
+                unsafe { X::fill(&mut tile[..len], &src, len) };
             }
         } else {
             for l in 0..N {

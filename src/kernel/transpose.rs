@@ -7,7 +7,10 @@
 /// How a kernel build fills its tile.
 pub(crate) trait Interleave<const N: usize> {
     /// `tile[k][l] = src[l][k]` for `k < len`; every `src[l]` holds `len` values.
-    fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize);
+    ///
+    /// # Safety
+    /// The caller runs on a CPU with the instruction set of the implementation.
+    unsafe fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize);
 }
 
 /// Portable strided copy.
@@ -15,7 +18,7 @@ pub(crate) struct Scalar;
 
 impl<const N: usize> Interleave<N> for Scalar {
     #[inline(always)]
-    fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize) {
+    unsafe fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize) {
         scalar_fill(tile, src, 0, len);
     }
 }
@@ -42,7 +45,7 @@ mod x86 {
 
     impl<const N: usize> Interleave<N> for Avx512 {
         #[inline(always)]
-        fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize) {
+        unsafe fn fill(tile: &mut [[f32; N]], src: &[&[f32]; N], len: usize) {
             debug_assert!(N % 16 == 0);
             let blocks = len / 16;
             for b in 0..blocks {
@@ -102,7 +105,7 @@ mod x86 {
 
     impl Interleave<16> for Avx2 {
         #[inline(always)]
-        fn fill(tile: &mut [[f32; 16]], src: &[&[f32]; 16], len: usize) {
+        unsafe fn fill(tile: &mut [[f32; 16]], src: &[&[f32]; 16], len: usize) {
             let blocks = len / 8;
             for b in 0..blocks {
                 for half in 0..2 {
@@ -148,7 +151,8 @@ mod tests {
         let data: Vec<Vec<f32>> = (0..N).map(|l| (0..len).map(|k| (l * 1000 + k) as f32).collect()).collect();
         let src: [&[f32]; N] = std::array::from_fn(|l| &data[l][..]);
         let mut tile = vec![[0.0f32; N]; len];
-        X::fill(&mut tile, &src, len);
+        // SAFETY: only called after the feature checks below.
+        unsafe { X::fill(&mut tile, &src, len) };
         for (k, row) in tile.iter().enumerate() {
             for (l, &v) in row.iter().enumerate() {
                 assert_eq!(v, (l * 1000 + k) as f32, "step {k} lane {l}");

@@ -121,6 +121,8 @@ fn one_bad_run_among_good_ones_is_reported_and_the_rest_computed() {
         ("duplicate_stations_long.parquet", "run-0", "duplicate station"),
         // Regression: a one-row run in the long layout panicked the reader.
         ("long_one_row.parquet", "lonely", "a run needs at least 2"),
+        // Regression: all-implausible elevations were reported as fully valid.
+        ("implausible.parquet", "implausible", "check the elevation unit"),
     ] {
         let out = outdir(file);
         let o = trri(&["run", &fx(file), "-o", out.to_str().unwrap(), "--interval", "100"]);
@@ -140,7 +142,7 @@ fn one_bad_run_among_good_ones_is_reported_and_the_rest_computed() {
             "bad_lengths.parquet" => 12,
             "bad_dx.parquet" => 8,
             "all_nan.parquet" => 5,
-            "long_one_row.parquet" => 5,
+            "long_one_row.parquet" | "implausible.parquet" => 5,
             _ => 0,
         };
         assert_eq!(ok, good_expected, "{file}: good runs' intervals");
@@ -334,4 +336,13 @@ fn thread_count_does_not_change_results_beyond_1e_6() {
     let p = python(&["-c", &code]);
     let d: f64 = String::from_utf8_lossy(&p.stdout).trim().parse().unwrap_or_else(|_| panic!("{}", String::from_utf8_lossy(&p.stderr)));
     assert!(d < 1e-6, "1 vs 2 threads differ by {d:.1e}");
+}
+
+#[test]
+fn a_run_id_repeated_across_inventories_fails_the_later_copy() {
+    let out = outdir("dup-across");
+    let o = trri(&["run", &fx("wide.parquet"), &fx("wide_m.parquet"), "-o", out.to_str().unwrap(), "--interval", "100"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("run 'run-0' failed: duplicate run_id") && err.contains("6 runs (3 failed)"), "{err}");
 }

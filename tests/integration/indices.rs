@@ -142,7 +142,14 @@ fn flat_and_constant_grade_profiles_give_zero_roughness() {
         let res = analyze_run(&run_profile(dx, y.clone(), Some(y)), &iv, &fleet, &Settings::default());
         for i in &res.intervals {
             assert_eq!(i.status, "ok");
-            for (what, v) in [("IRI", i.iri_left), ("HRI", i.hri), ("TRRI", i.trri), ("TRRI_td", i.trri_td), ("RMSVA", i.rmsva[0][0])] {
+            for (what, v) in [
+                ("IRI", i.iri_left),
+                ("HRI", i.hri),
+                ("TRRI", i.trri),
+                ("TRRI_td", i.trri_td),
+                ("RMSVA", i.rmsva[0][0]),
+                ("Gd(n0)", i.iso_gd_n0),
+            ] {
                 assert!(v.unwrap().abs() < 1e-6, "grade {grade}: {what} = {v:?}");
             }
         }

@@ -126,6 +126,8 @@ def main(out):
     # A passthrough column whose name the results use.
     t = wide_table(rs[:1])
     pq.write_table(t.append_column("status", pa.array(["surveyed"])), out / "clashing_column.parquet")
+    # Elevations far beyond any road (mm data labelled m), beside a good run.
+    pq.write_table(wide_table([rs[0], ("implausible", "R0", 1001, [v * 1e7 + 1e4 for v in walk(1001, 3)], [v * 1e7 + 1e4 for v in walk(1001, 4)])], unit="m", scale=1.0), out / "implausible.parquet")
     # Units: unknown and missing.
     pq.write_table(wide_table(rs[:1], unit="furlong"), out / "bad_unit.parquet")
     pq.write_table(wide_table(rs[:1], unit=None), out / "no_unit.parquet")
