@@ -9,6 +9,7 @@ use crate::kernel::chunked::auto_chunk;
 use crate::kernel::{integrate_series, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
 use crate::model::{Discrete, Vehicle, G};
 use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, SubRun};
+use rayon::prelude::*;
 
 /// Profile-preparation and engine settings (recorded in `trri.config`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -267,6 +268,83 @@ fn longest_pieces(sub_runs: &[SubRun], ranges: &[std::ops::Range<usize>]) -> Vec
         .collect()
 }
 
+/// TRRI (spectral) and TRRI_td per slot on one path, and whether the 6-in
+/// series had to be interpolated.
+fn trri_of_path(
+    path: Option<&PathSeries>,
+    dx: f64,
+    x0: f64,
+    loc: &Locator,
+    n_slots: usize,
+    settings: &Settings,
+) -> (Vec<Option<f64>>, Vec<Option<f64>>, bool) {
+    let mut trri = vec![None; n_slots];
+    let mut trri_td = vec![None; n_slots];
+    let mut trri_piece = vec![0usize; n_slots];
+    let mut interpolated = false;
+    let Some(p) = path else { return (trri, trri_td, interpolated) };
+    let mut weights = TrriWeights::new(settings.trri_dt_s);
+    let truck = Vehicle::trri_truck();
+    let v_ref = DX_REF_M / settings.trri_dt_s;
+    let d_truck = Discrete::new(&truck, v_ref, DX_REF_M);
+    let mut td_sums = vec![Sums::default(); n_slots];
+    for r in &p.drop.sub_runs {
+        let (pr, how) = resample_to_ref(&p.y[r.start..r.end], dx, DX_REF_M);
+        interpolated |= how == Resampling::Interpolated;
+        if pr.len() < 3 {
+            continue;
+        }
+        let d: Vec<f64> = pr.windows(2).map(|w| w[1] - w[0]).collect();
+        // d_j lies between resampled points j and j+1.
+        let d_x0 = x0 + r.start as f64 * dx + how.first_sample_m(DX_REF_M) + 0.5 * DX_REF_M;
+        let whole = [SubRun { start: 0, end: d.len() }];
+        for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), d_x0, DX_REF_M)).into_iter().enumerate() {
+            // An interval split by a long gap: TRRI of its longest piece.
+            if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
+                trri_piece[slot] = e - s;
+                trri[slot] = weights.trri(&d[s..e]);
+            }
+        }
+        // Time domain: d as the displacement input of the truck at the implied speed.
+        if let Some(s0) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
+            let grade = mean_grade(&d, DX_REF_M);
+            let (series, _) = kernel_slopes(&d, DX_REF_M, 0.0, grade);
+            let segments = loc.segments(series.len(), d_x0 + DX_REF_M, DX_REF_M);
+            let z = s0 - grade;
+            let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
+            let sums = integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);
+            for (acc, s) in td_sums.iter_mut().zip(&sums[0]) {
+                acc.merge(s);
+            }
+        }
+    }
+    for slot in 0..n_slots {
+        // TRRI_td over as many steps as one Welch segment, at least.
+        if td_sums[slot].n >= NFFT as u64 {
+            trri_td[slot] = Some(td_sums[slot].accel_rms());
+        }
+    }
+    (trri, trri_td, interpolated)
+}
+
+/// RMSVA/MAVA sums per base and slot, and ISO 8608 Gd(n0) per slot, of one path.
+fn profile_stats(p: &PathSeries, dx: f64, bases: &[usize], grid: &[std::ops::Range<usize>]) -> (Vec<Vec<VaSums>>, Vec<Option<f64>>) {
+    let va = bases
+        .iter()
+        .map(|&k| {
+            let mut v = vec![VaSums::default(); grid.len()];
+            rmsva::accumulate(&p.y, dx, &p.drop.sub_runs, k, grid, &mut v);
+            v
+        })
+        .collect();
+    let mut welch_cache = std::collections::HashMap::new();
+    let gd = longest_pieces(&p.drop.sub_runs, grid)
+        .into_iter()
+        .map(|piece| piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx, &mut welch_cache)))
+        .collect();
+    (va, gd)
+}
+
 /// Mean slope of a series [m/m].
 fn mean_grade(y: &[f64], dx: f64) -> f64 {
     (y[y.len() - 1] - y[0]) / ((y.len() - 1) as f64 * dx)
@@ -317,10 +395,6 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         .into_iter()
         .filter_map(|(k, p)| p.as_ref().map(|p| (k, p)))
         .collect();
-    let sims: Vec<PathSums> = paths
-        .iter()
-        .map(|(_, p)| simulate_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk))
-        .collect();
 
     // Valid fraction: grid points measured on every usable path, out of the
     // points the interval would hold (a segment reaching past the run counts
@@ -335,71 +409,29 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect()
     };
 
-    // TRRI and TRRI_td on the mean profile (or the one path there is).
+    // The vehicle simulations, TRRI and the profile statistics are independent:
+    // run them side by side (a long run then does not leave a core idle).
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
-    let mut trri = vec![None; n_slots];
-    let mut trri_td = vec![None; n_slots];
-    let mut trri_piece = vec![0usize; n_slots];
-    let mut interpolated = false;
-    if let Some(p) = trri_path {
-        let mut weights = TrriWeights::new(settings.trri_dt_s);
-        let truck = Vehicle::trri_truck();
-        let v_ref = DX_REF_M / settings.trri_dt_s;
-        let d_truck = Discrete::new(&truck, v_ref, DX_REF_M);
-        let mut td_sums = vec![Sums::default(); n_slots];
-        for r in &p.drop.sub_runs {
-            let (pr, how) = resample_to_ref(&p.y[r.start..r.end], dx, DX_REF_M);
-            interpolated |= how == Resampling::Interpolated;
-            if pr.len() < 3 {
-                continue;
-            }
-            let d: Vec<f64> = pr.windows(2).map(|w| w[1] - w[0]).collect();
-            // d_j lies between resampled points j and j+1.
-            let d_x0 = x0 + r.start as f64 * dx + how.first_sample_m(DX_REF_M) + 0.5 * DX_REF_M;
-            let whole = [SubRun { start: 0, end: d.len() }];
-            for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), d_x0, DX_REF_M)).into_iter().enumerate() {
-                // An interval split by a long gap: TRRI of its longest piece.
-                if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
-                    trri_piece[slot] = e - s;
-                    trri[slot] = weights.trri(&d[s..e]);
-                }
-            }
-            // Time domain: d as the displacement input of the truck at the implied speed.
-            if let Some(s0) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
-                let grade = mean_grade(&d, DX_REF_M);
-                let (series, _) = kernel_slopes(&d, DX_REF_M, 0.0, grade);
-                let segments = loc.segments(series.len(), d_x0 + DX_REF_M, DX_REF_M);
-                let z = s0 - grade;
-                let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
-                let sums = integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);
-                for (acc, s) in td_sums.iter_mut().zip(&sums[0]) {
-                    acc.merge(s);
-                }
-            }
-        }
-        for slot in 0..n_slots {
-            // TRRI_td over as many steps as one Welch segment, at least.
-            if td_sums[slot].n >= NFFT as u64 {
-                trri_td[slot] = Some(td_sums[slot].accel_rms());
-            }
-        }
-    }
-
-    // RMSVA/MAVA per path and base; ISO 8608 per path.
     let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
     let lr: [&Option<PathSeries>; 2] = [&left, &right];
+    let simulate_all = || -> Vec<PathSums> {
+        paths
+            .par_iter()
+            .map(|(_, p)| simulate_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk))
+            .collect()
+    };
+    let trri_all = || trri_of_path(trri_path, dx, x0, &loc, n_slots, settings);
+    let stats_all = || lr.par_iter().map(|p| p.as_ref().map(|p| profile_stats(p, dx, &bases, &grid))).collect::<Vec<_>>();
+    let (sims, ((trri, trri_td, interpolated), stats)) = rayon::join(simulate_all, || rayon::join(trri_all, stats_all));
     let mut va = vec![[vec![VaSums::default(); n_slots], vec![VaSums::default(); n_slots]]; bases.len()];
     let mut gd: Vec<Vec<f64>> = vec![Vec::new(); n_slots];
-    let mut welch_cache = std::collections::HashMap::new();
-    for (side, p) in lr.iter().enumerate() {
-        let Some(p) = p else { continue };
-        for (b, &k) in bases.iter().enumerate() {
-            rmsva::accumulate(&p.y, dx, &p.drop.sub_runs, k, &grid, &mut va[b][side]);
+    for (side, st) in stats.into_iter().enumerate() {
+        let Some((side_va, side_gd)) = st else { continue };
+        for (b, v) in side_va.into_iter().enumerate() {
+            va[b][side] = v;
         }
-        for (slot, piece) in longest_pieces(&p.drop.sub_runs, &grid).into_iter().enumerate() {
-            if let Some(g) = piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx, &mut welch_cache)) {
-                gd[slot].push(g);
-            }
+        for (slot, g) in side_gd.into_iter().enumerate() {
+            gd[slot].extend(g);
         }
     }
 
