@@ -3,21 +3,19 @@
 //! Fixed-seed synthetic slopes (ISO 8608 class C random walk). Counters:
 //! `items` = input samples (or lane-steps for the batch and fleet cases).
 //! `TRRI_ISA=portable|avx2|avx512` forces a kernel build for comparison.
+//! The series cases run the whole engine (both passes, the f64 scan and the
+//! block reduction) on the CPU backend, chunked as a job would chunk them.
 
 use divan::counter::ItemsCount;
 use divan::Bencher;
-use trri::kernel::chunked::auto_chunk;
-use trri::kernel::lane::{integrate_batch, lanes_per_batch, Lane, LaneCoeffs};
-use trri::kernel::{integrate_series, Segment, Variant};
+use trri::engine::{execute, Backend, LanePlan, Segment, Variant, DEFAULT_CHUNK};
+use trri::kernel::accumulate::accumulate;
+use trri::kernel::isa::{isa, lanes_per_batch};
+use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, LaneSegment};
 use trri::model::{Discrete, Vehicle};
 
 fn main() {
-    eprintln!(
-        "kernel ISA: {:?}, {} lanes per batch, {} rayon threads",
-        trri::kernel::lane::isa(),
-        lanes_per_batch(),
-        rayon::current_num_threads()
-    );
+    eprintln!("kernel ISA: {:?}, {} lanes per batch, {} rayon threads", isa(), lanes_per_batch(), rayon::current_num_threads());
     divan::main();
 }
 
@@ -51,17 +49,24 @@ fn segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
     (out, k)
 }
 
+fn plan(series: &[f32], variants: Vec<Variant>) -> LanePlan {
+    let (segs, n_slots) = segments(series.len(), 1609);
+    let mut plan = LanePlan::new();
+    plan.add(series, variants, segs, n_slots, DEFAULT_CHUNK);
+    plan.fit_chunks(Backend::cpu().target_lanes());
+    plan
+}
+
 const N: usize = 1 << 24;
 
 /// One golden-car pass (both passes of the chunked integration, engine's chunking) over 16 M samples at 0.1 m.
 #[divan::bench(sample_count = 10)]
 fn golden_car_series(b: Bencher) {
     let series = slopes(N, 1);
-    let (segs, n_slots) = segments(N, 1609);
     let car = Vehicle::golden_car();
-    let var = [Variant::new(&car, &Discrete::new(&car, 80.0 / 3.6, 0.1), [0.0; 4])];
-    let chunk = auto_chunk(N, 1, 8192);
-    b.counter(ItemsCount::new(N)).bench(|| integrate_series(&series, &var, &segs, n_slots, chunk));
+    let plan = plan(&series, vec![Variant::new(&car, &Discrete::new(&car, 80.0 / 3.6, 0.1), [0.0; 4])]);
+    let backend = Backend::cpu();
+    b.counter(ItemsCount::new(N)).bench(|| execute(&backend, &plan).unwrap());
 }
 
 /// A 16-variant fleet over 1 M samples: counter is lane-steps (16 × samples).
@@ -69,27 +74,44 @@ fn golden_car_series(b: Bencher) {
 fn fleet_16_variants(b: Bencher) {
     let n = 1 << 20;
     let series = slopes(n, 2);
-    let (segs, n_slots) = segments(n, 1609);
     let vars: Vec<Variant> = (0..16)
         .map(|k| {
             let v = Vehicle::new("v", 150.0 + 40.0 * k as f64, 118.0, 4.7, 0.146, 4536.0).unwrap();
             Variant::new(&v, &Discrete::new(&v, (40.0 + 5.0 * k as f64) / 3.6, 0.1), [0.0; 4])
         })
         .collect();
-    let chunk = auto_chunk(n, 16, 8192);
-    b.counter(ItemsCount::new(16 * n)).bench(|| integrate_series(&series, &vars, &segs, n_slots, chunk));
+    let plan = plan(&series, vars);
+    let backend = Backend::cpu();
+    b.counter(ItemsCount::new(16 * n)).bench(|| execute(&backend, &plan).unwrap());
 }
 
-/// One batch of lanes on one core, accumulating: counter is lane-steps.
+/// One batch of lanes through the pass-2 twin on one core: counter is
+/// lane-steps. Each lane has 0.1-mi intervals (1609 steps) starting at its own
+/// offset, as the chunks of a real run do.
 #[divan::bench(sample_count = 20)]
 fn batch_one_core(b: Bencher) {
     let lanes_n = lanes_per_batch();
-    let steps = 65_536;
-    let series = slopes(steps * lanes_n, 3);
+    let steps = 65_536u32;
+    let input = slopes(steps as usize * lanes_n, 3);
     let car = Vehicle::golden_car();
-    let coeffs = LaneCoeffs::new(&Discrete::new(&car, 80.0 / 3.6, 0.1), &car);
-    let segs: Vec<Segment> = (0..steps / 1024).map(|k| Segment { len: 1024, slot: k as u32 }).collect();
-    let lanes: Vec<Lane> =
-        (0..lanes_n).map(|l| Lane { input: &series[l * steps..(l + 1) * steps], coeffs: &coeffs, z0: [0.0; 4], segments: &segs }).collect();
-    b.counter(ItemsCount::new(steps * lanes_n)).bench(|| integrate_batch(&lanes));
+    let coeffs = [LaneCoeffs::new(&Discrete::new(&car, 80.0 / 3.6, 0.1), &car)];
+    let mut segs: Vec<LaneSegment> = Vec::new();
+    let mut lanes: Vec<AccumulateLane> = Vec::new();
+    let mut next = 0u32;
+    for l in 0..lanes_n as u32 {
+        let first_segment = segs.len() as u32;
+        let first_block = next;
+        let (mut t, mut len) = (0u32, l * 101 + 7);
+        while t < steps {
+            let n = len.min(steps - t);
+            segs.push(LaneSegment { len: n, keep: 1 });
+            next += blocks_in(t, n);
+            t += n;
+            len = 1609;
+        }
+        let segment_count = segs.len() as u32 - first_segment;
+        lanes.push(AccumulateLane { input_start: l * steps, steps, first_segment, segment_count, first_block, ..Default::default() });
+    }
+    let mut out = vec![BlockSums::default(); next as usize];
+    b.counter(ItemsCount::new(steps as usize * lanes_n)).bench_local(|| accumulate(isa(), &input, &coeffs, &lanes, &segs, &mut out, 0));
 }

@@ -11,6 +11,7 @@ use arrow_schema::{DataType, Field, Schema};
 use clap::{Parser, Subcommand, ValueEnum};
 use parquet::arrow::ArrowWriter;
 
+use crate::engine::BackendChoice;
 use crate::indices::{Settings, DEFAULT_INTERVAL_M};
 use crate::io::{erd, inventory, run_id_of, text, RawRun, Stations, UnitFlags};
 use crate::job::{run_job, JobConfig, Reporting};
@@ -70,8 +71,12 @@ enum Command {
         /// Fleet file (TOML); default: golden_car and trri_truck at 80 km/h.
         #[arg(long)]
         fleet: Option<PathBuf>,
+        /// Where the vehicle simulations run: auto (a hardware GPU when there is one and the job is big enough, else cpu), cpu, or gpu (any wgpu adapter, llvmpipe included; an error when there is none).
         #[arg(long, value_enum, default_value = "auto")]
         backend: Backend,
+        /// GPU adapter to use with --backend gpu: a case-insensitive part of its name (see `trri bench --list`); also TRRI_ADAPTER.
+        #[arg(long)]
+        adapter: Option<String>,
         #[arg(long, value_enum, default_value = "time")]
         method: Method,
         /// Worker threads (default: all cores).
@@ -99,7 +104,7 @@ enum Command {
         #[arg(long, default_value_t = 4.0)]
         memory_gb: f64,
         /// Shortest chunk of the chunked integration [samples].
-        #[arg(long, default_value_t = crate::kernel::DEFAULT_CHUNK)]
+        #[arg(long, default_value_t = crate::engine::DEFAULT_CHUNK)]
         chunk: usize,
     },
     /// Write a deterministic synthetic network (ISO 8608 classes A–E, two wheel paths).
@@ -164,6 +169,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             segments,
             fleet,
             backend,
+            adapter,
             method,
             threads,
             overwrite,
@@ -175,11 +181,12 @@ pub fn run() -> anyhow::Result<ExitCode> {
             memory_gb,
             chunk,
         } => {
-            match backend {
-                Backend::Gpu => bail!("--backend gpu: the GPU (wgpu) backend is not built in this version; use --backend cpu or auto"),
-                Backend::Auto => eprintln!("backend: cpu (auto; this version has no GPU backend), kernel {:?}", crate::kernel::lane::isa()),
-                Backend::Cpu => {}
-            }
+            let backend = match backend {
+                Backend::Gpu => BackendChoice::Gpu { adapter },
+                Backend::Auto | Backend::Cpu if adapter.is_some() => bail!("--adapter names a GPU adapter: use it with --backend gpu"),
+                Backend::Auto => BackendChoice::Auto,
+                Backend::Cpu => BackendChoice::Cpu,
+            };
             if let Method::Spectral = method {
                 bail!("--method spectral is not implemented in this version; use --method time (the exact default)");
             }
@@ -228,20 +235,21 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 overwrite,
                 memory_budget: (memory_gb * 1e9) as u64,
                 progress: crate::job::progress_wanted(),
+                backend,
             };
             let s = run_job(&cfg)?;
             for (run, why) in &s.failed {
                 eprintln!("run '{run}' failed: {why}");
             }
             eprintln!(
-                "trri run: {} runs ({} failed), {} intervals, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend cpu ({:?}); wrote {}",
+                "trri run: {} runs ({} failed), {} intervals, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend {}; wrote {}",
                 s.runs,
                 s.failed.len(),
                 s.intervals,
                 s.samples as f64 / 1e6,
                 s.seconds,
                 s.samples as f64 / 1e6 / s.seconds.max(1e-9),
-                crate::kernel::lane::isa(),
+                s.backend,
                 s.outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
             );
             Ok(if s.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })

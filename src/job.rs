@@ -9,8 +9,10 @@ use std::time::Instant;
 use anyhow::{bail, Context};
 use rayon::prelude::*;
 
+use crate::engine::{Backend, BackendChoice};
+use crate::indices::analysis::RunInput;
 use crate::indices::intervals::fixed;
-use crate::indices::{analyze_run, FleetEntry, Interval, RunResult, Settings};
+use crate::indices::{analyze_runs, FleetEntry, Interval, RunProfile, RunResult, Settings};
 use crate::io::inventory::{InventoryReader, RunItem};
 use crate::io::results::{ResultSink, RunOutcome};
 use crate::profile::LengthUnit;
@@ -39,6 +41,8 @@ pub struct JobConfig {
     /// Memory for profiles in flight [bytes].
     pub memory_budget: u64,
     pub progress: bool,
+    /// Where the vehicle simulations run (resolved once the inputs are open).
+    pub backend: BackendChoice,
 }
 
 /// Outcome of a job.
@@ -50,6 +54,9 @@ pub struct JobSummary {
     pub samples: u64,
     pub seconds: f64,
     pub outputs: Vec<PathBuf>,
+    /// What ran the simulations, and why it was chosen.
+    pub backend: String,
+    pub backend_reason: String,
 }
 
 /// Peak working memory per profile point during analysis [bytes] (raw and
@@ -65,28 +72,54 @@ enum Computed {
     Failed(String),
 }
 
-fn compute(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig) -> Computed {
-    let raw = match run {
-        Ok(r) => r,
-        Err(why) => return Computed::Failed(why),
-    };
-    let profile = match raw.into_profile(cfg.dx, cfg.settings.max_gap_m) {
-        Ok(p) => p,
-        Err(why) => return Computed::Failed(why),
-    };
+/// A run ready for the engine: its profile and reporting intervals.
+struct Prepared {
+    profile: RunProfile,
+    intervals: Vec<Interval>,
+    segment_ids: Option<Vec<String>>,
+}
+
+/// Checks and prepares one run: its uniform profile and its intervals, or why there is nothing to compute.
+fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig) -> Result<Prepared, Computed> {
+    let raw = run.map_err(Computed::Failed)?;
+    let profile = raw.into_profile(cfg.dx, cfg.settings.max_gap_m).map_err(Computed::Failed)?;
     let (intervals, segment_ids) = match &cfg.reporting {
         Reporting::Interval(len) => (fixed(profile.start_station_m, profile.end_station_m(), *len), None),
         Reporting::Segments { table, .. } => match table.get(run_id) {
             Some(segs) => (segs.clone(), Some(segs.iter().map(|s| s.segment_id.clone().unwrap_or_default()).collect())),
-            None => return Computed::NoIntervals("no_segments: the segment table has no row for this run".into()),
+            None => return Err(Computed::NoIntervals("no_segments: the segment table has no row for this run".into())),
         },
     };
     if intervals.is_empty() {
         let len = profile.end_station_m() - profile.start_station_m;
-        return Computed::NoIntervals(format!("too_short: the run is {len:.1} m long, less than half a reporting interval"));
+        return Err(Computed::NoIntervals(format!("too_short: the run is {len:.1} m long, less than half a reporting interval")));
     }
-    let result = analyze_run(&profile, &intervals, &cfg.fleet, &cfg.settings);
-    Computed::Ok { result, dx: profile.dx, segment_ids }
+    Ok(Prepared { profile, intervals, segment_ids })
+}
+
+/// Computes a group of runs: each prepared on its own, then all their
+/// simulations in one lane plan on the job's backend.
+fn compute_group(items: &mut [RunItem], cfg: &JobConfig, backend: &Backend) -> anyhow::Result<Vec<Computed>> {
+    let prepared: Vec<Result<Prepared, Computed>> = items
+        .par_iter_mut()
+        .map(|item| {
+            let run = std::mem::replace(&mut item.run, Err(String::new()));
+            prepare(&item.run_id, run, cfg)
+        })
+        .collect();
+    let inputs: Vec<RunInput> =
+        prepared.iter().filter_map(|p| p.as_ref().ok()).map(|p| RunInput { profile: &p.profile, intervals: &p.intervals }).collect();
+    let mut results =
+        analyze_runs(backend, &inputs, &cfg.fleet, &cfg.settings).with_context(|| format!("backend {}", backend.describe()))?.into_iter();
+    Ok(prepared
+        .into_iter()
+        .map(|p| match p {
+            Ok(p) => {
+                Computed::Ok { result: results.next().expect("one result per prepared run"), dx: p.profile.dx, segment_ids: p.segment_ids }
+            }
+            Err(c) => c,
+        })
+        .collect())
 }
 
 /// Progress on a terminal: one line on stderr, redrawn at most 5 times a second.
@@ -156,6 +189,11 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         progress.total_rows += if r.layout == crate::io::inventory::Layout::Wide { r.rows } else { 0 };
         readers.push(r);
     }
+    let input_bytes: u64 = cfg.inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
+    let (backend, reason) = crate::engine::select(&cfg.backend, input_bytes)?;
+    eprintln!("backend: {} ({reason})", backend.describe());
+    summary.backend = backend.describe();
+    summary.backend_reason = reason;
     // One group is computed while the next is read and decoded on its own
     // thread, and a third may wait in the queue: each gets a third of the budget.
     // Groups are also kept small enough (a few million points) that the first
@@ -202,15 +240,8 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                     item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
                 }
             }
-            let computed: Vec<(RunItem, Computed)> = group
-                .into_par_iter()
-                .map(|mut item| {
-                    let run = std::mem::replace(&mut item.run, Err(String::new()));
-                    let c = compute(&item.run_id, run, cfg);
-                    (item, c)
-                })
-                .collect();
-            for (item, c) in &computed {
+            let computed = compute_group(&mut group, cfg, &backend)?;
+            for (item, c) in group.iter().zip(&computed) {
                 summary.runs += 1;
                 let outcome = match c {
                     Computed::Ok { result, dx, segment_ids } => {
@@ -239,14 +270,14 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         bail!("{}: the inventory holds no runs: nothing to compute (no output written)", names.join(", "));
     }
     summary.seconds = start.elapsed().as_secs_f64();
-    let config = config_json(cfg, &summary, &dx_seen);
+    let config = config_json(cfg, &summary, &dx_seen, &backend);
     let (a, b) = sink.finish(&config, cfg.overwrite)?;
     summary.outputs = vec![a, b];
     Ok(summary)
 }
 
 /// The job's configuration, recorded in both result files.
-fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64]) -> String {
+fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: &Backend) -> String {
     use serde_json::json;
     let fleet: Vec<_> = cfg
         .fleet
@@ -281,8 +312,11 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64]) -> String
         "dx_override_m": cfg.dx,
         "dx_m_used": dx_seen,
         "rmsva_bases_used": bases,
-        "backend": "cpu",
-        "kernel_isa": format!("{:?}", crate::kernel::lane::isa()),
+        "backend": backend.kind(),
+        "backend_detail": backend.describe(),
+        "backend_requested": format!("{:?}", cfg.backend),
+        "backend_reason": summary.backend_reason,
+        "kernel_isa": format!("{:?}", crate::kernel::isa::isa()),
         "method": "time",
         "runs": summary.runs,
         "failed_runs": summary.failed.len(),

@@ -2,6 +2,7 @@
 //! for measured road profiles (see SPEC.md and README.md).
 
 pub mod cli;
+pub mod engine;
 pub mod fleet;
 pub mod indices;
 pub mod io;

@@ -5,8 +5,7 @@ use super::intervals::{Interval, Locator};
 use super::iso8608;
 use super::rmsva::{self, VaSums};
 use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
-use crate::kernel::chunked::auto_chunk;
-use crate::kernel::{integrate_series, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
+use crate::engine::{self, Backend, EngineError, LanePlan, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
 use crate::model::{Discrete, Vehicle, G};
 use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, SubRun};
 use rayon::prelude::*;
@@ -193,9 +192,32 @@ impl PathSums {
     }
 }
 
-/// Simulates every variant over every sub-run of a path.
+/// A path's simulations in the plan: per sub-run, its series and the models
+/// it runs (those whose lead-in fits); the step counts are known up front.
+struct PathPlan {
+    series: Vec<(usize, Vec<usize>)>,
+    skipped: Vec<Vec<u64>>,
+    steps: Vec<u64>,
+}
+
+impl PathPlan {
+    /// The path's sums, from the executed plan (`results[series][variant][slot]`).
+    fn sums(&self, results: &[Vec<Vec<Sums>>], n_models: usize, n_slots: usize) -> PathSums {
+        let mut sums = vec![vec![Sums::default(); n_slots]; n_models];
+        for (series, active) in &self.series {
+            for (k, &m) in active.iter().enumerate() {
+                for (acc, s) in sums[m].iter_mut().zip(&results[*series][k]) {
+                    acc.merge(s);
+                }
+            }
+        }
+        PathSums { sums, skipped: self.skipped.clone(), steps: self.steps.clone() }
+    }
+}
+
+/// Adds every sub-run of a path, for every model, to the plan.
 #[allow(clippy::too_many_arguments)]
-fn simulate_path(
+fn plan_path(
     p: &PathSeries,
     dx: f64,
     x0: f64,
@@ -205,12 +227,9 @@ fn simulate_path(
     loc: &Locator,
     n_slots: usize,
     chunk: usize,
-) -> PathSums {
-    let mut out = PathSums {
-        sums: vec![vec![Sums::default(); n_slots]; models.len()],
-        skipped: vec![vec![0; n_slots]; models.len()],
-        steps: vec![0; n_slots],
-    };
+    plan: &mut LanePlan,
+) -> PathPlan {
+    let mut out = PathPlan { series: Vec::new(), skipped: vec![vec![0; n_slots]; models.len()], steps: vec![0; n_slots] };
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
         // A constant slope moves z1 = z3 together and nothing else, so the
@@ -247,13 +266,8 @@ fn simulate_path(
         if variants.is_empty() {
             continue;
         }
-        let chunk = auto_chunk(series.len(), variants.len(), chunk);
-        let sums = integrate_series(&series, &variants, &segments, n_slots, chunk);
-        for (k, m) in active.into_iter().enumerate() {
-            for (acc, s) in out.sums[m].iter_mut().zip(&sums[k]) {
-                acc.merge(s);
-            }
-        }
+        let index = plan.add(&series, variants, segments, n_slots, chunk);
+        out.series.push((index, active));
     }
     out
 }
@@ -268,43 +282,39 @@ fn longest_pieces(sub_runs: &[SubRun], ranges: &[std::ops::Range<usize>]) -> Vec
         .collect()
 }
 
-/// TRRI (spectral) and TRRI_td per slot on one path, and whether the 6-in
-/// series had to be interpolated.
-fn trri_of_path(
+/// TRRI's input on one path: per sub-run, the 6-in difference series `d`
+/// and the station of `d[0]`; whether the 6-in series had to be
+/// interpolated; and the TRRI_td simulations of `d` in the plan.
+#[derive(Default)]
+struct TrriPlan {
+    pieces: Vec<(Vec<f64>, f64)>,
+    interpolated: bool,
+    td_series: Vec<usize>,
+}
+
+fn plan_trri(
     path: Option<&PathSeries>,
     dx: f64,
     x0: f64,
     loc: &Locator,
     n_slots: usize,
     settings: &Settings,
-) -> (Vec<Option<f64>>, Vec<Option<f64>>, bool) {
-    let mut trri = vec![None; n_slots];
-    let mut trri_td = vec![None; n_slots];
-    let mut trri_piece = vec![0usize; n_slots];
-    let mut interpolated = false;
-    let Some(p) = path else { return (trri, trri_td, interpolated) };
-    let mut weights = TrriWeights::new(settings.trri_dt_s);
+    plan: &mut LanePlan,
+) -> TrriPlan {
+    let mut out = TrriPlan::default();
+    let Some(p) = path else { return out };
     let truck = Vehicle::trri_truck();
     let v_ref = DX_REF_M / settings.trri_dt_s;
     let d_truck = Discrete::new(&truck, v_ref, DX_REF_M);
-    let mut td_sums = vec![Sums::default(); n_slots];
     for r in &p.drop.sub_runs {
         let (pr, how) = resample_to_ref(&p.y[r.start..r.end], dx, DX_REF_M);
-        interpolated |= how == Resampling::Interpolated;
+        out.interpolated |= how == Resampling::Interpolated;
         if pr.len() < 3 {
             continue;
         }
         let d: Vec<f64> = pr.windows(2).map(|w| w[1] - w[0]).collect();
         // d_j lies between resampled points j and j+1.
         let d_x0 = x0 + r.start as f64 * dx + how.first_sample_m(DX_REF_M) + 0.5 * DX_REF_M;
-        let whole = [SubRun { start: 0, end: d.len() }];
-        for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), d_x0, DX_REF_M)).into_iter().enumerate() {
-            // An interval split by a long gap: TRRI of its longest piece.
-            if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
-                trri_piece[slot] = e - s;
-                trri[slot] = weights.trri(&d[s..e]);
-            }
-        }
         // Time domain: d as the displacement input of the truck at the implied speed.
         if let Some(s0) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
             let grade = mean_grade(&d, DX_REF_M);
@@ -312,19 +322,41 @@ fn trri_of_path(
             let segments = loc.segments(series.len(), d_x0 + DX_REF_M, DX_REF_M);
             let z = s0 - grade;
             let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
-            let sums = integrate_series(&series, &[variant], &segments, n_slots, settings.chunk);
-            for (acc, s) in td_sums.iter_mut().zip(&sums[0]) {
-                acc.merge(s);
+            out.td_series.push(plan.add(&series, vec![variant], segments, n_slots, settings.chunk));
+        }
+        out.pieces.push((d, d_x0));
+    }
+    out
+}
+
+/// TRRI (spectral) per slot: of each slot's longest piece.
+fn trri_spectral(t: &TrriPlan, loc: &Locator, n_slots: usize, settings: &Settings) -> Vec<Option<f64>> {
+    let mut trri = vec![None; n_slots];
+    let mut trri_piece = vec![0usize; n_slots];
+    let mut weights = TrriWeights::new(settings.trri_dt_s);
+    for (d, d_x0) in &t.pieces {
+        let whole = [SubRun { start: 0, end: d.len() }];
+        for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), *d_x0, DX_REF_M)).into_iter().enumerate() {
+            // An interval split by a long gap: TRRI of its longest piece.
+            if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
+                trri_piece[slot] = e - s;
+                trri[slot] = weights.trri(&d[s..e]);
             }
         }
     }
-    for slot in 0..n_slots {
-        // TRRI_td over as many steps as one Welch segment, at least.
-        if td_sums[slot].n >= NFFT as u64 {
-            trri_td[slot] = Some(td_sums[slot].accel_rms());
+    trri
+}
+
+/// TRRI_td per slot, from the executed plan.
+fn trri_td(t: &TrriPlan, results: &[Vec<Vec<Sums>>], n_slots: usize) -> Vec<Option<f64>> {
+    let mut td_sums = vec![Sums::default(); n_slots];
+    for &series in &t.td_series {
+        for (acc, s) in td_sums.iter_mut().zip(&results[series][0]) {
+            acc.merge(s);
         }
     }
-    (trri, trri_td, interpolated)
+    // TRRI_td over as many steps as one Welch segment, at least.
+    td_sums.iter().map(|s| (s.n >= NFFT as u64).then(|| s.accel_rms())).collect()
 }
 
 /// RMSVA/MAVA sums per base and slot, and ISO 8608 Gd(n0) per slot, of one path.
@@ -354,12 +386,51 @@ fn mean_path(left: &[f64], right: &[f64]) -> Vec<f64> {
     left.iter().zip(right).map(|(l, r)| 0.5 * (l + r)).collect()
 }
 
-/// Computes every index of one run over `intervals` (sorted, non-overlapping,
-/// absolute stations) for the IRI car, the TRRI truck and `fleet`. Both wheel
-/// paths must have the same length ([`crate::io::RawRun::into_profile`] checks).
-pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> RunResult {
+/// One run between planning and finishing: its prepared paths, and where
+/// its simulations sit in the group's lane plan.
+pub struct PlannedRun {
+    intervals: Vec<Interval>,
+    dx: f64,
+    x0: f64,
+    end_station_m: f64,
+    len: usize,
+    samples: u64,
+    models: Vec<(Vehicle, Discrete)>,
+    model_of: Vec<usize>,
+    left: Option<PathSeries>,
+    right: Option<PathSeries>,
+    mean: Option<PathSeries>,
+    /// Per present path (left, right, mean order): its kind and its plan.
+    paths: Vec<(PathKind, PathPlan)>,
+    trri: TrriPlan,
+    bases: Vec<usize>,
+    /// The run's own lane plan (moved into the group's by [`analyze_runs`]).
+    plan: LanePlan,
+    /// Where the run's series sit in the group's plan.
+    series: std::ops::Range<usize>,
+}
+
+/// Profile statistics that need no vehicle simulation: TRRI (spectral),
+/// RMSVA/MAVA sums and ISO 8608 Gd(n0), per slot.
+struct ProfileStatistics {
+    trri: Vec<Option<f64>>,
+    va: Vec<[Vec<VaSums>; 2]>,
+    gd: Vec<Vec<f64>>,
+}
+
+impl PlannedRun {
+    fn trri_path(&self) -> Option<&PathSeries> {
+        self.mean.as_ref().or(self.left.as_ref()).or(self.right.as_ref())
+    }
+}
+
+/// Prepares one run over `intervals` (sorted, non-overlapping, absolute
+/// stations) for the IRI car, the TRRI truck and `fleet`, and lays out its
+/// simulations as lanes. Both wheel paths must have the same length
+/// ([`crate::io::RawRun::into_profile`] checks).
+pub fn plan_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> PlannedRun {
     if let (Some(l), Some(r)) = (&profile.left, &profile.right) {
-        assert_eq!(l.len(), r.len(), "analyze_run: left and right wheel paths differ in length");
+        assert_eq!(l.len(), r.len(), "plan_run: left and right wheel paths differ in length");
     }
     let dx = profile.dx;
     let x0 = profile.start_station_m;
@@ -391,39 +462,49 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         (Some(l), Some(r)) if left.is_some() && right.is_some() => prepared(Some(mean_path(l, r))),
         _ => None,
     };
-    let paths: Vec<(PathKind, &PathSeries)> = [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)]
-        .into_iter()
-        .filter_map(|(k, p)| p.as_ref().map(|p| (k, p)))
-        .collect();
-
-    // Valid fraction: grid points measured on every usable path, out of the
-    // points the interval would hold (a segment reaching past the run counts
-    // its missing part as unmeasured).
-    let grid = loc.index_ranges(profile.len(), x0, dx);
-    let path_measured: Vec<&Vec<bool>> = [&left, &right].iter().filter_map(|p| p.as_ref().map(|p| &p.drop.measured)).collect();
-    let total: Vec<u64> =
-        grid.iter().zip(intervals).map(|(r, iv)| (r.len() as u64).max((iv.length() / dx + 1e-9).floor() as u64)).collect();
-    let measured: Vec<u64> = if path_measured.is_empty() {
-        vec![0; n_slots] // no usable path at all
-    } else {
-        grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect()
-    };
-
-    // The vehicle simulations, TRRI and the profile statistics are independent:
-    // run them side by side (a long run then does not leave a core idle).
+    let mut plan = LanePlan::new();
+    let mut paths = Vec::new();
+    for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
+        if let Some(p) = p {
+            let pp =
+                plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk, &mut plan);
+            paths.push((kind, pp));
+        }
+    }
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
+    let trri = plan_trri(trri_path, dx, x0, &loc, n_slots, settings, &mut plan);
     let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
-    let lr: [&Option<PathSeries>; 2] = [&left, &right];
-    let simulate_all = || -> Vec<PathSums> {
-        paths
-            .par_iter()
-            .map(|(_, p)| simulate_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk))
-            .collect()
-    };
-    let trri_all = || trri_of_path(trri_path, dx, x0, &loc, n_slots, settings);
-    let stats_all = || lr.par_iter().map(|p| p.as_ref().map(|p| profile_stats(p, dx, &bases, &grid))).collect::<Vec<_>>();
-    let (sims, ((trri, trri_td, interpolated), stats)) = rayon::join(simulate_all, || rayon::join(trri_all, stats_all));
-    let mut va = vec![[vec![VaSums::default(); n_slots], vec![VaSums::default(); n_slots]]; bases.len()];
+    PlannedRun {
+        intervals: intervals.to_vec(),
+        dx,
+        x0,
+        end_station_m: profile.end_station_m(),
+        len: profile.len(),
+        samples: samples as u64,
+        models,
+        model_of,
+        left,
+        right,
+        mean,
+        paths,
+        trri,
+        bases,
+        plan,
+        series: 0..0,
+    }
+}
+
+/// TRRI (spectral), RMSVA/MAVA and ISO 8608 of a planned run.
+fn profile_statistics(run: &PlannedRun, settings: &Settings) -> ProfileStatistics {
+    let n_slots = run.intervals.len();
+    let loc = Locator::new(&run.intervals);
+    let grid = loc.index_ranges(run.len, run.x0, run.dx);
+    let lr: [&Option<PathSeries>; 2] = [&run.left, &run.right];
+    let (trri, stats) = rayon::join(
+        || trri_spectral(&run.trri, &loc, n_slots, settings),
+        || lr.par_iter().map(|p| p.as_ref().map(|p| profile_stats(p, run.dx, &run.bases, &grid))).collect::<Vec<_>>(),
+    );
+    let mut va = vec![[vec![VaSums::default(); n_slots], vec![VaSums::default(); n_slots]]; run.bases.len()];
     let mut gd: Vec<Vec<f64>> = vec![Vec::new(); n_slots];
     for (side, st) in stats.into_iter().enumerate() {
         let Some((side_va, side_gd)) = st else { continue };
@@ -434,21 +515,56 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
             gd[slot].extend(g);
         }
     }
+    ProfileStatistics { trri, va, gd }
+}
 
-    let single_path = left.is_none() || right.is_none();
+/// Every index of a planned run, from its statistics and the executed plan
+/// (`results` indexed by the group plan's series).
+fn finish_run(
+    run: &PlannedRun,
+    stats: ProfileStatistics,
+    results: &[Vec<Vec<Sums>>],
+    fleet: &[FleetEntry],
+    settings: &Settings,
+) -> RunResult {
+    let results = &results[run.series.clone()];
+    let (dx, x0) = (run.dx, run.x0);
+    let intervals = &run.intervals;
+    let n_slots = intervals.len();
+    let loc = Locator::new(intervals);
+    let sims: Vec<PathSums> = run.paths.iter().map(|(_, p)| p.sums(results, run.models.len(), n_slots)).collect();
+    let trri_td = trri_td(&run.trri, results, n_slots);
+    let ProfileStatistics { trri, va, gd } = stats;
+    let bases = &run.bases;
+
+    // Valid fraction: grid points measured on every usable path, out of the
+    // points the interval would hold (a segment reaching past the run counts
+    // its missing part as unmeasured).
+    let grid = loc.index_ranges(run.len, x0, dx);
+    let path_measured: Vec<&Vec<bool>> = [&run.left, &run.right].iter().filter_map(|p| p.as_ref().map(|p| &p.drop.measured)).collect();
+    let total: Vec<u64> =
+        grid.iter().zip(intervals).map(|(r, iv)| (r.len() as u64).max((iv.length() / dx + 1e-9).floor() as u64)).collect();
+    let measured: Vec<u64> = if path_measured.is_empty() {
+        vec![0; n_slots] // no usable path at all
+    } else {
+        grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect()
+    };
+
+    let lr: [&Option<PathSeries>; 2] = [&run.left, &run.right];
+    let single_path = run.left.is_none() || run.right.is_none();
     let min_valid = settings.min_valid_fraction;
     let iri_of = |path: PathKind, slot: usize| -> Option<f64> {
-        let i = paths.iter().position(|(k, _)| *k == path)?;
+        let i = run.paths.iter().position(|(k, _)| *k == path)?;
         sims[i].usable(0, slot, min_valid).map(|s| 1000.0 * s.mean_r())
     };
     let mut results =
-        RunResult { samples: samples as u64, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
+        RunResult { samples: run.samples, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
     for (slot, iv) in intervals.iter().enumerate() {
         let valid = if total[slot] > 0 { measured[slot] as f64 / total[slot] as f64 } else { 0.0 };
         let mut r = IntervalResult { from_m: iv.from_m, to_m: iv.to_m, valid_fraction: valid, ..Default::default() };
         r.rmsva = vec![[None; 2]; bases.len()];
         r.mava = vec![[None; 2]; bases.len()];
-        if iv.to_m <= x0 || iv.from_m > profile.end_station_m() {
+        if iv.to_m <= x0 || iv.from_m > run.end_station_m {
             r.status = "outside_run".into();
             results.intervals.push(r);
             continue;
@@ -467,12 +583,12 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         r.iri_right = iri_of(PathKind::Right, slot);
         r.mri = r.iri_left.zip(r.iri_right).map(|(a, b)| 0.5 * (a + b));
         r.hri = iri_of(PathKind::Mean, slot);
-        if sims.iter().any(|s| (0..models.len()).any(|m| s.lead_in_short(m, slot, min_valid))) {
+        if sims.iter().any(|s| (0..run.models.len()).any(|m| s.lead_in_short(m, slot, min_valid))) {
             missing.push("lead_in_short");
         }
         r.trri = trri[slot];
         r.trri_td = trri_td[slot];
-        if trri_path.is_some() && interpolated {
+        if run.trri_path().is_some() && run.trri.interpolated {
             flags.push("trri_interpolated");
         }
         if r.trri.is_none() {
@@ -508,8 +624,8 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
     for (slot, iv) in results.intervals.iter().enumerate() {
         let computed = iv.status == "ok" || iv.status.starts_with("partial");
         for (e, entry) in fleet.iter().enumerate() {
-            let m = model_of[e];
-            for (i, (path, _)) in paths.iter().enumerate() {
+            let m = run.model_of[e];
+            for (i, (path, _)) in run.paths.iter().enumerate() {
                 let s = sims[i].usable(m, slot, min_valid).filter(|_| computed);
                 let val = |f: &dyn Fn(&Sums) -> f64| s.map(f);
                 let w = (1.0 + entry.vehicle.mu) * G;
@@ -529,4 +645,42 @@ pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetE
         }
     }
     results
+}
+
+/// One run to analyse: its profile and reporting intervals.
+pub struct RunInput<'a> {
+    pub profile: &'a RunProfile,
+    pub intervals: &'a [Interval],
+}
+
+/// Every index of a group of runs, with all their vehicle simulations in one
+/// lane plan executed on `backend` (the profile statistics are computed on
+/// the CPU meanwhile).
+pub fn analyze_runs(
+    backend: &Backend,
+    runs: &[RunInput],
+    fleet: &[FleetEntry],
+    settings: &Settings,
+) -> Result<Vec<RunResult>, EngineError> {
+    let mut planned: Vec<PlannedRun> = runs.par_iter().map(|r| plan_run(r.profile, r.intervals, fleet, settings)).collect();
+    let mut plan = LanePlan::new();
+    for run in &mut planned {
+        let n = run.plan.series.len();
+        let base = plan.append(std::mem::take(&mut run.plan));
+        run.series = base..base + n;
+    }
+    plan.fit_chunks(backend.target_lanes());
+    let (sums, stats) = rayon::join(
+        || engine::execute(backend, &plan),
+        || planned.par_iter().map(|run| profile_statistics(run, settings)).collect::<Vec<_>>(),
+    );
+    let sums = sums?;
+    drop(plan);
+    Ok(planned.par_iter().zip(stats).map(|(run, st)| finish_run(run, st, &sums, fleet, settings)).collect())
+}
+
+/// Every index of one run on the CPU backend (see [`analyze_runs`]).
+pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> RunResult {
+    let run = [RunInput { profile, intervals }];
+    analyze_runs(&Backend::cpu(), &run, fleet, settings).expect("the CPU backend does not fail").remove(0)
 }

@@ -1,7 +1,7 @@
 //! Reporting units: fixed-length intervals or user segments, and the mapping
 //! of a series' steps onto them.
 
-use crate::kernel::{Segment, NO_SLOT};
+use crate::engine::{Segment, NO_SLOT};
 
 /// The default reporting interval, 0.1 mi [m].
 pub const DEFAULT_INTERVAL_M: f64 = 160.9344;

@@ -1,13 +1,11 @@
-//! The vehicle recursion over slope series: the f32 lane kernel (SIMD across
-//! lanes, runtime CPU-feature dispatch), the f64 scalar reference, and the
-//! chunked two-pass integration of SPEC §7.
+//! The vehicle recursion over slope series: the per-step arithmetic, the two
+//! kernel stages (the Rust twins of `shaders/*.wgsl`), the memory layout they
+//! share with the shaders, and the f64 scalar reference.
 
-pub mod chunked;
-pub mod lane;
+pub mod accumulate;
+pub mod isa;
+pub mod lane_step;
+pub mod layout;
 pub mod reference;
-pub mod sums;
+pub mod settle;
 mod transpose;
-
-pub use chunked::{integrate_series, Variant, DEFAULT_CHUNK};
-pub use lane::{LaneCoeffs, Segment, NO_SLOT};
-pub use sums::Sums;

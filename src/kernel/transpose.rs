@@ -32,6 +32,40 @@ fn scalar_fill<const N: usize>(tile: &mut [[f32; N]], src: &[&[f32]; N], from: u
     }
 }
 
+/// Steps of input interleaved into a tile at a time.
+pub(crate) const TILE: usize = 512;
+
+/// Fills `tile` with steps `t0..t0 + tile.len()` of every lane: lane l's step
+/// t is `src[l][t - lead[l]]`, zero before `lead[l]` and past its end. Lanes
+/// that all read the same full window (vehicle variants of one chunk) are
+/// broadcast; full windows of distinct lanes go through `X`'s transposes.
+///
+/// # Safety
+/// The caller runs on a CPU with `X`'s instruction set.
+#[inline(always)]
+pub(crate) unsafe fn fill_tile<const N: usize, X: Interleave<N>>(tile: &mut [[f32; N]], src: &[&[f32]; N], lead: &[usize; N], t0: usize) {
+    let len = tile.len();
+    let window = |l: usize| -> Option<&[f32]> { (t0 >= lead[l]).then(|| src[l].get(t0 - lead[l]..t0 - lead[l] + len)).flatten() };
+    if let Some(full) = (0..N).map(window).collect::<Option<Vec<&[f32]>>>() {
+        if full.iter().all(|s| std::ptr::eq(s.as_ptr(), full[0].as_ptr())) {
+            for (row, &v) in tile.iter_mut().zip(full[0]) {
+                *row = [v; N];
+            }
+        } else {
+            let win: [&[f32]; N] = std::array::from_fn(|l| full[l]);
+            // SAFETY: forwarded from the caller.
+            unsafe { X::fill(tile, &win, len) };
+        }
+    } else {
+        for l in 0..N {
+            for (k, row) in tile.iter_mut().enumerate() {
+                let t = t0 + k;
+                row[l] = if t < lead[l] { 0.0 } else { src[l].get(t - lead[l]).copied().unwrap_or(0.0) };
+            }
+        }
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 pub(crate) use x86::{Avx2, Avx512};
 

@@ -164,7 +164,11 @@ fn file_level_bad_input_is_a_clear_error_with_no_output() {
         &["fleet_unknown_preset.toml", "tank", "abrams"],
     );
     expect_input_error(&[&fx("wide.parquet"), "--fleet", &fx("fleet_negative.toml")], &["fleet_negative.toml", "weird", "k1"]);
-    expect_input_error(&[&fx("wide.parquet"), "--backend", "gpu"], &["GPU", "--backend cpu"]);
+    expect_input_error(
+        &[&fx("wide.parquet"), "--backend", "gpu", "--adapter", "no-such-adapter-xyz"],
+        &["no-such-adapter-xyz", "--backend cpu"],
+    );
+    expect_input_error(&[&fx("wide.parquet"), "--backend", "cpu", "--adapter", "llvmpipe"], &["--adapter", "--backend gpu"]);
     expect_input_error(&[&fx("wide.parquet"), "--method", "spectral"], &["spectral", "not implemented"]);
     expect_input_error(&[&fx("wide.parquet"), "--interval=-5"], &["--interval", "> 0"]);
     expect_input_error(&[&fx("clashing_column.parquet")], &["clashing_column.parquet", "'status'", "rename"]);
@@ -345,4 +349,36 @@ fn a_run_id_repeated_across_inventories_fails_the_later_copy() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("run 'run-0' failed: duplicate run_id") && err.contains("6 runs (3 failed)"), "{err}");
+}
+
+/// `--backend gpu` on a machine without any Vulkan driver is an error that
+/// says so (never a silent fall-back to the CPU), and `auto` runs on the CPU
+/// and says why.
+#[test]
+fn gpu_backend_without_any_adapter_is_an_error_and_auto_falls_back_openly() {
+    let no_driver = |backend: &str, out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_trri"))
+            .args(["run", &fx("wide.parquet"), "--backend", backend, "-o", out.to_str().unwrap()])
+            // The Vulkan loader then finds no driver at all.
+            .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+            .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+            .env_remove("TRRI_ADAPTER")
+            .output()
+            .unwrap()
+    };
+    let out = outdir("gpu-no-adapter");
+    let o = no_driver("gpu", &out);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("no GPU adapter") && err.contains("--backend cpu"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert_no_output(&out);
+
+    let out = outdir("auto-no-adapter");
+    let o = no_driver("auto", &out);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(err.contains("backend: cpu") && err.contains("auto:"), "auto says what ran and why:\n{err}");
+    let config = std::fs::read(out.join("intervals.parquet")).unwrap();
+    assert!(String::from_utf8_lossy(&config).contains("\"backend\":\"cpu\""), "trri.config records the backend that ran");
 }

@@ -8,6 +8,20 @@ pub fn repo_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
+/// Runs one series through the engine on the CPU backend with a fixed chunk length:
+/// per variant, the sums of each slot.
+pub fn integrate_series(
+    series: &[f32],
+    vars: &[trri::engine::Variant],
+    segs: &[trri::engine::Segment],
+    n_slots: usize,
+    chunk: usize,
+) -> Vec<Vec<trri::engine::Sums>> {
+    let mut plan = trri::engine::LanePlan::new();
+    plan.add(series, vars.to_vec(), segs.to_vec(), n_slots, chunk);
+    trri::engine::execute(&trri::engine::Backend::cpu(), &plan).unwrap().remove(0)
+}
+
 /// Relative difference, with an absolute floor for values near zero.
 pub fn rel_diff(a: f64, b: f64, abs_floor: f64) -> f64 {
     (a - b).abs() / a.abs().max(b.abs()).max(abs_floor)

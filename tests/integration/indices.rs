@@ -4,12 +4,12 @@
 
 use std::f64::consts::PI;
 
+use trri::engine::{Segment, Variant, NO_SLOT};
 use trri::indices::intervals::fixed;
 use trri::indices::{analyze_run, FleetEntry, RunProfile, Settings};
-use trri::kernel::{integrate_series, Segment, Variant, NO_SLOT};
 use trri::model::{response, Discrete, Vehicle, G};
 
-use crate::common::{rel_diff, Rng};
+use crate::common::{integrate_series, rel_diff, Rng};
 
 /// Random-walk profile with the ISO 8608 spectrum Gd(n0)·(n/n0)⁻².
 pub fn iso_profile(n: usize, dx: f64, gd_n0: f64, seed: u64) -> Vec<f64> {

@@ -1,10 +1,13 @@
 //! Lane kernel vs the f64 reference; chunk-size and thread-count invariance.
 
-use trri::kernel::lane::{integrate_batch_with, Isa, Lane, LaneCoeffs};
-use trri::kernel::{integrate_series, reference, Segment, Sums, Variant};
+use trri::engine::{Segment, Sums, Variant};
+use trri::kernel::accumulate::accumulate;
+use trri::kernel::isa::Isa;
+use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, LaneSegment};
+use trri::kernel::reference;
 use trri::model::{Discrete, Vehicle};
 
-use crate::common::{rel_diff, Rng};
+use crate::common::{integrate_series, rel_diff, Rng};
 
 /// Random-walk profile slopes of ISO 8608 class C (white slope spectrum).
 fn class_c_slopes(n: usize, dx: f64, seed: u64) -> Vec<f64> {
@@ -76,40 +79,53 @@ fn every_isa_build_agrees() {
     let slopes = class_c_slopes(5000, dx, 3);
     let series: Vec<f32> = slopes.iter().map(|&s| s as f32).collect();
     let car = Vehicle::golden_car();
-    let coeffs = LaneCoeffs::new(&Discrete::new(&car, 22.0, dx), &car);
-    let segs = [Segment { len: 2000, slot: 0 }, Segment { len: 3000, slot: 1 }];
-    let lanes: Vec<Lane> = (0..5)
-        .map(|k| Lane {
-            input: &series[k * 10..k * 10 + 5000.min(series.len() - k * 10)],
-            coeffs: &coeffs,
-            z0: [0.0; 4],
-            segments: &segs[..],
-        })
-        .collect();
-    let lanes: Vec<Lane> = lanes
-        .into_iter()
-        .map(|mut l| {
-            l.input = &l.input[..l.input.len().min(4950)];
-            l
-        })
-        .collect();
-    let segs_short = [Segment { len: 2000, slot: 0 }, Segment { len: 2950, slot: 1 }];
-    let lanes: Vec<Lane> = lanes
-        .into_iter()
-        .map(|mut l| {
-            l.segments = &segs_short;
-            l
-        })
-        .collect();
-    let base = integrate_batch_with(Isa::Portable, &lanes);
+    let coeffs = [LaneCoeffs::new(&Discrete::new(&car, 22.0, dx), &car)];
+    // Five lanes of unequal length, with segments that end off the block grid
+    // and a lead-in that is integrated but not kept.
+    let mut segments = Vec::new();
+    let mut lanes = Vec::new();
+    let mut blocks = 0u32;
+    for k in 0..5u32 {
+        let steps = 4950 - 37 * k;
+        let parts = [(13 + k, 0), (2000, 1), (steps - 2013 - k, 1)];
+        let first_segment = segments.len() as u32;
+        let first_block = blocks;
+        let mut t = 0;
+        for (len, keep) in parts {
+            segments.push(LaneSegment { len, keep });
+            if keep == 1 {
+                blocks += blocks_in(t, len);
+            }
+            t += len;
+        }
+        lanes.push(AccumulateLane {
+            input_start: k * 10,
+            steps,
+            coeff: 0,
+            first_segment,
+            segment_count: 3,
+            first_block,
+            ..Default::default()
+        });
+    }
+    let run = |isa: Isa| {
+        let mut out = vec![BlockSums::default(); blocks as usize];
+        accumulate(isa, &series, &coeffs, &lanes, &segments, &mut out, 0);
+        out
+    };
+    let base = run(Isa::Portable);
+    assert!(base.iter().all(|b| b.r > 0.0 && b.a2 > 0.0), "every kept block has sums");
+    let mut worst: f64 = 0.0;
     for isa in [Isa::Avx2, Isa::Avx512] {
-        let other = integrate_batch_with(isa, &lanes);
-        assert_eq!(base.sums.len(), other.sums.len());
-        for (a, b) in base.sums.iter().zip(&other.sums) {
-            assert_eq!((a.0, a.1), (b.0, b.1));
-            assert_sums_close(&format!("{isa:?} lane {} slot {}", a.0, a.1), &a.2, &b.2, 1e-5);
+        for (k, (a, b)) in base.iter().zip(&run(isa)).enumerate() {
+            for (name, x, y) in [("r", a.r, b.r), ("a2", a.a2, b.a2), ("q4", a.q4, b.q4), ("a_max", a.a_max, b.a_max)] {
+                let e = rel_diff(x as f64, y as f64, 1e-9);
+                assert!(e < 1e-5, "{isa:?} block {k}: {name} {x} vs {y}");
+                worst = worst.max(e);
+            }
         }
     }
+    eprintln!("portable vs AVX2/AVX-512 (where the CPU has them) block sums: worst relative deviation {worst:.1e}");
 }
 
 #[test]

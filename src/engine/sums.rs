@@ -53,3 +53,20 @@ impl Sums {
         self.q4 / self.n as f64
     }
 }
+
+impl Sums {
+    /// The f64 sums of a segment's blocks (in block order), `n` steps in all.
+    /// Every backend's blocks are reduced here, the same way.
+    pub fn from_blocks(n: u64, blocks: &[crate::kernel::layout::BlockSums]) -> Sums {
+        let mut s = Sums { n, ..Sums::default() };
+        for b in blocks {
+            s.r += b.r as f64;
+            s.a2 += b.a2 as f64;
+            s.f += b.f as f64;
+            s.f2 += b.f2 as f64;
+            s.q4 += b.q4 as f64;
+            s.a_max = s.a_max.max(b.a_max as f64);
+        }
+        s
+    }
+}

@@ -1,0 +1,75 @@
+//! Which SIMD build of the CPU twins runs: AVX-512 (16 lanes, one vector),
+//! AVX2+FMA (16 lanes as two 8-wide halves that hide the FMA latency) or
+//! portable (8 lanes, no fused multiply-add), chosen at run time.
+
+/// Lanes of the AVX-512 build: one 16-wide vector per operation (32 lanes as
+/// two vectors measured 35 % slower: register spills).
+pub const AVX512_LANES: usize = 16;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    Avx512,
+    Avx2,
+    Portable,
+}
+
+impl Isa {
+    /// Lanes per batch of this build.
+    pub fn lanes(self) -> usize {
+        match self {
+            Isa::Avx512 => AVX512_LANES,
+            Isa::Avx2 => 16,
+            Isa::Portable => 8,
+        }
+    }
+
+    fn rank(self) -> u8 {
+        match self {
+            Isa::Portable => 0,
+            Isa::Avx2 => 1,
+            Isa::Avx512 => 2,
+        }
+    }
+
+    /// The weaker of this and what the CPU has (never dispatch beyond the CPU).
+    pub fn supported(self) -> Isa {
+        let cpu = detect();
+        if self.rank() <= cpu.rank() {
+            self
+        } else {
+            cpu
+        }
+    }
+}
+
+/// The instruction set the kernel dispatches to (override with
+/// `TRRI_ISA=portable|avx2|avx512` for benchmarks and tests).
+pub fn isa() -> Isa {
+    static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
+    *ISA.get_or_init(|| {
+        let detected = detect();
+        match std::env::var("TRRI_ISA").as_deref() {
+            Ok("portable") => Isa::Portable,
+            Ok("avx2") if detected != Isa::Portable => Isa::Avx2,
+            _ => detected,
+        }
+    })
+}
+
+/// Lanes per batch of the build chosen for this CPU.
+pub fn lanes_per_batch() -> usize {
+    isa().lanes()
+}
+
+fn detect() -> Isa {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if is_x86_feature_detected!("avx512f") && is_x86_feature_detected!("fma") {
+            return Isa::Avx512;
+        }
+        if is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma") {
+            return Isa::Avx2;
+        }
+    }
+    Isa::Portable
+}
