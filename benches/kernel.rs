@@ -11,7 +11,7 @@ use divan::Bencher;
 use trri::engine::{execute, Backend, LanePlan, Segment, Variant, DEFAULT_CHUNK};
 use trri::kernel::accumulate::accumulate;
 use trri::kernel::isa::{isa, lanes_per_batch};
-use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, LaneSegment};
+use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, LaneSegment, CPU_BLOCK};
 use trri::model::{Discrete, Vehicle};
 
 fn main() {
@@ -105,7 +105,7 @@ fn batch_one_core(b: Bencher) {
         while t < steps {
             let n = len.min(steps - t);
             segs.push(LaneSegment { len: n, keep: 1 });
-            next += blocks_in(t, n);
+            next += blocks_in(t, n, CPU_BLOCK);
             t += n;
             len = 1609;
         }
@@ -113,5 +113,6 @@ fn batch_one_core(b: Bencher) {
         lanes.push(AccumulateLane { input_start: l * steps, steps, first_segment, segment_count, first_block, ..Default::default() });
     }
     let mut out = vec![BlockSums::default(); next as usize];
-    b.counter(ItemsCount::new(steps as usize * lanes_n)).bench_local(|| accumulate(isa(), &input, &coeffs, &lanes, &segs, &mut out, 0));
+    b.counter(ItemsCount::new(steps as usize * lanes_n))
+        .bench_local(|| accumulate(isa(), &input, &coeffs, &lanes, &segs, CPU_BLOCK, &mut out, 0));
 }

@@ -1,6 +1,7 @@
 // Pass 2, twin of src/kernel/accumulate.rs: each lane integrates its slopes
 // from its true start state and writes plain f32 sums per block (a block
-// ends every BLOCK steps from the lane's start and where a segment ends).
+// ends every params.block_len steps from the lane's start and where a
+// segment ends).
 // The host reduces the blocks in f64. (lane_step.wgsl is prepended.)
 
 struct AccumulateLane {
@@ -45,7 +46,7 @@ fn accumulate(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) gro
             z = advance(c, z, input[lane.input_start + t]);
             acc = accumulate_signals(c, z, acc);
             t = t + 1u;
-            if (t % BLOCK == 0u || j + 1u == seg.len) {
+            if (t % params.block_len == 0u || j + 1u == seg.len) {
                 if (seg.keep != 0u) {
                     blocks[block] = acc;
                     block = block + 1u;

@@ -3,8 +3,6 @@
 // src/kernel/layout.rs (checked by the `gpu_layout` test). Prepended to
 // settle.wgsl and accumulate.wgsl when the pipelines are built.
 
-// Steps summed in plain f32 before a block is written (layout::BLOCK).
-const BLOCK: u32 = 64u;
 // Invocations per workgroup (layout::WORKGROUP_SIZE).
 const WORKGROUP_SIZE: u32 = 64u;
 
@@ -19,9 +17,9 @@ struct LaneCoeffs {
 
 struct DispatchParams {
     lane_count: u32,
+    block_len: u32,
     _pad0: u32,
     _pad1: u32,
-    _pad2: u32,
 }
 
 struct BlockSums {

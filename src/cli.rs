@@ -153,6 +153,42 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Time the backends on a generated fleet workload (no input files needed), in lane-steps per second.
+    ///
+    /// Example: trri bench --backend both --lane-km 200
+    Bench {
+        /// Which backends: cpu, gpu or both (gpu and both need a wgpu adapter).
+        #[arg(long, value_enum, default_value = "both")]
+        backend: BenchBackend,
+        /// GPU adapter: a case-insensitive part of its name (see --list); also TRRI_ADAPTER.
+        #[arg(long)]
+        adapter: Option<String>,
+        /// Size of the synthetic class-C network [lane-km] (runs of 5 km).
+        #[arg(long, default_value_t = 100.0)]
+        lane_km: f64,
+        /// Sample interval of the network [m].
+        #[arg(long, default_value_t = 0.1)]
+        dx: f64,
+        /// Vehicle variants (a sweep of k1, k2 and c around the TRRI truck).
+        #[arg(long, default_value_t = 64)]
+        vehicles: usize,
+        /// Speeds per vehicle [km/h], comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "40,70,100")]
+        speeds: Vec<f64>,
+        /// Timed repetitions per backend.
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// List the wgpu adapters and exit.
+        #[arg(long)]
+        list: bool,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum BenchBackend {
+    Cpu,
+    Gpu,
+    Both,
 }
 
 /// Parses the arguments and runs the command; the exit code follows SPEC §10.
@@ -272,6 +308,35 @@ pub fn run() -> anyhow::Result<ExitCode> {
         }
         Command::Compare { .. } => bail!("`trri compare` is not implemented in this version"),
         Command::Transfer { vehicle, speed, output } => transfer(&vehicle, speed, &output),
+        Command::Bench { backend, adapter, lane_km, dx, vehicles, speeds, repeat, list } => {
+            if list {
+                let all = crate::engine::gpu::adapters();
+                if all.is_empty() {
+                    println!("no wgpu adapter (Vulkan) found");
+                }
+                for a in all {
+                    println!("{a}{}", if a.is_hardware() { "" } else { "  [CPU adapter: not used by --backend auto]" });
+                }
+                return Ok(ExitCode::SUCCESS);
+            }
+            if !(lane_km > 0.0 && lane_km <= 1e5) || !(dx >= 0.001 && dx <= 1.0) || vehicles == 0 || speeds.is_empty() {
+                bail!("trri bench: --lane-km must be in (0, 100000], --dx in [0.001, 1] m, --vehicles and --speeds at least one");
+            }
+            if let Some(bad) = speeds.iter().find(|s| !(**s > 0.0 && s.is_finite())) {
+                bail!("trri bench: speed {bad} km/h: speeds must be > 0");
+            }
+            let mut backends = Vec::new();
+            if matches!(backend, BenchBackend::Cpu | BenchBackend::Both) {
+                backends.push(crate::engine::Backend::cpu());
+            }
+            if matches!(backend, BenchBackend::Gpu | BenchBackend::Both) {
+                let (gpu, _) = crate::engine::select(&BackendChoice::Gpu { adapter }, 0)?;
+                backends.push(gpu);
+            }
+            let cfg = crate::bench::BenchConfig { lane_km, dx_m: dx, vehicles, speeds_kmh: speeds, repeat, backends };
+            crate::bench::run(&cfg, &mut |line| println!("{line}"))?;
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -317,6 +317,7 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         "backend_requested": format!("{:?}", cfg.backend),
         "backend_reason": summary.backend_reason,
         "kernel_isa": format!("{:?}", crate::kernel::isa::isa()),
+        "block_len_steps": backend.block_len(),
         "method": "time",
         "runs": summary.runs,
         "failed_runs": summary.failed.len(),

@@ -59,7 +59,7 @@ pub fn accumulate(isa: Isa, input: &[f32], coeffs: &[LaneCoeffs], wave: &Wave) -
             BLOCKS.with_borrow_mut(|out| {
                 out.clear();
                 out.resize((end - batch[0].first_block) as usize, BlockSums::default());
-                accumulate_stage::accumulate(isa, input, coeffs, batch, &wave.segments, out, batch[0].first_block);
+                accumulate_stage::accumulate(isa, input, coeffs, batch, &wave.segments, wave.block_len, out, batch[0].first_block);
                 wave.reduce(first, batch.len(), out)
             })
         })

@@ -11,7 +11,9 @@ use wgpu::util::DeviceExt;
 use rayon::prelude::*;
 
 use super::{LaneSums, Wave, WaveLimits};
-use crate::kernel::layout::{AccumulateLane, BlockSums, DispatchParams, LaneCoeffs, LaneState, SettleLane, WORKGROUP_SIZE};
+use crate::kernel::layout::{
+    AccumulateLane, BlockSums, DispatchParams, LaneCoeffs, LaneState, SettleLane, CPU_BLOCK, GPU_BLOCK, WORKGROUP_SIZE,
+};
 
 /// Environment variable naming the adapter (a case-insensitive part of its name), like `--adapter`.
 pub const ADAPTER_ENV: &str = "TRRI_ADAPTER";
@@ -126,6 +128,8 @@ pub struct GpuContext {
     accumulate: wgpu::ComputePipeline,
     /// The first error wgpu reported outside an explicit check.
     error: Arc<Mutex<Option<String>>>,
+    /// Steps per pass-2 block.
+    block_len: u32,
 }
 
 impl GpuContext {
@@ -171,9 +175,22 @@ impl GpuContext {
         };
         let settle = pipeline("settle", SETTLE_WGSL);
         let accumulate = pipeline("accumulate", ACCUMULATE_WGSL);
-        let ctx = GpuContext { adapter: info, device, queue, limits, settle, accumulate, error };
+        // A CPU adapter shares the host's memory: it keeps the CPU backend's blocks.
+        let block_len = if info.is_hardware() { GPU_BLOCK } else { CPU_BLOCK };
+        let ctx = GpuContext { adapter: info, device, queue, limits, settle, accumulate, error, block_len };
         ctx.check("building the compute pipelines")?;
         Ok(ctx)
+    }
+
+    /// Steps per pass-2 block.
+    pub fn block_len(&self) -> u32 {
+        self.block_len
+    }
+
+    /// The same device with another block length (tests compare lengths).
+    pub fn with_block_len(mut self, block_len: u32) -> Self {
+        self.block_len = block_len.max(1);
+        self
     }
 
     pub fn adapter(&self) -> &AdapterSummary {
@@ -242,7 +259,8 @@ impl GpuContext {
     /// Records and submits one dispatch whose output buffer (`out_bytes`) is
     /// copied into a mappable buffer; returns that buffer and a receiver that
     /// fires when it is mapped.
-    fn submit(&self, pipeline: &wgpu::ComputePipeline, lanes: usize, inputs: &[&wgpu::Buffer], out_bytes: u64) -> Pending {
+    fn submit(&self, pipeline: &wgpu::ComputePipeline, params: DispatchParams, inputs: &[&wgpu::Buffer], out_bytes: u64) -> Pending {
+        let lanes = params.lane_count as usize;
         let out_bytes = out_bytes.max(16);
         let out = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("out"),
@@ -256,7 +274,6 @@ impl GpuContext {
             usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let params = DispatchParams { lane_count: lanes as u32, ..Default::default() };
         let params = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
             contents: bytemuck::bytes_of(&params),
@@ -335,7 +352,8 @@ impl GpuContext {
             let input_buf = self.storage("input", bytemuck::cast_slice(&input[lo..hi]));
             let lanes_buf = self.storage("lanes", bytemuck::cast_slice(&wave));
             let n = wave.len();
-            let p = self.submit(&self.settle, n, &[&input_buf, &coeff_buf, &lanes_buf], (n * std::mem::size_of::<LaneState>()) as u64);
+            let params = DispatchParams { lane_count: n as u32, ..Default::default() };
+            let p = self.submit(&self.settle, params, &[&input_buf, &coeff_buf, &lanes_buf], (n * std::mem::size_of::<LaneState>()) as u64);
             out.extend(self.collect::<LaneState>(p, n, "pass 1 (settle)")?);
             i = j;
         }
@@ -359,9 +377,10 @@ impl GpuContext {
             let input_buf = self.storage("input", bytemuck::cast_slice(&input[lo..hi]));
             let lanes_buf = self.storage("lanes", bytemuck::cast_slice(&lanes));
             let seg_buf = self.storage("segments", bytemuck::cast_slice(&wave.segments));
+            let params = DispatchParams { lane_count: lanes.len() as u32, block_len: wave.block_len, ..Default::default() };
             let p = self.submit(
                 &self.accumulate,
-                lanes.len(),
+                params,
                 &[&input_buf, &coeff_buf, &lanes_buf, &seg_buf],
                 wave.n_blocks as u64 * std::mem::size_of::<BlockSums>() as u64,
             );

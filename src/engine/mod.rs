@@ -63,6 +63,14 @@ impl Backend {
         }
     }
 
+    /// Steps per f32 block of pass 2 (see [`crate::kernel::layout::CPU_BLOCK`]).
+    pub fn block_len(&self) -> u32 {
+        match self {
+            Backend::Cpu(_) => crate::kernel::layout::CPU_BLOCK,
+            Backend::Gpu(g) => g.block_len(),
+        }
+    }
+
     fn limits(&self) -> WaveLimits {
         match self {
             Backend::Cpu(_) => WaveLimits { max_lanes: usize::MAX, max_blocks: CPU_WAVE_BLOCKS, max_input: usize::MAX },
@@ -184,6 +192,8 @@ struct KeptSegment {
 
 /// A batch of pass-2 lanes with their segments; block indices start at 0.
 pub struct Wave {
+    /// Steps per block.
+    pub block_len: u32,
     pub lanes: Vec<AccumulateLane>,
     pub segments: Vec<LaneSegment>,
     pub n_blocks: u32,
@@ -192,8 +202,8 @@ pub struct Wave {
 }
 
 impl Wave {
-    fn new() -> Self {
-        Wave { lanes: Vec::new(), segments: Vec::new(), n_blocks: 0, owners: Vec::new() }
+    fn new(block_len: u32) -> Self {
+        Wave { block_len, lanes: Vec::new(), segments: Vec::new(), n_blocks: 0, owners: Vec::new() }
     }
 
     /// Orders the lanes longest first (plan order among equals) and lays
@@ -302,8 +312,7 @@ pub fn execute(backend: &Backend, plan: &LanePlan) -> Result<Vec<Vec<Vec<Sums>>>
     }
 
     // Pass 2 in waves; blocks reduced per lane, merged in lane order.
-    let limits = backend.limits();
-    let mut waves = WaveBuilder::new(plan, &starts, limits);
+    let mut waves = WaveBuilder::new(plan, &starts, backend.limits(), backend.block_len());
     let mut done = |wave: Wave, per_lane: Vec<LaneSums>| {
         for ((si, v, _), sums) in wave.owners.iter().zip(per_lane) {
             for (slot, s) in sums {
@@ -320,6 +329,7 @@ struct WaveBuilder<'a> {
     plan: &'a LanePlan,
     starts: &'a [Vec<[f64; 4]>],
     limits: WaveLimits,
+    block_len: u32,
     /// Next lane: (series, chunk, variant).
     series: usize,
     chunk: usize,
@@ -331,8 +341,9 @@ struct WaveBuilder<'a> {
 }
 
 impl<'a> WaveBuilder<'a> {
-    fn new(plan: &'a LanePlan, starts: &'a [Vec<[f64; 4]>], limits: WaveLimits) -> Self {
-        let mut w = WaveBuilder { plan, starts, limits, series: 0, chunk: 0, variant: 0, chunk_segments: Vec::new(), kept: Vec::new() };
+    fn new(plan: &'a LanePlan, starts: &'a [Vec<[f64; 4]>], limits: WaveLimits, block_len: u32) -> Self {
+        let mut w =
+            WaveBuilder { plan, starts, limits, block_len, series: 0, chunk: 0, variant: 0, chunk_segments: Vec::new(), kept: Vec::new() };
         w.load_series();
         w
     }
@@ -350,7 +361,7 @@ impl<'a> WaveBuilder<'a> {
                         let mut kept = Vec::new();
                         for seg in segs {
                             if seg.slot != NO_SLOT {
-                                kept.push(KeptSegment { slot: seg.slot, steps: seg.len, blocks: blocks_in(t, seg.len) });
+                                kept.push(KeptSegment { slot: seg.slot, steps: seg.len, blocks: blocks_in(t, seg.len, self.block_len) });
                             }
                             t += seg.len;
                         }
@@ -368,7 +379,7 @@ impl<'a> WaveBuilder<'a> {
 impl Iterator for WaveBuilder<'_> {
     type Item = Wave;
     fn next(&mut self) -> Option<Wave> {
-        let mut wave = Wave::new();
+        let mut wave = Wave::new(self.block_len);
         let mut span: Option<(usize, usize)> = None;
         // The wave's copy of the current chunk's segments, once per chunk.
         let mut chunk_in_wave: Option<(usize, usize, u32)> = None;

@@ -1,13 +1,13 @@
 //! Pass 2, the CPU twin of `shaders/accumulate.wgsl`: each lane integrates
 //! its slopes from its true start state and writes plain f32 sums of the
-//! response signals per block (a block ends every [`BLOCK`] steps from the
+//! response signals per block (a block ends every `block_len` steps from the
 //! lane's start and where a segment ends). The host reduces blocks in f64,
 //! the same way for every backend. N lanes run side by side, left-aligned;
 //! the steps past a shorter lane's end are integrated and discarded.
 
 use super::isa::{Isa, AVX512_LANES};
 use super::lane_step::{Fused, LanesN, MulAdd, Separate};
-use super::layout::{AccumulateLane, BlockSums, LaneCoeffs, LaneSegment, BLOCK};
+use super::layout::{AccumulateLane, BlockSums, LaneCoeffs, LaneSegment};
 use super::transpose::{self, fill_tile, Interleave, TILE};
 
 /// Runs up to `isa.lanes()` lanes, writing lane k's j-th kept block to
@@ -18,29 +18,38 @@ pub fn accumulate(
     coeffs: &[LaneCoeffs],
     lanes: &[AccumulateLane],
     segments: &[LaneSegment],
+    block_len: u32,
     out: &mut [BlockSums],
     block_base: u32,
 ) {
+    let b = Blocks { len: block_len as usize, base: block_base };
     match isa.supported() {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `supported` only returns what the CPU reports.
-        Isa::Avx512 => unsafe { accumulate_avx512(input, coeffs, lanes, segments, out, block_base) },
+        Isa::Avx512 => unsafe { accumulate_avx512(input, coeffs, lanes, segments, out, b) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above.
-        Isa::Avx2 => unsafe { accumulate_avx2(input, coeffs, lanes, segments, out, block_base) },
-        _ => accumulate_n::<8, Separate, transpose::Scalar>(input, coeffs, lanes, segments, out, block_base),
+        Isa::Avx2 => unsafe { accumulate_avx2(input, coeffs, lanes, segments, out, b) },
+        _ => accumulate_n::<8, Separate, transpose::Scalar>(input, coeffs, lanes, segments, out, b),
     }
+}
+
+/// Block length, and the block index of `out[0]`.
+#[derive(Clone, Copy)]
+struct Blocks {
+    len: usize,
+    base: u32,
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn accumulate_avx512(i: &[f32], c: &[LaneCoeffs], l: &[AccumulateLane], s: &[LaneSegment], o: &mut [BlockSums], b: u32) {
+unsafe fn accumulate_avx512(i: &[f32], c: &[LaneCoeffs], l: &[AccumulateLane], s: &[LaneSegment], o: &mut [BlockSums], b: Blocks) {
     accumulate_n::<AVX512_LANES, Fused, transpose::Avx512>(i, c, l, s, o, b)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn accumulate_avx2(i: &[f32], c: &[LaneCoeffs], l: &[AccumulateLane], s: &[LaneSegment], o: &mut [BlockSums], b: u32) {
+unsafe fn accumulate_avx2(i: &[f32], c: &[LaneCoeffs], l: &[AccumulateLane], s: &[LaneSegment], o: &mut [BlockSums], b: Blocks) {
     accumulate_n::<16, Fused, transpose::Avx2>(i, c, l, s, o, b)
 }
 
@@ -84,8 +93,9 @@ fn accumulate_n<const N: usize, M: MulAdd, X: Interleave<N>>(
     lanes: &[AccumulateLane],
     segments: &[LaneSegment],
     out: &mut [BlockSums],
-    block_base: u32,
+    blocks: Blocks,
 ) {
+    assert!(blocks.len > 0, "block length must be > 0");
     assert!(lanes.len() <= N, "batch of {} lanes exceeds the kernel's {N}", lanes.len());
     let z0: Vec<[f32; 4]> = lanes.iter().map(|l| l.z0).collect();
     let mut k = LanesN::<N>::new(&lanes.iter().map(|l| &coeffs[l.coeff as usize]).collect::<Vec<_>>(), &z0);
@@ -100,7 +110,7 @@ fn accumulate_n<const N: usize, M: MulAdd, X: Interleave<N>>(
         })
         .collect();
     // Where each lane's next kept block goes in `out`.
-    let mut next_block: [usize; N] = std::array::from_fn(|l| lanes.get(l).map_or(0, |lane| (lane.first_block - block_base) as usize));
+    let mut next_block: [usize; N] = std::array::from_fn(|l| lanes.get(l).map_or(0, |lane| (lane.first_block - blocks.base) as usize));
     let mut tile = vec![[0.0f32; N]; TILE];
     let mut t0 = 0;
     while t0 < steps {
@@ -112,12 +122,12 @@ fn accumulate_n<const N: usize, M: MulAdd, X: Interleave<N>>(
         while p < len {
             // Steps until the tile ends, a block ends or some lane's segment ends.
             let t = t0 + p;
-            let to_block = BLOCK as usize - t % BLOCK as usize;
+            let to_block = blocks.len - t % blocks.len;
             let run = cursors.iter().map(|c| c.left).min().unwrap_or(usize::MAX).min(len - p).min(to_block);
             for row in &tile[p..p + run] {
                 k.step::<M, true>(row);
             }
-            let block_end = (t + run) % BLOCK as usize == 0;
+            let block_end = (t + run) % blocks.len == 0;
             let (mut ended, mut kept) = (0u64, 0u64);
             for (l, cur) in cursors.iter_mut().enumerate() {
                 if cur.left != usize::MAX {
@@ -132,10 +142,10 @@ fn accumulate_n<const N: usize, M: MulAdd, X: Interleave<N>>(
                 }
             }
             if kept != 0 {
-                for (l, blocks) in next_block.iter_mut().enumerate() {
+                for (l, next) in next_block.iter_mut().enumerate() {
                     if kept >> l & 1 == 1 {
-                        out[*blocks] = LanesN::<N>::block_of(&k.acc, l);
-                        *blocks += 1;
+                        out[*next] = LanesN::<N>::block_of(&k.acc, l);
+                        *next += 1;
                     }
                 }
             }

@@ -6,11 +6,16 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// Steps summed in plain f32 before a block's sums are written out. A block
-/// also ends where a segment ends; blocks start on multiples of `BLOCK` steps
-/// from the lane's first step, so lanes of one chunk length stay in step.
-/// Mirrors `BLOCK` in `shaders/lane_step.wgsl`.
-pub const BLOCK: u32 = 64;
+/// Steps summed in plain f32 before a block's sums are written out (the CPU
+/// backend's block length, and a CPU adapter's). A block also ends where a
+/// segment ends; blocks start on multiples of the block length from the
+/// lane's first step, so lanes of one chunk length stay in step. The length
+/// is a dispatch constant (`DispatchParams::block_len`): a GPU behind PCIe
+/// uses longer blocks so that reading them back never limits it.
+pub const CPU_BLOCK: u32 = 64;
+
+/// Block length on a hardware GPU: 24 B of sums per 256 lane-steps.
+pub const GPU_BLOCK: u32 = 256;
 
 /// Invocations per workgroup of both shaders (`@workgroup_size`).
 pub const WORKGROUP_SIZE: u32 = 64;
@@ -99,9 +104,10 @@ pub struct BlockSums {
 pub struct DispatchParams {
     /// Lanes in this dispatch; invocations past it return at once.
     pub lane_count: u32,
+    /// Steps per block (pass 2).
+    pub block_len: u32,
     pub _pad0: u32,
     pub _pad1: u32,
-    pub _pad2: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<LaneCoeffs>() == 96);
@@ -132,18 +138,18 @@ impl LaneCoeffs {
 }
 
 /// Blocks that `len` steps starting at lane step `t0` are cut into: a block
-/// ends at every multiple of [`BLOCK`] and at the segment's end.
+/// ends at every multiple of `block` and at the segment's end.
 ///
 /// ```
 /// use trri::kernel::layout::blocks_in;
-/// assert_eq!(blocks_in(0, 64), 1);
-/// assert_eq!(blocks_in(62, 4), 2); // steps 62–63, then 64–65
-/// assert_eq!(blocks_in(5, 0), 0);
+/// assert_eq!(blocks_in(0, 64, 64), 1);
+/// assert_eq!(blocks_in(62, 4, 64), 2); // steps 62–63, then 64–65
+/// assert_eq!(blocks_in(5, 0, 64), 0);
 /// ```
-pub fn blocks_in(t0: u32, len: u32) -> u32 {
+pub fn blocks_in(t0: u32, len: u32, block: u32) -> u32 {
     if len == 0 {
         0
     } else {
-        (t0 + len - 1) / BLOCK - t0 / BLOCK + 1
+        (t0 + len - 1) / block - t0 / block + 1
     }
 }

@@ -49,6 +49,7 @@ fn main() {
         Trial::test("gpu_layout_structs_match_the_rust_side", layout_structs),
         Trial::test("gpu_layout_bindings_match_the_host", layout_bindings),
         gpu("gpu_parity_corpus_fleet_8_vehicles_3_speeds", parity_corpus),
+        gpu("gpu_parity_corpus_gpu_blocks_of_256_steps", parity_corpus_long_blocks),
         gpu("gpu_parity_one_200_km_run", parity_long_run),
         gpu("gpu_parity_10000_short_runs", parity_many_runs),
         gpu("gpu_settle_grid_past_65535_workgroups", settle_grid),
@@ -97,7 +98,8 @@ fn layout_structs() -> Result<(), Failed> {
     let acc = parse(ACCUMULATE_WGSL);
     let checks: Vec<(&naga::Module, &str, (u32, Vec<(String, u32)>))> = vec![
         (&settle, "LaneCoeffs", rust_layout!(LaneCoeffs, st_minus_i, pr, v, v_mu, inv_static_load, _pad)),
-        (&settle, "DispatchParams", rust_layout!(layout::DispatchParams, lane_count, _pad0, _pad1, _pad2)),
+        (&settle, "DispatchParams", rust_layout!(layout::DispatchParams, lane_count, block_len, _pad0, _pad1)),
+        (&acc, "DispatchParams", rust_layout!(layout::DispatchParams, lane_count, block_len, _pad0, _pad1)),
         (&settle, "SettleLane", rust_layout!(SettleLane, input_start, steps, coeff, _pad)),
         (&settle, "LaneState", rust_layout!(LaneState, z)),
         (&acc, "LaneCoeffs", rust_layout!(LaneCoeffs, st_minus_i, pr, v, v_mu, inv_static_load, _pad)),
@@ -116,7 +118,7 @@ fn layout_structs() -> Result<(), Failed> {
     }
     // Constants mirrored by hand.
     for (m, file) in [(&settle, "settle"), (&acc, "accumulate")] {
-        for (name, want) in [("BLOCK", layout::BLOCK), ("WORKGROUP_SIZE", layout::WORKGROUP_SIZE)] {
+        for (name, want) in [("WORKGROUP_SIZE", layout::WORKGROUP_SIZE)] {
             let c = m.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).map(|(_, c)| c.init);
             let Some(init) = c else { return Err(format!("{file}: no const {name}").into()) };
             let got = match m.global_expressions[init] {
@@ -184,15 +186,26 @@ fn layout_bindings() -> Result<(), Failed> {
 
 // ---------------------------------------------------------------- parity
 
+fn open_gpu() -> GpuContext {
+    let wanted = std::env::var("TRRI_ADAPTER").ok();
+    GpuContext::open(wanted.as_deref()).expect("open the GPU adapter")
+}
+
+fn announce(ctx: GpuContext) -> Arc<GpuContext> {
+    eprintln!("GPU adapter: {}, {}-step blocks", ctx.describe(), ctx.block_len());
+    Arc::new(ctx)
+}
+
+/// The adapter with its own block length (a CPU adapter: the CPU backend's).
 fn gpu_backend() -> Backend {
     static CTX: OnceLock<Arc<GpuContext>> = OnceLock::new();
-    let ctx = CTX.get_or_init(|| {
-        let wanted = std::env::var("TRRI_ADAPTER").ok();
-        let ctx = GpuContext::open(wanted.as_deref()).expect("open the GPU adapter");
-        eprintln!("GPU adapter: {}", ctx.describe());
-        Arc::new(ctx)
-    });
-    Backend::Gpu(ctx.clone())
+    Backend::Gpu(CTX.get_or_init(|| announce(open_gpu())).clone())
+}
+
+/// The adapter with a hardware GPU's block length, whatever it is.
+fn gpu_backend_long_blocks() -> Backend {
+    static CTX: OnceLock<Arc<GpuContext>> = OnceLock::new();
+    Backend::Gpu(CTX.get_or_init(|| announce(open_gpu().with_block_len(layout::GPU_BLOCK))).clone())
 }
 
 fn repo(rel: &str) -> PathBuf {
@@ -286,6 +299,10 @@ fn compare_results(what: &str, cpu: &[RunResult], gpu: &[RunResult], fleet: &[Fl
 }
 
 fn run_both(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry]) -> Result<(), Failed> {
+    run_pair(what, profiles, fleet, &gpu_backend())
+}
+
+fn run_pair(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry], gpu_backend: &Backend) -> Result<(), Failed> {
     let intervals: Vec<_> = profiles.iter().map(|(p, len)| fixed(p.start_station_m, p.end_station_m(), *len)).collect();
     let inputs: Vec<RunInput> = profiles.iter().zip(&intervals).map(|((p, _), iv)| RunInput { profile: p, intervals: iv }).collect();
     let settings = Settings::default();
@@ -293,7 +310,7 @@ fn run_both(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry]) ->
     let cpu = analyze_runs(&Backend::cpu(), &inputs, fleet, &settings).map_err(|e| e.to_string())?;
     let t_cpu = t.elapsed();
     let t = std::time::Instant::now();
-    let gpu = analyze_runs(&gpu_backend(), &inputs, fleet, &settings).map_err(|e| e.to_string())?;
+    let gpu = analyze_runs(gpu_backend, &inputs, fleet, &settings).map_err(|e| e.to_string())?;
     let t_gpu = t.elapsed();
     let rows: usize = cpu.iter().map(|r| r.intervals.len() + r.responses.len()).sum();
     let computed = cpu.iter().flat_map(|r| &r.responses).filter(|r| r.accel_rms.is_some()).count();
@@ -320,6 +337,16 @@ fn profile(dx: f64, left: Vec<f64>, right: Vec<f64>) -> RunProfile {
 }
 
 fn parity_corpus() -> Result<(), Failed> {
+    run_both("corpus (5 sinusoids, classes A-E, 3 real profiles)", &corpus()?, &fleet_8x3())
+}
+
+/// The same corpus with the GPU summing 256-step blocks (a hardware GPU's),
+/// the CPU 64-step ones: only the f32 rounding of the block sums differs.
+fn parity_corpus_long_blocks() -> Result<(), Failed> {
+    run_pair("corpus, GPU blocks of 256 steps vs CPU blocks of 64", &corpus()?, &fleet_8x3(), &gpu_backend_long_blocks())
+}
+
+fn corpus() -> Result<Vec<(RunProfile, f64)>, Failed> {
     let mut runs = Vec::new();
     // Sinusoids, 2 to 50 m wavelength.
     for (k, lambda) in [2.0, 5.0, 10.0, 20.0, 50.0].into_iter().enumerate() {
@@ -342,7 +369,7 @@ fn parity_corpus() -> Result<(), Failed> {
     }
     let erd = trri::io::erd::read_erd(&repo("datasets/real/basic.erd"), trri::io::UnitFlags::default()).map_err(|e| e.to_string())?;
     runs.push((erd.to_profile(None)?, 160.9344));
-    run_both("corpus (5 sinusoids, classes A-E, 3 real profiles)", &runs, &fleet_8x3())
+    Ok(runs)
 }
 
 fn parity_long_run() -> Result<(), Failed> {

@@ -3,7 +3,7 @@
 use trri::engine::{Segment, Sums, Variant};
 use trri::kernel::accumulate::accumulate;
 use trri::kernel::isa::Isa;
-use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, LaneSegment};
+use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, LaneSegment, CPU_BLOCK};
 use trri::kernel::reference;
 use trri::model::{Discrete, Vehicle};
 
@@ -94,7 +94,7 @@ fn every_isa_build_agrees() {
         for (len, keep) in parts {
             segments.push(LaneSegment { len, keep });
             if keep == 1 {
-                blocks += blocks_in(t, len);
+                blocks += blocks_in(t, len, CPU_BLOCK);
             }
             t += len;
         }
@@ -110,7 +110,7 @@ fn every_isa_build_agrees() {
     }
     let run = |isa: Isa| {
         let mut out = vec![BlockSums::default(); blocks as usize];
-        accumulate(isa, &series, &coeffs, &lanes, &segments, &mut out, 0);
+        accumulate(isa, &series, &coeffs, &lanes, &segments, CPU_BLOCK, &mut out, 0);
         out
     };
     let base = run(Isa::Portable);
