@@ -5,8 +5,8 @@ use std::path::Path;
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::indices::FleetEntry;
 use crate::model::vehicle::{validate_speed_kmh, DEFAULT_MS_KG};
+use crate::model::FleetEntry;
 use crate::model::Vehicle;
 
 /// A fleet file that cannot be used, naming the file and the vehicle.

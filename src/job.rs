@@ -10,11 +10,11 @@ use anyhow::{bail, Context};
 use rayon::prelude::*;
 
 use crate::engine::{Backend, BackendChoice};
-use crate::indices::analysis::RunInput;
 use crate::indices::intervals::fixed;
-use crate::indices::{analyze_runs, FleetEntry, Interval, RunProfile, RunResult, Settings};
+use crate::indices::{analyze_runs, Interval, RunInput, RunResult, Settings};
 use crate::io::inventory::{InventoryReader, RunItem};
 use crate::io::results::{ResultSink, RunOutcome};
+use crate::model::FleetEntry;
 use crate::profile::LengthUnit;
 
 /// How intervals are formed.
@@ -74,8 +74,7 @@ enum Computed {
 
 /// A run ready for the engine: its profile and reporting intervals.
 struct Prepared {
-    profile: RunProfile,
-    intervals: Vec<Interval>,
+    input: RunInput,
     segment_ids: Option<Vec<String>>,
 }
 
@@ -94,29 +93,35 @@ fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig
         let len = profile.end_station_m() - profile.start_station_m;
         return Err(Computed::NoIntervals(format!("too_short: the run is {len:.1} m long, less than half a reporting interval")));
     }
-    Ok(Prepared { profile, intervals, segment_ids })
+    Ok(Prepared { input: RunInput { profile, intervals }, segment_ids })
 }
 
 /// Computes a group of runs: each prepared on its own, then all their
 /// simulations in one lane plan on the job's backend.
 fn compute_group(items: &mut [RunItem], cfg: &JobConfig, backend: &Backend) -> anyhow::Result<Vec<Computed>> {
-    let prepared: Vec<Result<Prepared, Computed>> = items
+    let mut prepared: Vec<Result<(f64, Option<Vec<String>>), Computed>> = Vec::with_capacity(items.len());
+    let mut inputs: Vec<RunInput> = Vec::new();
+    let each: Vec<Result<Prepared, Computed>> = items
         .par_iter_mut()
         .map(|item| {
             let run = std::mem::replace(&mut item.run, Err(String::new()));
             prepare(&item.run_id, run, cfg)
         })
         .collect();
-    let inputs: Vec<RunInput> =
-        prepared.iter().filter_map(|p| p.as_ref().ok()).map(|p| RunInput { profile: &p.profile, intervals: &p.intervals }).collect();
+    // The profiles move into the engine's plan (no second copy of the group).
+    for p in each {
+        prepared.push(p.map(|p| {
+            let dx = p.input.profile.dx;
+            inputs.push(p.input);
+            (dx, p.segment_ids)
+        }));
+    }
     let mut results =
-        analyze_runs(backend, &inputs, &cfg.fleet, &cfg.settings).with_context(|| format!("backend {}", backend.describe()))?.into_iter();
+        analyze_runs(backend, inputs, &cfg.fleet, &cfg.settings).with_context(|| format!("backend {}", backend.describe()))?.into_iter();
     Ok(prepared
         .into_iter()
         .map(|p| match p {
-            Ok(p) => {
-                Computed::Ok { result: results.next().expect("one result per prepared run"), dx: p.profile.dx, segment_ids: p.segment_ids }
-            }
+            Ok((dx, segment_ids)) => Computed::Ok { result: results.next().expect("one result per prepared run"), dx, segment_ids },
             Err(c) => c,
         })
         .collect())

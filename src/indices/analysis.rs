@@ -6,8 +6,8 @@ use super::iso8608;
 use super::rmsva::{self, VaSums};
 use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
 use crate::engine::{self, Backend, EngineError, LanePlan, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
-use crate::model::{Discrete, Vehicle, G};
-use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, SubRun};
+use crate::model::{Discrete, FleetEntry, Vehicle, G};
+use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, RunProfile, SubRun};
 use rayon::prelude::*;
 
 /// Profile-preparation and engine settings (recorded in `trri.config`).
@@ -41,45 +41,6 @@ impl Default for Settings {
             rmsva_bases_m: rmsva::DEFAULT_BASES_M.to_vec(),
             chunk: DEFAULT_CHUNK,
         }
-    }
-}
-
-/// A vehicle at one speed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FleetEntry {
-    pub vehicle: Vehicle,
-    pub speed_kmh: f64,
-}
-
-impl FleetEntry {
-    pub fn speed_m_s(&self) -> f64 {
-        self.speed_kmh / 3.6
-    }
-    fn same_model(&self, o: &FleetEntry) -> bool {
-        let (a, b) = (&self.vehicle, &o.vehicle);
-        a.k1 == b.k1 && a.k2 == b.k2 && a.c == b.c && a.mu == b.mu && self.speed_kmh == o.speed_kmh
-    }
-}
-
-/// One run's profile on a uniform grid, SI units.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunProfile {
-    pub dx: f64,
-    pub start_station_m: f64,
-    pub left: Option<Vec<f64>>,
-    pub right: Option<Vec<f64>>,
-}
-
-impl RunProfile {
-    pub fn len(&self) -> usize {
-        self.left.as_ref().or(self.right.as_ref()).map_or(0, Vec::len)
-    }
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-    /// Station of the last sample.
-    pub fn end_station_m(&self) -> f64 {
-        self.start_station_m + self.len().saturating_sub(1) as f64 * self.dx
     }
 }
 
@@ -428,15 +389,16 @@ impl PlannedRun {
 /// stations) for the IRI car, the TRRI truck and `fleet`, and lays out its
 /// simulations as lanes. Both wheel paths must have the same length
 /// ([`crate::io::RawRun::into_profile`] checks).
-pub fn plan_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> PlannedRun {
+pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEntry], settings: &Settings) -> PlannedRun {
     if let (Some(l), Some(r)) = (&profile.left, &profile.right) {
         assert_eq!(l.len(), r.len(), "plan_run: left and right wheel paths differ in length");
     }
     let dx = profile.dx;
     let x0 = profile.start_station_m;
     let n_slots = intervals.len();
-    let loc = Locator::new(intervals);
+    let loc = Locator::new(&intervals);
     let samples = profile.left.as_ref().map_or(0, Vec::len) + profile.right.as_ref().map_or(0, Vec::len);
+    let (end_station_m, len) = (profile.end_station_m(), profile.len());
 
     // Models: the IRI car first, then each distinct fleet entry.
     let iri_car = FleetEntry { vehicle: Vehicle::golden_car(), speed_kmh: 80.0 };
@@ -454,14 +416,16 @@ pub fn plan_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntr
         }
     }
 
-    // A path with no usable stretch (all dropouts) counts as absent.
+    // A path with no usable stretch (all dropouts) counts as absent. The
+    // mean path is formed from the raw paths, before their dropouts are bridged.
     let prepared = |y: Option<Vec<f64>>| y.map(|y| prepare(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
-    let left = prepared(profile.left.clone());
-    let right = prepared(profile.right.clone());
-    let mean = match (profile.left.as_deref(), profile.right.as_deref()) {
-        (Some(l), Some(r)) if left.is_some() && right.is_some() => prepared(Some(mean_path(l, r))),
+    let raw_mean = match (profile.left.as_deref(), profile.right.as_deref()) {
+        (Some(l), Some(r)) => Some(mean_path(l, r)),
         _ => None,
     };
+    let left = prepared(profile.left);
+    let right = prepared(profile.right);
+    let mean = if left.is_some() && right.is_some() { prepared(raw_mean) } else { None };
     let mut plan = LanePlan::new();
     let mut paths = Vec::new();
     for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
@@ -475,11 +439,11 @@ pub fn plan_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntr
     let trri = plan_trri(trri_path, dx, x0, &loc, n_slots, settings, &mut plan);
     let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
     PlannedRun {
-        intervals: intervals.to_vec(),
+        intervals,
         dx,
         x0,
-        end_station_m: profile.end_station_m(),
-        len: profile.len(),
+        end_station_m,
+        len,
         samples: samples as u64,
         models,
         model_of,
@@ -648,9 +612,10 @@ fn finish_run(
 }
 
 /// One run to analyse: its profile and reporting intervals.
-pub struct RunInput<'a> {
-    pub profile: &'a RunProfile,
-    pub intervals: &'a [Interval],
+#[derive(Debug, Clone)]
+pub struct RunInput {
+    pub profile: RunProfile,
+    pub intervals: Vec<Interval>,
 }
 
 /// Every index of a group of runs, with all their vehicle simulations in one
@@ -658,11 +623,11 @@ pub struct RunInput<'a> {
 /// the CPU meanwhile).
 pub fn analyze_runs(
     backend: &Backend,
-    runs: &[RunInput],
+    runs: Vec<RunInput>,
     fleet: &[FleetEntry],
     settings: &Settings,
 ) -> Result<Vec<RunResult>, EngineError> {
-    let mut planned: Vec<PlannedRun> = runs.par_iter().map(|r| plan_run(r.profile, r.intervals, fleet, settings)).collect();
+    let mut planned: Vec<PlannedRun> = runs.into_par_iter().map(|r| plan_run(r.profile, r.intervals, fleet, settings)).collect();
     let mut plan = LanePlan::new();
     for run in &mut planned {
         let n = run.plan.series.len();
@@ -681,6 +646,6 @@ pub fn analyze_runs(
 
 /// Every index of one run on the CPU backend (see [`analyze_runs`]).
 pub fn analyze_run(profile: &RunProfile, intervals: &[Interval], fleet: &[FleetEntry], settings: &Settings) -> RunResult {
-    let run = [RunInput { profile, intervals }];
-    analyze_runs(&Backend::cpu(), &run, fleet, settings).expect("the CPU backend does not fail").remove(0)
+    let run = vec![RunInput { profile: profile.clone(), intervals: intervals.to_vec() }];
+    analyze_runs(&Backend::cpu(), run, fleet, settings).expect("the CPU backend does not fail").remove(0)
 }

@@ -80,14 +80,14 @@ pub fn run_id_of(path: &Path) -> String {
 impl RawRun {
     /// Validates the run and brings it onto a uniform grid (`dx` override or,
     /// for irregular stations, their median spacing), SPEC §4.1–4.2.
-    pub fn to_profile(&self, dx: Option<f64>) -> Result<crate::indices::RunProfile, String> {
+    pub fn to_profile(&self, dx: Option<f64>) -> Result<crate::profile::RunProfile, String> {
         self.clone().into_profile(dx, 1.0)
     }
 
     /// [`RawRun::to_profile`], reusing the run's buffers. Resampled points
     /// between stations more than `max_gap_m` apart are dropouts (NaN), so a
     /// hole in irregular stations is not bridged silently.
-    pub fn into_profile(self, dx: Option<f64>, max_gap_m: f64) -> Result<crate::indices::RunProfile, String> {
+    pub fn into_profile(self, dx: Option<f64>, max_gap_m: f64) -> Result<crate::profile::RunProfile, String> {
         let (l, r) = (self.left.as_ref(), self.right.as_ref());
         if let (Some(l), Some(r)) = (l, r) {
             if l.len() != r.len() {
@@ -131,7 +131,7 @@ impl RawRun {
                     }
                     None => y,
                 };
-                Ok(crate::indices::RunProfile {
+                Ok(crate::profile::RunProfile {
                     dx: resample.unwrap_or(dx_m),
                     start_station_m: start_m,
                     left: self.left.map(grid),
@@ -158,7 +158,7 @@ impl RawRun {
                 let d = dx.unwrap_or(median);
                 check_resample(n, x[n - 1] - x[0], Some(d))?;
                 let hole = hole_threshold(max_gap_m, median);
-                Ok(crate::indices::RunProfile {
+                Ok(crate::profile::RunProfile {
                     dx: d,
                     start_station_m: x[0],
                     left: l.map(|y| crate::profile::resample_uniform(x, y, d, hole)),

@@ -17,7 +17,8 @@ use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 use thiserror::Error;
 
-use crate::indices::{FleetEntry, RunResult};
+use crate::indices::RunResult;
+use crate::model::FleetEntry;
 
 pub const INTERVALS_FILE: &str = "intervals.parquet";
 pub const RESPONSES_FILE: &str = "responses.parquet";

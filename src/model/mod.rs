@@ -2,10 +2,12 @@
 //! analytic frequency responses.
 
 pub mod discrete;
+pub mod fleet_entry;
 pub mod response;
 pub mod vehicle;
 
 pub use discrete::Discrete;
+pub use fleet_entry::FleetEntry;
 pub use vehicle::{Vehicle, VehicleError, PRESETS};
 
 /// Standard gravity [m/s²], used for the static tyre load `(1 + mu)·g`.

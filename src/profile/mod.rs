@@ -2,10 +2,12 @@
 //! tyre enveloping and lead-in initialisation. All in f64.
 
 pub mod prep;
+pub mod run;
 pub mod units;
 
 pub use prep::{
     bridge_dropouts, enveloped_slopes, enveloping_base_samples, kernel_slopes, lead_in_slope, median_spacing, resample_uniform, Dropouts,
     SubRun, PLAUSIBLE_ELEVATION_M,
 };
+pub use run::RunProfile;
 pub use units::LengthUnit;

@@ -15,12 +15,14 @@ use std::sync::{Arc, OnceLock};
 use libtest_mimic::{Arguments, Failed, Trial};
 use trri::engine::gpu::{GpuContext, ACCUMULATE_WGSL, SETTLE_WGSL};
 use trri::engine::Backend;
-use trri::indices::analysis::RunInput;
 use trri::indices::intervals::fixed;
-use trri::indices::{analyze_runs, FleetEntry, RunProfile, RunResult, Settings};
+use trri::indices::RunInput;
+use trri::indices::{analyze_runs, RunResult, Settings};
 use trri::kernel::isa::isa;
 use trri::kernel::layout::{self, LaneCoeffs, LaneState, SettleLane};
+use trri::model::FleetEntry;
 use trri::model::Vehicle;
+use trri::profile::RunProfile;
 
 const REL_TOL: f64 = 1e-5;
 const ABS_TOL: f64 = 1e-7;
@@ -304,13 +306,14 @@ fn run_both(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry]) ->
 
 fn run_pair(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry], gpu_backend: &Backend) -> Result<(), Failed> {
     let intervals: Vec<_> = profiles.iter().map(|(p, len)| fixed(p.start_station_m, p.end_station_m(), *len)).collect();
-    let inputs: Vec<RunInput> = profiles.iter().zip(&intervals).map(|((p, _), iv)| RunInput { profile: p, intervals: iv }).collect();
+    let inputs: Vec<RunInput> =
+        profiles.iter().zip(&intervals).map(|((p, _), iv)| RunInput { profile: p.clone(), intervals: iv.clone() }).collect();
     let settings = Settings::default();
     let t = std::time::Instant::now();
-    let cpu = analyze_runs(&Backend::cpu(), &inputs, fleet, &settings).map_err(|e| e.to_string())?;
+    let cpu = analyze_runs(&Backend::cpu(), inputs.clone(), fleet, &settings).map_err(|e| e.to_string())?;
     let t_cpu = t.elapsed();
     let t = std::time::Instant::now();
-    let gpu = analyze_runs(gpu_backend, &inputs, fleet, &settings).map_err(|e| e.to_string())?;
+    let gpu = analyze_runs(gpu_backend, inputs, fleet, &settings).map_err(|e| e.to_string())?;
     let t_gpu = t.elapsed();
     let rows: usize = cpu.iter().map(|r| r.intervals.len() + r.responses.len()).sum();
     let computed = cpu.iter().flat_map(|r| &r.responses).filter(|r| r.accel_rms.is_some()).count();

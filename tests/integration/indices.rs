@@ -6,8 +6,10 @@ use std::f64::consts::PI;
 
 use trri::engine::{Segment, Variant, NO_SLOT};
 use trri::indices::intervals::fixed;
-use trri::indices::{analyze_run, FleetEntry, RunProfile, Settings};
+use trri::indices::{analyze_run, Settings};
+use trri::model::FleetEntry;
 use trri::model::{response, Discrete, Vehicle, G};
+use trri::profile::RunProfile;
 
 use crate::common::{integrate_series, rel_diff, Rng};
 
