@@ -130,6 +130,8 @@ pub struct GpuContext {
     error: Arc<Mutex<Option<String>>>,
     /// Steps per pass-2 block.
     block_len: u32,
+    /// Largest buffer one binding gets [bytes] (the adapter's limit, or less for tests).
+    binding_limit: u64,
 }
 
 impl GpuContext {
@@ -177,7 +179,8 @@ impl GpuContext {
         let accumulate = pipeline("accumulate", ACCUMULATE_WGSL);
         // A CPU adapter shares the host's memory: it keeps the CPU backend's blocks.
         let block_len = if info.is_hardware() { GPU_BLOCK } else { CPU_BLOCK };
-        let ctx = GpuContext { adapter: info, device, queue, limits, settle, accumulate, error, block_len };
+        let binding_limit = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+        let ctx = GpuContext { adapter: info, device, queue, limits, settle, accumulate, error, block_len, binding_limit };
         ctx.check("building the compute pipelines")?;
         Ok(ctx)
     }
@@ -190,6 +193,12 @@ impl GpuContext {
     /// The same device with another block length (tests compare lengths).
     pub fn with_block_len(mut self, block_len: u32) -> Self {
         self.block_len = block_len.max(1);
+        self
+    }
+
+    /// The same device with smaller buffers per binding (tests: many waves).
+    pub fn with_binding_limit(mut self, bytes: u64) -> Self {
+        self.binding_limit = self.binding_limit.min(bytes.max(4096));
         self
     }
 
@@ -212,7 +221,7 @@ impl GpuContext {
     }
 
     fn binding_bytes(&self) -> u64 {
-        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+        self.binding_limit
     }
 
     /// Lanes per dispatch: what the 2-D grid of workgroups can hold.
@@ -227,6 +236,7 @@ impl GpuContext {
             max_lanes: ((b / std::mem::size_of::<AccumulateLane>() as u64) as usize).min(self.max_dispatch_lanes()),
             max_blocks: (b / std::mem::size_of::<BlockSums>() as u64).min(MAX_WAVE_BLOCKS) as usize,
             max_input: (b / 4) as usize,
+            max_segments: (b / std::mem::size_of::<crate::kernel::layout::LaneSegment>() as u64) as usize,
         }
     }
 
@@ -334,20 +344,18 @@ impl GpuContext {
         let mut out = Vec::with_capacity(lanes.len());
         let mut i = 0;
         while i < lanes.len() {
-            // Lanes come in input order: a wave is a contiguous span of input.
-            let lo = lanes[i].input_start as usize;
-            let mut hi = lo;
+            // Lanes come in plan order, so a wave's input is one short span.
+            let (mut lo, mut hi) = (usize::MAX, 0usize);
             let mut j = i;
             while j < lanes.len() && j - i < max_lanes {
-                let end = (lanes[j].input_start + lanes[j].steps) as usize;
-                let (a, z) = (lo.min(lanes[j].input_start as usize), hi.max(end));
+                let (start, end) = (lanes[j].input_start as usize, (lanes[j].input_start + lanes[j].steps) as usize);
+                let (a, z) = (lo.min(start), hi.max(end));
                 if j > i && z - a > max_input {
                     break;
                 }
-                hi = z;
+                (lo, hi) = (a, z);
                 j += 1;
             }
-            let lo = lanes[i..j].iter().map(|l| l.input_start as usize).min().unwrap_or(lo);
             let wave: Vec<SettleLane> = lanes[i..j].iter().map(|l| SettleLane { input_start: l.input_start - lo as u32, ..*l }).collect();
             let input_buf = self.storage("input", bytemuck::cast_slice(&input[lo..hi]));
             let lanes_buf = self.storage("lanes", bytemuck::cast_slice(&wave));

@@ -76,7 +76,9 @@ impl Backend {
 
     fn limits(&self) -> WaveLimits {
         match self {
-            Backend::Cpu(_) => WaveLimits { max_lanes: usize::MAX, max_blocks: CPU_WAVE_BLOCKS, max_input: usize::MAX },
+            Backend::Cpu(_) => {
+                WaveLimits { max_lanes: usize::MAX, max_blocks: CPU_WAVE_BLOCKS, max_input: usize::MAX, max_segments: usize::MAX }
+            }
             Backend::Gpu(g) => g.wave_limits(),
         }
     }

@@ -13,6 +13,7 @@ pub struct WaveLimits {
     pub max_blocks: usize,
     /// Span of input one wave may read [f32 values].
     pub max_input: usize,
+    pub max_segments: usize,
 }
 
 /// One lane's kept segments, reduced: (slot, sums) in step order.
@@ -168,7 +169,8 @@ impl Iterator for WaveBuilder<'_> {
             let new_span = span.map_or((lo, hi), |(a, b)| (a.min(lo), b.max(hi)));
             let fits = wave.lanes.len() < self.limits.max_lanes
                 && wave.n_blocks as usize + *blocks as usize <= self.limits.max_blocks
-                && new_span.1 - new_span.0 <= self.limits.max_input;
+                && new_span.1 - new_span.0 <= self.limits.max_input
+                && wave.segments.len() + self.chunk_segments[self.chunk].len() <= self.limits.max_segments;
             if !fits && !wave.lanes.is_empty() {
                 break;
             }

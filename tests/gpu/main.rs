@@ -53,6 +53,7 @@ fn main() {
         gpu("gpu_parity_corpus_fleet_8_vehicles_3_speeds", parity_corpus),
         gpu("gpu_parity_corpus_gpu_blocks_of_256_steps", parity_corpus_long_blocks),
         gpu("gpu_parity_one_200_km_run", parity_long_run),
+        gpu("gpu_parity_many_small_waves", parity_small_waves),
         gpu("gpu_parity_10000_short_runs", parity_many_runs),
         gpu("gpu_settle_grid_past_65535_workgroups", settle_grid),
         gpu("gpu_parity_whole_trri_run_output", parity_cli),
@@ -382,6 +383,22 @@ fn parity_long_run() -> Result<(), Failed> {
     let (l, r) = trri::synth::two_paths(n, dx, 256e-6, &mut rng);
     let p = profile(dx, l.iter().map(|&v| v as f64).collect(), r.iter().map(|&v| v as f64).collect());
     run_both("one 200 km run (0.25 m, class C)", &[(p, 160.9344)], &trri::fleet::default_fleet())
+}
+
+/// Buffers of at most 256 KiB per binding: pass 1 and pass 2 both run in
+/// many waves, each with its own rebased slice of input.
+fn parity_small_waves() -> Result<(), Failed> {
+    let dx = 0.1;
+    let mut rng = trri::synth::Rng::new(21);
+    let runs: Vec<(RunProfile, f64)> = (0..6)
+        .map(|k| {
+            let (l, r) = trri::synth::two_paths(60_000 + 7919 * k, dx, 512e-6, &mut rng);
+            (profile(dx, l.iter().map(|&v| v as f64).collect(), r.iter().map(|&v| v as f64).collect()), 160.9344)
+        })
+        .collect();
+    let small = Backend::Gpu(announce(open_gpu().with_binding_limit(256 << 10)));
+    let fleet: Vec<FleetEntry> = fleet_8x3().into_iter().filter(|e| tolerance(&e.vehicle) == REL_TOL).collect();
+    run_pair("6 runs of 6-9 km in waves of at most 64 k slopes (256 KiB bindings)", &runs, &fleet, &small)
 }
 
 fn parity_many_runs() -> Result<(), Failed> {
