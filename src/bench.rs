@@ -90,7 +90,7 @@ pub fn run(cfg: &BenchConfig, report: &mut dyn FnMut(&str)) -> anyhow::Result<Ve
     let samples: usize = series.iter().map(|s| s.0.len()).sum();
     let lane_steps = (samples * variants.len()) as f64;
     report(&format!(
-        "trri bench: {:.0} lane-km at {} m ({} runs, {:.1} M samples), {} vehicles × {} speeds = {} variants: {:.2} G lane-steps per pass",
+        "trri bench: {} lane-km at {} m ({} runs, {:.2} M samples), {} vehicles × {} speeds = {} variants: {:.3} G lane-steps per pass",
         cfg.lane_km,
         cfg.dx_m,
         series.len(),

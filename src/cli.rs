@@ -155,10 +155,10 @@ enum Command {
     },
     /// Time the backends on a generated fleet workload (no input files needed), in lane-steps per second.
     ///
-    /// Example: trri bench --backend both --lane-km 200
+    /// Example: trri bench --lane-km 200   (cpu, and the GPU when there is one)
     Bench {
-        /// Which backends: cpu, gpu or both (gpu and both need a wgpu adapter).
-        #[arg(long, value_enum, default_value = "both")]
+        /// Which backends: auto (cpu, and gpu too when a wgpu adapter exists), cpu, gpu or both (gpu and both need an adapter).
+        #[arg(long, value_enum, default_value = "auto")]
         backend: BenchBackend,
         /// GPU adapter: a case-insensitive part of its name (see --list); also TRRI_ADAPTER.
         #[arg(long)]
@@ -186,6 +186,7 @@ enum Command {
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum BenchBackend {
+    Auto,
     Cpu,
     Gpu,
     Both,
@@ -326,10 +327,15 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 bail!("trri bench: speed {bad} km/h: speeds must be > 0");
             }
             let mut backends = Vec::new();
-            if matches!(backend, BenchBackend::Cpu | BenchBackend::Both) {
+            let gpu_too = match backend {
+                BenchBackend::Auto => !crate::engine::gpu::adapters().is_empty() || adapter.is_some(),
+                BenchBackend::Gpu | BenchBackend::Both => true,
+                BenchBackend::Cpu => false,
+            };
+            if !matches!(backend, BenchBackend::Gpu) {
                 backends.push(crate::engine::Backend::cpu());
             }
-            if matches!(backend, BenchBackend::Gpu | BenchBackend::Both) {
+            if gpu_too {
                 let (gpu, _) = crate::engine::select(&BackendChoice::Gpu { adapter }, 0)?;
                 backends.push(gpu);
             }

@@ -57,6 +57,7 @@ fn main() {
         gpu("gpu_parity_10000_short_runs", parity_many_runs),
         gpu("gpu_settle_grid_past_65535_workgroups", settle_grid),
         gpu("gpu_parity_whole_trri_run_output", parity_cli),
+        gpu("gpu_bench_command_runs_both_backends_and_they_agree", bench_both),
     ];
     if !has_adapter {
         eprintln!(
@@ -546,4 +547,22 @@ fn arrow_cast_f64(c: &arrow_array::ArrayRef) -> Option<Vec<Option<f64>>> {
         return Some((0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i) as f64)).collect());
     }
     None
+}
+
+/// `trri bench --backend both`: a figure for each backend, and their agreement.
+fn bench_both() -> Result<(), Failed> {
+    let o = Command::new(env!("CARGO_BIN_EXE_trri"))
+        .args(["bench", "--backend", "both", "--lane-km", "3", "--vehicles", "8", "--repeat", "1"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    ensure(o.status.success(), || format!("{}{out}", String::from_utf8_lossy(&o.stderr)))?;
+    ensure(out.lines().any(|l| l.starts_with("cpu (")) && out.lines().any(|l| l.starts_with("gpu (")), || {
+        format!("both backends:\n{out}")
+    })?;
+    let agreement = out.lines().find(|l| l.contains("agreement with")).ok_or_else(|| format!("no agreement line:\n{out}"))?;
+    let worst: f64 = agreement.rsplit(' ').next().and_then(|v| v.parse().ok()).ok_or_else(|| format!("unparsable: {agreement}"))?;
+    ensure(worst <= REL_TOL, || format!("bench backends disagree: {agreement}"))?;
+    eprintln!("{}", out.trim_end());
+    Ok(())
 }

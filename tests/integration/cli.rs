@@ -382,3 +382,21 @@ fn gpu_backend_without_any_adapter_is_an_error_and_auto_falls_back_openly() {
     let config = std::fs::read(out.join("intervals.parquet")).unwrap();
     assert!(String::from_utf8_lossy(&config).contains("\"backend\":\"cpu\""), "trri.config records the backend that ran");
 }
+
+/// `trri bench` runs from the binary alone, reports lane-steps per second for
+/// the backend it ran, and refuses a workload it cannot build.
+#[test]
+fn bench_reports_throughput_and_rejects_bad_sizes() {
+    let o = trri(&["bench", "--backend", "cpu", "--lane-km", "2", "--vehicles", "3", "--speeds", "60,90", "--repeat", "1"]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}{out}", stderr(&o));
+    assert!(out.contains("3 vehicles × 2 speeds = 6 variants"), "{out}");
+    let line = out.lines().find(|l| l.starts_with("cpu (")).unwrap_or_else(|| panic!("no cpu line:\n{out}"));
+    let rate: f64 = line.split("→ ").nth(1).and_then(|r| r.split(' ').next()).and_then(|r| r.parse().ok()).expect("a rate");
+    assert!(rate > 0.0, "{line}");
+    for bad in [&["bench", "--lane-km", "0"][..], &["bench", "--speeds", "-5"], &["bench", "--vehicles", "0"]] {
+        let o = trri(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("trri bench"), "{bad:?}: {}", stderr(&o));
+    }
+}
