@@ -91,7 +91,7 @@ fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig
     };
     if intervals.is_empty() {
         let len = profile.end_station_m() - profile.start_station_m;
-        return Err(Computed::NoIntervals(format!("too_short: the run is {len:.1} m long, less than half a reporting interval")));
+        return Err(Computed::NoIntervals(format!("too_short: the run is {len:.1} m long (one sample); an index needs at least two")));
     }
     Ok(Prepared { input: RunInput { profile, intervals }, segment_ids })
 }

@@ -70,7 +70,9 @@ pub struct IntervalResult {
     pub to_m: f64,
     pub valid_fraction: f64,
     pub status: String,
-    /// Comma-separated notes: `single_path` (one usable wheel path), `trri_interpolated` (input coarser than 6 in).
+    /// Comma-separated notes: `single_path` (one usable wheel path), `lead_in_short` (a sub-run in the
+    /// interval is shorter than a vehicle's lead-in: initialised from the slope over all of it),
+    /// `trri_interpolated` (input coarser than 6 in).
     pub flags: String,
     pub iri_left: Option<f64>,
     pub iri_right: Option<f64>,
@@ -130,49 +132,40 @@ fn prepare(mut y: Vec<f64>, dx: f64, max_gap_m: f64) -> PathSeries {
     PathSeries { y, drop }
 }
 
-/// Per variant and slot: the sums, and the steps left out because their
-/// sub-run was shorter than the variant's lead-in; per slot: all steps.
+/// Per model and slot: the sums; per slot: whether a sub-run in it was
+/// shorter than some model's lead-in (flag `lead_in_short`, numbers kept).
 struct PathSums {
     sums: Vec<Vec<Sums>>,
-    skipped: Vec<Vec<u64>>,
-    steps: Vec<u64>,
+    lead_in_short: Vec<bool>,
 }
 
 impl PathSums {
-    /// Too few of the slot's steps were simulated for model `m` (short sub-runs
-    /// are left out as long as the rest covers `min_valid` of the slot).
-    fn lead_in_short(&self, m: usize, slot: usize, min_valid: f64) -> bool {
-        let skipped = self.skipped[m][slot];
-        skipped > 0 && skipped as f64 > (1.0 - min_valid) * self.steps[slot] as f64
-    }
-
-    /// The slot's sums for model `m`, unless too few steps were simulated.
-    fn usable(&self, m: usize, slot: usize, min_valid: f64) -> Option<&Sums> {
+    /// The slot's sums for model `m`, if any step was simulated in it.
+    fn usable(&self, m: usize, slot: usize) -> Option<&Sums> {
         let s = &self.sums[m][slot];
-        (s.n > 0 && !self.lead_in_short(m, slot, min_valid)).then_some(s)
+        (s.n > 0).then_some(s)
     }
 }
 
-/// A path's simulations in the plan: per sub-run, its series and the models
-/// it runs (those whose lead-in fits); the step counts are known up front.
+/// A path's simulations in the plan: one series per sub-run (every model),
+/// and which slots a short lead-in touched.
 struct PathPlan {
-    series: Vec<(usize, Vec<usize>)>,
-    skipped: Vec<Vec<u64>>,
-    steps: Vec<u64>,
+    series: Vec<usize>,
+    lead_in_short: Vec<bool>,
 }
 
 impl PathPlan {
-    /// The path's sums, from the executed plan (`results[series][variant][slot]`).
+    /// The path's sums, from the executed plan (`results[series][model][slot]`).
     fn sums(&self, results: &[Vec<Vec<Sums>>], n_models: usize, n_slots: usize) -> PathSums {
         let mut sums = vec![vec![Sums::default(); n_slots]; n_models];
-        for (series, active) in &self.series {
-            for (k, &m) in active.iter().enumerate() {
-                for (acc, s) in sums[m].iter_mut().zip(&results[*series][k]) {
+        for &series in &self.series {
+            for (m, per_slot) in results[series].iter().enumerate() {
+                for (acc, s) in sums[m].iter_mut().zip(per_slot) {
                     acc.merge(s);
                 }
             }
         }
-        PathSums { sums, skipped: self.skipped.clone(), steps: self.steps.clone() }
+        PathSums { sums, lead_in_short: self.lead_in_short.clone() }
     }
 }
 
@@ -190,7 +183,7 @@ fn plan_path(
     chunk: usize,
     plan: &mut LanePlan,
 ) -> PathPlan {
-    let mut out = PathPlan { series: Vec::new(), skipped: vec![vec![0; n_slots]; models.len()], steps: vec![0; n_slots] };
+    let mut out = PathPlan { series: Vec::new(), lead_in_short: vec![false; n_slots] };
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
         // A constant slope moves z1 = z3 together and nothing else, so the
@@ -201,34 +194,27 @@ fn plan_path(
         if series.is_empty() {
             continue;
         }
-        // Step k's slope spans the base [x_k, x_k+ibase]; its state is reported
-        // half a sample past the base centre (x_k+1 when ibase = 1).
-        let first = x0 + (r.start as f64 + (ibase as f64 + 1.0) / 2.0) * dx;
+        // Step k's slope spans the base [x_k, x_k+ibase]: it counts in the
+        // interval holding the span's midpoint x_k + ibase·dx/2 (SPEC §3).
+        let first = x0 + (r.start as f64 + ibase as f64 / 2.0) * dx;
         let segments = loc.segments(series.len(), first, dx);
-        for seg in segments.iter().filter(|s| s.slot != NO_SLOT) {
-            out.steps[seg.slot as usize] += seg.len as u64;
-        }
-        let mut active = Vec::new();
-        let mut variants = Vec::new();
-        for (m, (vehicle, d)) in models.iter().enumerate() {
-            match lead_in_slope(y, dx, lead_in_s * d.v) {
-                Some(s0) => {
-                    active.push(m);
-                    let z = s0 - grade;
-                    variants.push(Variant::new(vehicle, d, [z, 0.0, z, 0.0]));
-                }
-                None => {
-                    for seg in segments.iter().filter(|s| s.slot != NO_SLOT) {
-                        out.skipped[m][seg.slot as usize] += seg.len as u64;
-                    }
-                }
+        let mut short = false;
+        let variants: Vec<Variant> = models
+            .iter()
+            .map(|(vehicle, d)| {
+                let lead = lead_in_slope(y, dx, lead_in_s * d.v).expect("a sub-run has at least 2 points");
+                short |= lead.short;
+                let z = lead.slope - grade;
+                Variant::new(vehicle, d, [z, 0.0, z, 0.0])
+            })
+            .collect();
+        if short {
+            for seg in segments.iter().filter(|s| s.slot != NO_SLOT) {
+                out.lead_in_short[seg.slot as usize] = true;
             }
         }
-        if variants.is_empty() {
-            continue;
-        }
         let index = plan.add(&series, variants, segments, n_slots, chunk);
-        out.series.push((index, active));
+        out.series.push(index);
     }
     out
 }
@@ -277,11 +263,12 @@ fn plan_trri(
         // d_j lies between resampled points j and j+1.
         let d_x0 = x0 + r.start as f64 * dx + how.first_sample_m(DX_REF_M) + 0.5 * DX_REF_M;
         // Time domain: d as the displacement input of the truck at the implied speed.
-        if let Some(s0) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
+        if let Some(lead) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
             let grade = mean_grade(&d, DX_REF_M);
             let (series, _) = kernel_slopes(&d, DX_REF_M, 0.0, grade);
-            let segments = loc.segments(series.len(), d_x0 + DX_REF_M, DX_REF_M);
-            let z = s0 - grade;
+            // Step j spans d_j..d_j+1: attributed to its midpoint.
+            let segments = loc.segments(series.len(), d_x0 + 0.5 * DX_REF_M, DX_REF_M);
+            let z = lead.slope - grade;
             let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
             out.td_series.push(plan.add(&series, vec![variant], segments, n_slots, settings.chunk));
         }
@@ -519,7 +506,7 @@ fn finish_run(
     let min_valid = settings.min_valid_fraction;
     let iri_of = |path: PathKind, slot: usize| -> Option<f64> {
         let i = run.paths.iter().position(|(k, _)| *k == path)?;
-        sims[i].usable(0, slot, min_valid).map(|s| 1000.0 * s.mean_r())
+        sims[i].usable(0, slot).map(|s| 1000.0 * s.mean_r())
     };
     let mut results =
         RunResult { samples: run.samples, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
@@ -547,8 +534,8 @@ fn finish_run(
         r.iri_right = iri_of(PathKind::Right, slot);
         r.mri = r.iri_left.zip(r.iri_right).map(|(a, b)| 0.5 * (a + b));
         r.hri = iri_of(PathKind::Mean, slot);
-        if sims.iter().any(|s| (0..run.models.len()).any(|m| s.lead_in_short(m, slot, min_valid))) {
-            missing.push("lead_in_short");
+        if sims.iter().any(|s| s.lead_in_short[slot]) {
+            flags.push("lead_in_short");
         }
         r.trri = trri[slot];
         r.trri_td = trri_td[slot];
@@ -590,7 +577,7 @@ fn finish_run(
         for (e, entry) in fleet.iter().enumerate() {
             let m = run.model_of[e];
             for (i, (path, _)) in run.paths.iter().enumerate() {
-                let s = sims[i].usable(m, slot, min_valid).filter(|_| computed);
+                let s = sims[i].usable(m, slot).filter(|_| computed);
                 let val = |f: &dyn Fn(&Sums) -> f64| s.map(f);
                 let w = (1.0 + entry.vehicle.mu) * G;
                 results.responses.push(ResponseRow {

@@ -21,17 +21,26 @@ impl Interval {
     }
 }
 
-/// Fixed intervals of `length` from `start`: a last partial interval is kept
-/// when at least half as long (with its real end), else dropped (SPEC §10).
+/// Fixed intervals of `length` from `start` that cover `[start, end]`
+/// exactly (SPEC §4.5, §10): a last partial interval is its own row when at
+/// least half as long (with its real end), else it is merged into the
+/// interval before it; a run shorter than half an interval is one row. Empty
+/// only when `end <= start`.
 ///
 /// ```
-/// let iv = trri::indices::intervals::fixed(100.0, 350.0, 100.0);
-/// assert_eq!(iv.len(), 3); // 100–200, 200–300, 300–350 (half long: kept)
+/// use trri::indices::intervals::fixed;
+/// let iv = fixed(100.0, 350.0, 100.0);
+/// assert_eq!(iv.len(), 3); // 100–200, 200–300, 300–350 (half long: its own row)
 /// assert_eq!(iv[2].to_m, 350.0);
-/// assert_eq!(trri::indices::intervals::fixed(0.0, 240.0, 100.0).len(), 2); // 40 m tail dropped
+/// let iv = fixed(0.0, 240.0, 100.0); // the 40 m tail joins the row before it
+/// assert_eq!((iv.len(), iv[1].from_m, iv[1].to_m), (2, 100.0, 240.0));
+/// assert_eq!(fixed(0.0, 7.5, 100.0).len(), 1); // a short run is one row
 /// ```
 pub fn fixed(start: f64, end: f64, length: f64) -> Vec<Interval> {
-    let mut out = Vec::new();
+    let mut out: Vec<Interval> = Vec::new();
+    if !(end > start) {
+        return out;
+    }
     let mut k = 0u64;
     loop {
         let from = start + k as f64 * length;
@@ -39,12 +48,19 @@ pub fn fixed(start: f64, end: f64, length: f64) -> Vec<Interval> {
         if to <= end + 1e-9 * length {
             out.push(Interval { from_m: from, to_m: to, segment_id: None });
         } else {
-            if end - from >= 0.5 * length - 1e-9 * length {
+            let tail = end - from;
+            if tail >= 0.5 * length - 1e-9 * length || out.is_empty() {
                 out.push(Interval { from_m: from, to_m: end, segment_id: None });
+            } else if tail > 0.0 {
+                out.last_mut().expect("not empty").to_m = end;
             }
             break;
         }
         k += 1;
+    }
+    // The last row ends at the run's end, whatever rounding did.
+    if let Some(last) = out.last_mut() {
+        last.to_m = end;
     }
     out
 }

@@ -7,7 +7,7 @@ pub mod units;
 
 pub use prep::{
     bridge_dropouts, enveloped_slopes, enveloping_base_samples, kernel_slopes, lead_in_slope, median_spacing, resample_uniform, Dropouts,
-    SubRun, PLAUSIBLE_ELEVATION_M,
+    LeadIn, SubRun, PLAUSIBLE_ELEVATION_M,
 };
 pub use run::RunProfile;
 pub use units::LengthUnit;

@@ -159,23 +159,38 @@ pub fn kernel_slopes(y: &[f64], dx: f64, base_m: f64, grade: f64) -> (Vec<f32>, 
     (s, ibase)
 }
 
+/// The initial slope for z1 = z3, and whether the series was shorter than its lead-in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LeadIn {
+    pub slope: f64,
+    /// The series ends before `lead_m`: the slope is over all of it (flag `lead_in_short`).
+    pub short: bool,
+}
+
 /// Initial slope for z1 = z3: mean slope over the first `lead_m` metres of the
-/// uniform series `y` (linear interpolation at `lead_m`). `None` when the
-/// series is shorter than its lead-in.
+/// uniform series `y` (linear interpolation at `lead_m`). A series shorter
+/// than its lead-in uses the slope over all of it, as UMTRI's code does (its
+/// lead-in point is min(lead-in, last point)). `None` for fewer than 2 points.
 ///
 /// ```
-/// let y = [0.0, 0.5, 1.0, 1.5, 2.0];
-/// assert_eq!(trri::profile::lead_in_slope(&y, 0.5, 1.25), Some(1.0));
-/// assert_eq!(trri::profile::lead_in_slope(&y, 0.5, 2.5), None);
+/// use trri::profile::{lead_in_slope, LeadIn};
+/// let y = [0.0, 0.5, 1.0, 1.5, 2.0, 2.0];
+/// assert_eq!(lead_in_slope(&y, 0.5, 1.25), Some(LeadIn { slope: 1.0, short: false }));
+/// assert_eq!(lead_in_slope(&y, 0.5, 5.0), Some(LeadIn { slope: 0.8, short: true })); // over 2.5 m
+/// assert_eq!(lead_in_slope(&y[..1], 0.5, 1.0), None);
 /// ```
-pub fn lead_in_slope(y: &[f64], dx: f64, lead_m: f64) -> Option<f64> {
-    let pos = lead_m / dx;
-    let i = pos.floor() as usize;
-    if y.is_empty() || lead_m <= 0.0 || pos > (y.len() - 1) as f64 + 1e-9 {
+pub fn lead_in_slope(y: &[f64], dx: f64, lead_m: f64) -> Option<LeadIn> {
+    if y.len() < 2 || !(lead_m > 0.0) {
         return None;
     }
+    let last = (y.len() - 1) as f64;
+    let pos = lead_m / dx;
+    if pos > last + 1e-9 {
+        return Some(LeadIn { slope: (y[y.len() - 1] - y[0]) / (last * dx), short: true });
+    }
+    let i = pos.floor() as usize;
     let yl = if i + 1 < y.len() { y[i] + (pos - i as f64) * (y[i + 1] - y[i]) } else { y[y.len() - 1] };
-    Some((yl - y[0]) / lead_m)
+    Some(LeadIn { slope: (yl - y[0]) / lead_m, short: false })
 }
 
 #[cfg(test)]

@@ -400,3 +400,95 @@ fn bench_reports_throughput_and_rejects_bad_sizes() {
         assert!(stderr(&o).contains("trri bench"), "{bad:?}: {}", stderr(&o));
     }
 }
+
+/// Issue 6.1, as an agency checks it: `profile_1.txt` imported and run in 20 m
+/// intervals from its first sample gives, interval by interval, the IRI of the
+/// standard algorithm written independently in the test (a step counts where
+/// the span it measures has its midpoint).
+#[test]
+fn per_interval_iri_of_a_real_profile_matches_the_independent_standard_algorithm() {
+    let dir = outdir("midpoint");
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = repo_path("datasets/real/profile_1.txt");
+    let inv = dir.join("p1.parquet");
+    let o = trri(&["import", src.to_str().unwrap(), "-o", inv.to_str().unwrap(), "--elev-unit", "m", "--station-unit", "m"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.join("res");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", res.to_str().unwrap(), "--interval", "20"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let units = trri::io::UnitFlags { elev: Some(trri::profile::LengthUnit::M), station: Some(trri::profile::LengthUnit::M) };
+    let run = trri::io::text::read_text(&src, units).unwrap();
+    let p = run.to_profile(None).unwrap();
+    let bounds = crate::common::fixed_bounds(p.start_station_m, p.end_station_m(), 20.0);
+    let want = crate::common::independent_iri(run.left.as_ref().unwrap(), p.dx, p.start_station_m, &bounds);
+    let t = crate::common::ResultTable::read(&res.join("intervals.parquet"));
+    let got = t.f64s("iri_left_m_per_km");
+    assert_eq!(got.len(), want.len());
+    let mut worst: f64 = 0.0;
+    for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+        let e = crate::common::rel_diff(g.unwrap(), *w, 0.0);
+        worst = worst.max(e);
+        assert!(e < 1e-3, "interval {k}: {g:?} vs {w}");
+    }
+    eprintln!("trri run on profile_1.txt, 20 m: worst rel. deviation from the independent IRI {worst:.1e}");
+}
+
+/// Issue 6.2: a 5 m profile (shorter than the 11.1 m lead-in) gets its IRI,
+/// flagged `lead_in_short`, in one row covering it.
+#[test]
+fn a_profile_shorter_than_the_lead_in_gets_an_iri_and_a_flag() {
+    let dir = outdir("short-run");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("bump.csv");
+    let rows: String = (0..=20)
+        .map(|i| {
+            let x = i as f64 * 0.25;
+            format!("{x},{}\n", 20.0 * (1.0 - ((x - 3.0) / 2.0).abs()).max(0.0))
+        })
+        .collect();
+    std::fs::write(&csv, format!("station_m,elev_mm\n{rows}")).unwrap();
+    let inv = dir.join("bump.parquet");
+    let o = trri(&["import", csv.to_str().unwrap(), "-o", inv.to_str().unwrap(), "--elev-unit", "mm", "--station-unit", "m"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.join("res");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", res.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = crate::common::ResultTable::read(&res.join("intervals.parquet"));
+    assert_eq!(t.batch.num_rows(), 1, "one row for the whole 5 m run");
+    assert_eq!((t.f64s("from_m")[0], t.f64s("to_m")[0]), (Some(0.0), Some(5.0)));
+    let iri = t.f64s("iri_left_m_per_km")[0].expect("IRI computed");
+    let y: Vec<f64> = (0..=20).map(|i| 0.020 * (1.0 - ((i as f64 * 0.25 - 3.0) / 2.0).abs()).max(0.0)).collect();
+    let want = crate::common::independent_iri(&y, 0.25, 0.0, &[(0.0, 5.0)])[0];
+    assert!(crate::common::rel_diff(iri, want, 0.0) < 1e-5, "{iri} vs {want}");
+    let flags = t.strings("flags")[0].clone().unwrap_or_default();
+    assert!(flags.contains("lead_in_short"), "flags: {flags}");
+}
+
+/// Issue 6.3: every metre of a run is in exactly one row. The TxDOT run
+/// (1 mi and a tail) in 0.1-mi intervals: rows tile it from its first to its
+/// last station, the short tail inside the last row.
+#[test]
+fn no_road_is_left_out_rows_tile_the_whole_run() {
+    let dir = outdir("tiles");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("erd.parquet");
+    let o = trri(&["import", repo_path("datasets/real/basic.erd").to_str().unwrap(), "-o", inv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.join("res");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", res.to_str().unwrap(), "--interval", "100"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = crate::common::ResultTable::read(&res.join("intervals.parquet"));
+    let (from, to) = (t.f64s("from_m"), t.f64s("to_m"));
+    let run = trri::io::erd::read_erd(&repo_path("datasets/real/basic.erd"), trri::io::UnitFlags::default()).unwrap();
+    let p = run.to_profile(None).unwrap();
+    assert_eq!(from[0], Some(p.start_station_m));
+    assert!((to.last().unwrap().unwrap() - p.end_station_m()).abs() < 1e-6, "last row ends at the run's end");
+    for k in 1..from.len() {
+        assert_eq!(from[k], to[k - 1], "row {k} starts where row {} ends", k - 1);
+    }
+    let tail = (p.end_station_m() - p.start_station_m) % 100.0;
+    assert!(tail > 0.0 && tail < 50.0, "this run has a short tail ({tail:.1} m) to merge");
+    let last = to.last().unwrap().unwrap() - from.last().unwrap().unwrap();
+    assert!((last - (100.0 + tail)).abs() < 1e-6, "the last row holds the tail: {last:.2} m");
+    assert!(t.f64s("iri_left_m_per_km").iter().all(|v| v.is_some()), "every row has its IRI");
+}

@@ -46,3 +46,101 @@ impl Rng {
         (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
     }
 }
+
+/// IRI [m/km] per reporting interval by the standard quarter-car algorithm,
+/// written here independently of the engine, with its own discretisation
+/// (RK4 over 64 sub-steps per sample instead of the engine's Padé matrix
+/// exponential) and the conventions of the public "precise IRI" code:
+/// * slopes over the 250 mm base, `ibase = max(round(0.25/dx), 1)`;
+/// * initial z1 = z3 = slope over the first 11.11 m (0.5 s at 80 km/h), by
+///   linear interpolation, or over the whole profile when it is shorter;
+/// * step k (spanning `[x_k, x_k+ibase]`) counts in the interval holding its
+///   midpoint `x0 + (k + ibase/2)·dx`; intervals are `[from, to)`, the last
+///   also holds its end.
+pub fn independent_iri(y: &[f64], dx: f64, x0: f64, bounds: &[(f64, f64)]) -> Vec<f64> {
+    let (k1, k2, c, mu, v) = (653.0, 63.3, 6.0, 0.15, 80.0 / 3.6);
+    let deriv = |z: [f64; 4], s: f64| -> [f64; 4] {
+        [z[1], -k2 * z[0] - c * z[1] + k2 * z[2] + c * z[3], z[3], (k2 * z[0] + c * z[1] - (k1 + k2) * z[2] - c * z[3] + k1 * s) / mu]
+    };
+    let step = |mut z: [f64; 4], s: f64| -> [f64; 4] {
+        let h = dx / v / 64.0;
+        for _ in 0..64 {
+            let add = |a: [f64; 4], b: [f64; 4], f: f64| [a[0] + f * b[0], a[1] + f * b[1], a[2] + f * b[2], a[3] + f * b[3]];
+            let q1 = deriv(z, s);
+            let q2 = deriv(add(z, q1, h / 2.0), s);
+            let q3 = deriv(add(z, q2, h / 2.0), s);
+            let q4 = deriv(add(z, q3, h), s);
+            for i in 0..4 {
+                z[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i]);
+            }
+        }
+        z
+    };
+    let ibase = ((0.25 / dx).round() as usize).max(1);
+    let lead = 0.5 * v;
+    let n = y.len();
+    let s0 = if lead <= (n - 1) as f64 * dx {
+        let p = lead / dx;
+        let i = p.floor() as usize;
+        let yl = if i + 1 < n { y[i] + (p - i as f64) * (y[i + 1] - y[i]) } else { y[n - 1] };
+        (yl - y[0]) / lead
+    } else {
+        (y[n - 1] - y[0]) / ((n - 1) as f64 * dx)
+    };
+    let mut z = [s0, 0.0, s0, 0.0];
+    let mut sum = vec![0.0; bounds.len()];
+    let mut count = vec![0usize; bounds.len()];
+    for k in 0..n.saturating_sub(ibase) {
+        let s = (y[k + ibase] - y[k]) / (ibase as f64 * dx);
+        z = step(z, s);
+        let x = x0 + (k as f64 + ibase as f64 / 2.0) * dx;
+        let last = bounds.len() - 1;
+        if let Some(b) = bounds.iter().enumerate().position(|(i, &(lo, hi))| x >= lo && (x < hi || (i == last && x <= hi + 1e-9))) {
+            sum[b] += (z[2] - z[0]).abs();
+            count[b] += 1;
+        }
+    }
+    sum.iter().zip(&count).map(|(s, &c)| if c > 0 { 1000.0 * s / c as f64 } else { f64::NAN }).collect()
+}
+
+/// Interval bounds of fixed `length` from `start` covering `[start, end]`,
+/// a tail shorter than half an interval merged into the one before: the
+/// rule stated in SPEC §10, written out here for the tests.
+pub fn fixed_bounds(start: f64, end: f64, length: f64) -> Vec<(f64, f64)> {
+    let n_full = ((end - start) / length + 1e-9).floor() as usize;
+    let mut b: Vec<(f64, f64)> = (0..n_full).map(|k| (start + k as f64 * length, start + (k + 1) as f64 * length)).collect();
+    let tail = end - start - n_full as f64 * length;
+    if tail >= 0.5 * length || b.is_empty() {
+        b.push((start + n_full as f64 * length, end));
+    } else if tail > 1e-9 {
+        b.last_mut().unwrap().1 = end;
+    }
+    b
+}
+
+/// The rows of a result file: every column read through the parquet crate,
+/// floats as `Option<f64>`, strings as `Option<String>`.
+pub struct ResultTable {
+    pub batch: arrow_array::RecordBatch,
+}
+
+impl ResultTable {
+    pub fn read(path: &std::path::Path) -> Self {
+        let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap();
+        let batches: Vec<_> = reader.map(|b| b.unwrap()).collect();
+        ResultTable { batch: arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap() }
+    }
+    pub fn f64s(&self, name: &str) -> Vec<Option<f64>> {
+        use arrow_array::Array;
+        let c = self.batch.column_by_name(name).unwrap_or_else(|| panic!("no column {name}"));
+        let a = c.as_any().downcast_ref::<arrow_array::Float64Array>().unwrap_or_else(|| panic!("{name} is not f64"));
+        (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i))).collect()
+    }
+    pub fn strings(&self, name: &str) -> Vec<Option<String>> {
+        use arrow_array::Array;
+        let c = self.batch.column_by_name(name).unwrap_or_else(|| panic!("no column {name}"));
+        let a = c.as_any().downcast_ref::<arrow_array::StringArray>().unwrap_or_else(|| panic!("{name} is not utf8"));
+        (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
+    }
+}

@@ -10,18 +10,18 @@ use trri::kernel::reference;
 use trri::model::{Discrete, Vehicle};
 use trri::profile::{enveloped_slopes, lead_in_slope, LengthUnit};
 
-use crate::common::{rel_diff, repo_path};
+use crate::common::{fixed_bounds as independent_bounds, independent_iri, rel_diff, repo_path};
 
-/// IRI of each interval by the f64 scalar reference, written independently of
-/// the engine: steps k at station x0 + (k + (ibase+1)/2)·dx, interval by station.
+/// IRI of each interval by the engine's f64 scalar reference (steps at their
+/// span's midpoint x0 + (k + ibase/2)·dx, interval by station).
 fn reference_iri(y: &[f64], dx: f64, x0: f64, intervals: &[Interval]) -> Vec<f64> {
     let car = Vehicle::golden_car();
     let v = 80.0 / 3.6;
     let (slopes, ibase) = enveloped_slopes(y, dx, 0.25);
-    let s0 = lead_in_slope(y, dx, 0.5 * v).unwrap();
+    let s0 = lead_in_slope(y, dx, 0.5 * v).unwrap().slope;
     let mut segs: Vec<Segment> = Vec::new();
     for k in 0..slopes.len() {
-        let x = x0 + (k as f64 + (ibase as f64 + 1.0) / 2.0) * dx;
+        let x = x0 + (k as f64 + ibase as f64 / 2.0) * dx;
         let last = intervals.len() - 1;
         let slot = intervals
             .iter()
@@ -49,7 +49,8 @@ fn profile_1_iri_in_20_m_intervals_matches_f64_reference() {
     let y = run.left.clone().unwrap();
     let p = run.to_profile(None).unwrap();
     let iv = fixed(p.start_station_m, p.end_station_m(), 20.0);
-    assert_eq!(iv.len(), 27, "544 m in 20 m intervals: 27 (the 4 m tail is dropped)");
+    assert_eq!(iv.len(), 27, "544 m in 20 m intervals: 27, the 4 m tail in the last");
+    assert_eq!((iv[26].from_m, iv[26].to_m), (998.0, p.end_station_m()));
     let got = analyze_run(&p, &iv, &[], &Settings::default());
     let want = reference_iri(&y, dx_m, start_m, &iv);
     let mut worst: f64 = 0.0;
@@ -65,6 +66,61 @@ fn profile_1_iri_in_20_m_intervals_matches_f64_reference() {
         want.iter().cloned().fold(f64::INFINITY, f64::min),
         want.iter().cloned().fold(0.0, f64::max)
     );
+}
+
+/// The agencies' check: per-interval IRI on a real profile against the
+/// standard algorithm written independently in the test (its own
+/// discretisation; the precise-IRI conventions), 20 m and 100 m from the
+/// first sample.
+#[test]
+fn profile_1_iri_per_interval_matches_an_independent_implementation() {
+    let units = UnitFlags { elev: Some(LengthUnit::M), station: Some(LengthUnit::M) };
+    let run = read_text(&repo_path("datasets/real/profile_1.txt"), units).unwrap();
+    let y = run.left.clone().unwrap();
+    let p = run.to_profile(None).unwrap();
+    for length in [20.0, 100.0] {
+        let bounds = independent_bounds(p.start_station_m, p.end_station_m(), length);
+        let want = independent_iri(&y, p.dx, p.start_station_m, &bounds);
+        let iv = fixed(p.start_station_m, p.end_station_m(), length);
+        assert_eq!(iv.iter().map(|i| (i.from_m, i.to_m)).collect::<Vec<_>>(), bounds, "interval layout");
+        let got = analyze_run(&p, &iv, &[], &Settings::default());
+        let mut worst: f64 = 0.0;
+        for (k, (g, w)) in got.intervals.iter().zip(&want).enumerate() {
+            let g = g.iri_left.unwrap();
+            let e = rel_diff(g, *w, 0.0);
+            worst = worst.max(e);
+            assert!(e < 1e-3, "{length} m interval {k}: engine {g} vs independent {w} m/km (rel {e:.1e})");
+        }
+        eprintln!("profile_1, {length} m intervals ({}): worst rel. deviation from the independent IRI {worst:.1e}", iv.len());
+    }
+}
+
+/// Whole profiles shorter than the 11.1 m lead-in: a triangular 20 mm bump
+/// between 1 m and 5 m on a flat road at 0.25 m. IRI is computed (the lead-in
+/// slope is taken over what there is), flagged, and equals the standard
+/// algorithm over the whole profile.
+#[test]
+fn profiles_of_5_and_11_m_get_the_standard_whole_profile_iri() {
+    for length in [5.0, 11.0] {
+        let dx = 0.25;
+        let n = (length / dx) as usize + 1;
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                let x = i as f64 * dx;
+                0.020 * (1.0 - ((x - 3.0) / 2.0).abs()).max(0.0)
+            })
+            .collect();
+        let want = independent_iri(&y, dx, 0.0, &[(0.0, length)])[0];
+        let p = trri::profile::RunProfile { dx, start_station_m: 0.0, left: Some(y), right: None };
+        let iv = fixed(0.0, p.end_station_m(), trri::indices::DEFAULT_INTERVAL_M);
+        assert_eq!(iv.len(), 1, "a run shorter than half an interval is one row");
+        let r = &analyze_run(&p, &iv, &[], &Settings::default()).intervals[0];
+        let got = r.iri_left.unwrap_or_else(|| panic!("{length} m: IRI must be computed ({})", r.status));
+        assert!(r.flags.contains("lead_in_short"), "{length} m: flags {}", r.flags);
+        let e = rel_diff(got, want, 0.0);
+        eprintln!("{length} m bump profile: IRI {got:.4} m/km, standard algorithm {want:.4} m/km (rel {e:.1e})");
+        assert!(e < 1e-5, "{length} m: {got} vs {want}");
+    }
 }
 
 #[test]

@@ -44,24 +44,36 @@ def golden_car(dx, v=80 / 3.6):
     return [row[:4] for row in e[:4]], [e[i][4] for i in range(4)]
 
 
+def interval_bounds(length, interval):
+    """Fixed intervals covering [0, length]: a tail shorter than half an interval joins the one before."""
+    n_full = int(length // interval + 1e-9)
+    bounds = [(k * interval, (k + 1) * interval) for k in range(n_full)]
+    tail = length - n_full * interval
+    if tail >= 0.5 * interval or not bounds:
+        bounds.append((n_full * interval, length))  # partial last interval, real end
+    elif tail > 1e-9:
+        bounds[-1] = (bounds[-1][0], length)
+    return bounds
+
+
 def iri_intervals(y, dx, length, interval):
     """IRI [m/km] per interval for a profile y [m] at dx = 0.25 m (no enveloping needed: base 1)."""
     st, pr = golden_car(dx)
     lead = 0.5 * 80 / 3.6
-    i = int(lead / dx)
-    yl = y[i] + (lead / dx - i) * (y[i + 1] - y[i])
-    s0 = (yl - y[0]) / lead
+    if lead <= (len(y) - 1) * dx:
+        i = int(lead / dx)
+        yl = y[i] + (lead / dx - i) * (y[i + 1] - y[i])
+        s0 = (yl - y[0]) / lead
+    else:  # shorter than the lead-in: the slope over all of it (UMTRI)
+        s0 = (y[-1] - y[0]) / ((len(y) - 1) * dx)
     z = [s0, 0.0, s0, 0.0]
-    n_full = int(length // interval + 1e-9)
-    bounds = [(k * interval, (k + 1) * interval) for k in range(n_full)]
-    if length - n_full * interval >= 0.5 * interval:
-        bounds.append((n_full * interval, length))  # partial last interval, real end
+    bounds = interval_bounds(length, interval)
     sums = [0.0] * len(bounds)
     counts = [0] * len(bounds)
     for k in range(len(y) - 1):
         s = (y[k + 1] - y[k]) / dx
         z = [sum(st[r][j] * z[j] for j in range(4)) + pr[r] * s for r in range(4)]
-        x = (k + 1) * dx  # station of the step's end, from the run start
+        x = (k + 0.5) * dx  # the midpoint of the step's span [x_k, x_k+1], from the run start
         # [from, to); the last interval also holds its end station.
         for i, (lo, hi) in enumerate(bounds):
             if lo <= x < hi or (i == len(bounds) - 1 and lo <= x <= hi + 1e-9):
@@ -96,8 +108,7 @@ def main(fixtures, outdir, interval):
     worst = 0.0
     for run in wide:
         length = (len(run["left_elev"]) - 1) * dx
-        n_full = int(length // interval + 1e-9)
-        expect = n_full + (1 if length - n_full * interval >= 0.5 * interval else 0)
+        expect = len(interval_bounds(length, interval))
         assert counts[run["run_id"]] == expect, (run["run_id"], counts[run["run_id"]], expect)
         for side in ("left", "right"):
             y = [v * 1e-3 for v in run[f"{side}_elev"]]
