@@ -80,7 +80,7 @@ fn plan(series: &[(Vec<f32>, Vec<Segment>, usize)], variants: &[Variant], backen
 }
 
 /// Runs the workload on every backend; `report` gets each line as it is ready.
-pub fn run(cfg: &BenchConfig, report: &mut dyn FnMut(&str)) -> anyhow::Result<Vec<BenchResult>> {
+pub fn run(cfg: &BenchConfig, report: &mut dyn FnMut(&str) -> anyhow::Result<()>) -> anyhow::Result<Vec<BenchResult>> {
     let vehicles = sweep(cfg.vehicles);
     let variants: Vec<Variant> = vehicles
         .iter()
@@ -99,7 +99,7 @@ pub fn run(cfg: &BenchConfig, report: &mut dyn FnMut(&str)) -> anyhow::Result<Ve
         cfg.speeds_kmh.len(),
         variants.len(),
         lane_steps / 1e9
-    ));
+    ))?;
     let mut results = Vec::new();
     let mut reference: Option<(String, Vec<Vec<Vec<Sums>>>)> = None;
     for backend in &cfg.backends {
@@ -122,18 +122,18 @@ pub fn run(cfg: &BenchConfig, report: &mut dyn FnMut(&str)) -> anyhow::Result<Ve
             median.as_secs_f64(),
             times.len(),
             rate / 1e9
-        ));
+        ))?;
         match &reference {
             None => reference = Some((backend.describe(), sums)),
             Some((name, base)) => {
                 let worst = worst_difference(base, &sums);
-                report(&format!("  agreement with {name}: worst relative difference of the per-interval sums {worst:.2e}"));
+                report(&format!("  agreement with {name}: worst relative difference of the per-interval sums {worst:.2e}"))?;
             }
         }
         results.push(BenchResult { backend: backend.describe(), best, median, lane_steps_per_s: rate });
     }
     if let [a, b, ..] = &results[..] {
-        report(&format!("  ratio {} / {}: {:.1}×", b.backend, a.backend, b.lane_steps_per_s / a.lane_steps_per_s));
+        report(&format!("  ratio {} / {}: {:.1}×", b.backend, a.backend, b.lane_steps_per_s / a.lane_steps_per_s))?;
     }
     Ok(results)
 }

@@ -192,6 +192,26 @@ enum BenchBackend {
     Both,
 }
 
+/// Writes to stdout, returning the error instead of panicking: a closed pipe
+/// (`trri info FILE | head -1`) then ends the command quietly (see `main`).
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout().lock(), $($t)*).map_err(anyhow::Error::from)?;
+    }};
+}
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout().lock(), $($t)*).map_err(anyhow::Error::from)?;
+    }};
+}
+
+/// Whether `e` is a write to a closed pipe (the reader went away: not an error).
+pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+}
+
 /// Parses the arguments and runs the command; the exit code follows SPEC §10.
 pub fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
@@ -313,10 +333,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
             if list {
                 let all = crate::engine::gpu::adapters();
                 if all.is_empty() {
-                    println!("no wgpu adapter (Vulkan) found");
+                    outln!("no wgpu adapter (Vulkan) found");
                 }
                 for a in all {
-                    println!("{a}{}", if a.is_hardware() { "" } else { "  [CPU adapter: not used by --backend auto]" });
+                    outln!("{a}{}", if a.is_hardware() { "" } else { "  [CPU adapter: not used by --backend auto]" });
                 }
                 return Ok(ExitCode::SUCCESS);
             }
@@ -340,7 +360,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 backends.push(gpu);
             }
             let cfg = crate::bench::BenchConfig { lane_km, dx_m: dx, vehicles, speeds_kmh: speeds, repeat, backends };
-            crate::bench::run(&cfg, &mut |line| println!("{line}"))?;
+            crate::bench::run(&cfg, &mut |line| {
+                outln!("{line}");
+                Ok(())
+            })?;
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -455,7 +478,7 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
     if !head.starts_with(b"PAR1") {
         let run = read_profile_file(path, UnitFlags::default())?;
         let p = run.to_profile(None).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        println!(
+        outln!(
             "{}: profile file, run '{}', {} samples at {} m ({:.1} m), paths: {}{}",
             path.display(),
             run.run_id,
@@ -466,11 +489,11 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
             if p.right.is_some() { "right" } else { "" }
         );
         for (k, v) in &run.metadata {
-            println!("  {k}: {v}");
+            outln!("  {k}: {v}");
         }
         return Ok(ExitCode::SUCCESS);
     }
-    print!("{}", inventory::describe(path)?);
+    out!("{}", inventory::describe(path)?);
     match inventory::InventoryReader::open(path, None) {
         Ok(reader) => {
             let layout = reader.layout;
@@ -488,13 +511,13 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
                     }
                     Err(why) => {
                         bad += 1;
-                        println!("  run '{}': cannot be computed: {why}", item.run_id);
+                        outln!("  run '{}': cannot be computed: {why}", item.run_id);
                     }
                 }
             }
-            println!("inventory ({layout:?} layout): {runs} runs ({bad} unusable), {km:.1} km, {samples} samples per path, dx {dx_min}–{dx_max} m");
+            outln!("inventory ({layout:?} layout): {runs} runs ({bad} unusable), {km:.1} km, {samples} samples per path, dx {dx_min}–{dx_max} m");
         }
-        Err(e) => println!("not an inventory: {e}"),
+        Err(e) => outln!("not an inventory: {e}"),
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -301,6 +301,7 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         })
         .collect();
     json!({
+        "format_version": crate::io::results::FORMAT_VERSION,
         "engine": "trri",
         "version": env!("CARGO_PKG_VERSION"),
         "inputs": cfg.inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),

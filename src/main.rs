@@ -7,6 +7,8 @@ fn main() -> ExitCode {
     // (0 ok, 1 some runs failed, 2 stopped): report it and exit 2.
     match std::panic::catch_unwind(trri::cli::run) {
         Ok(Ok(code)) => code,
+        // The reader of our output went away (`| head`): nothing more to say.
+        Ok(Err(e)) if trri::cli::is_broken_pipe(&e) => ExitCode::SUCCESS,
         Ok(Err(e)) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)

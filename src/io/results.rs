@@ -15,6 +15,12 @@ use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+
+/// Key of the job configuration (JSON) in the Parquet footer and in the Arrow schema's metadata.
+pub const CONFIG_KEY: &str = "trri.config";
+
+/// Version of the result layout, recorded in `trri.config` (`format_version`).
+pub const FORMAT_VERSION: u32 = 1;
 use thiserror::Error;
 
 use crate::indices::RunResult;
@@ -309,7 +315,11 @@ impl ResultSink {
             .set_max_row_group_row_count(Some(1 << 20))
             .build();
         let schema = Arc::new(Schema::new(fields));
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        // The Arrow schema is embedded at `finish`, with `trri.config` in its
+        // metadata (known only then), so that readers that show the schema's
+        // metadata (pyarrow, polars, DuckDB) see the configuration.
+        let options = parquet::arrow::arrow_writer::ArrowWriterOptions::new().with_properties(props).with_skip_arrow_metadata(true);
+        let writer = ArrowWriter::try_new_with_options(file, schema.clone(), options).map_err(|e| out_err(&tmp_path, e.to_string()))?;
         let tail: Vec<DataType> = schema.fields()[head_len..].iter().map(|f| f.data_type().clone()).collect();
         Ok(Part { final_path, tmp_path, writer: Some(writer), schema, cols: Columns::new(n_pass, segments, &tail) })
     }
@@ -414,7 +424,13 @@ impl ResultSink {
         for part in [&mut self.intervals, &mut self.responses] {
             part.flush()?;
             let mut w = part.writer.take().expect("open until finish");
-            w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), config_json.to_string()));
+            w.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.to_string()));
+            let with_config =
+                part.schema.as_ref().clone().with_metadata(HashMap::from([(CONFIG_KEY.to_string(), config_json.to_string())]));
+            w.append_key_value_metadata(KeyValue::new(
+                parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
+                parquet::arrow::encode_arrow_schema(&with_config),
+            ));
             w.close().map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
         }
         // Replace both files or neither: earlier results step aside first and

@@ -492,3 +492,22 @@ fn no_road_is_left_out_rows_tile_the_whole_run() {
     assert!((last - (100.0 + tail)).abs() < 1e-6, "the last row holds the tail: {last:.2} m");
     assert!(t.f64s("iri_left_m_per_km").iter().all(|v| v.is_some()), "every row has its IRI");
 }
+
+/// Issue 6.11: `trri info FILE | head -1` — the reader closes the pipe — ends
+/// quietly, like any Unix tool (it printed "internal error" before).
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    for args in [&["info", &repo_path("datasets/demo-network.parquet").display().to_string()][..], &["bench", "--list"]] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_trri"))
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take()); // the reader is gone before the first line
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
+        assert!(!err.contains("internal error") && !err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}: {err}");
+    }
+}

@@ -97,6 +97,15 @@ def main(fixtures, outdir, interval):
     meta = pq.read_metadata(outdir / "intervals.parquet").metadata
     config = json.loads(meta[b"trri.config"])
     assert config["reporting"]["interval_m"] == interval, config["reporting"]
+    assert config["format_version"] == 1, config.get("format_version")
+    # The configuration is in the Arrow schema's metadata too: what pyarrow's
+    # read_schema / read_table and DuckDB's parquet_kv_metadata show.
+    for name in ("intervals.parquet", "responses.parquet"):
+        schema_md = pq.read_schema(outdir / name).metadata
+        assert schema_md and json.loads(schema_md[b"trri.config"]) == config, f"{name}: read_schema shows no trri.config"
+        assert pq.read_table(outdir / name).schema.metadata[b"trri.config"] == schema_md[b"trri.config"]
+        keys = {k for (k,) in duckdb.sql(f"select key from parquet_kv_metadata('{outdir / name}')").fetchall()}
+        assert b"trri.config" in keys, keys
     assert {v["name"] for v in config["fleet"]} >= {"golden_car", "trri_truck"}
     # Row counts: independent expectation per run.
     fx = json.load(open(fixtures / "fixtures.json"))
