@@ -122,10 +122,14 @@ enum Command {
         /// Dropout gaps per km of wheel path (0.05–3 m of missing samples each).
         #[arg(long, default_value_t = 0.0)]
         dropouts: f64,
+        /// Replace an existing file.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Describe a Parquet, ERD or text file, or say exactly what is wrong with it.
     Info { file: PathBuf },
     /// Rank intervals or groups by an index (not in this version).
+    #[command(hide = true)]
     Rank {
         outdir: PathBuf,
         #[arg(long)]
@@ -138,6 +142,7 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Compare two result directories (not in this version).
+    #[command(hide = true)]
     Compare {
         a: PathBuf,
         b: PathBuf,
@@ -253,6 +258,25 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 }
                 rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the worker threads")?;
             }
+            if let Some(d) = dx {
+                if !(d > 0.0 && d.is_finite()) {
+                    bail!("--dx {d}: the sample interval must be > 0 metres");
+                }
+                if d > 0.3 {
+                    eprintln!(
+                        "warning: --dx {d} m is coarser than 0.3 m, where IRI is not defined (ASTM E1926 asks for 0.3 m or finer); the numbers will be low"
+                    );
+                }
+            }
+            // A file name where the results' directory is expected.
+            let looks_like_file = output.extension().is_some_and(|e| ["parquet", "csv", "pq"].contains(&e.to_string_lossy().as_ref()));
+            if output.is_file() || (!output.exists() && looks_like_file) {
+                bail!(
+                    "-o {}: names a file, but `trri run` writes a directory (DIR/intervals.parquet and DIR/responses.parquet); give a directory, e.g. -o {}",
+                    output.display(),
+                    output.with_extension("").display()
+                );
+            }
             let interval = interval.unwrap_or(DEFAULT_INTERVAL_M);
             if !(interval >= 0.01 && interval.is_finite()) {
                 bail!("--interval {interval}: must be > 0 metres (at least 0.01 m)");
@@ -311,7 +335,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
             );
             Ok(if s.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
-        Command::Synth { output, lane_km, dx, seed, routes, dropouts } => {
+        Command::Synth { output, lane_km, dx, seed, routes, dropouts, overwrite } => {
+            if output.exists() && !overwrite {
+                bail!("{}: exists; pass --overwrite to replace it (nothing was written)", output.display());
+            }
             let cfg = crate::synth::SynthConfig { lane_km, dx_m: dx, seed, routes, dropouts_per_km: dropouts };
             let s = crate::synth::write_network(&output, &cfg).map_err(anyhow::Error::msg)?;
             eprintln!(

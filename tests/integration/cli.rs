@@ -124,7 +124,7 @@ fn one_bad_run_among_good_ones_is_reported_and_the_rest_computed() {
         // Regression: all-implausible elevations were reported as fully valid.
         ("implausible.parquet", "implausible", "check the elevation unit"),
     ] {
-        let out = outdir(file);
+        let out = outdir(&file.replace('.', "_"));
         let o = trri(&["run", &fx(file), "-o", out.to_str().unwrap(), "--interval", "100"]);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{file}: exit code says some runs failed:\n{err}");
@@ -510,4 +510,40 @@ fn a_closed_stdout_pipe_ends_quietly() {
         assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
         assert!(!err.contains("internal error") && !err.contains("panicked") && !err.contains("Broken pipe"), "{args:?}: {err}");
     }
+}
+
+/// Issue 6.13 and 6.10: sanity checks a user hits first.
+#[test]
+fn sanity_checks_on_sample_interval_output_names_and_replacing_files() {
+    // --dx 0 is a usage error, as --interval 0 is; a coarse --dx warns.
+    expect_input_error(&[&fx("wide.parquet"), "--dx", "0"], &["--dx 0", "> 0"]);
+    let out = outdir("coarse-dx");
+    let o = trri(&["run", &fx("wide.parquet"), "--dx", "0.5", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: --dx 0.5 m is coarser than 0.3 m"), "{}", stderr(&o));
+    // `-o results.parquet`: a file name where a directory is expected.
+    let file = std::env::temp_dir().join(format!("trri-{}-results.parquet", std::process::id()));
+    let o = trri(&["run", &fx("wide.parquet"), "-o", file.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("names a file") && stderr(&o).contains("directory"), "{}", stderr(&o));
+    assert!(!file.exists(), "nothing written");
+    // synth does not replace a file without --overwrite.
+    let dir = outdir("synth-twice");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("n.parquet");
+    let synth = |extra: &[&str]| {
+        let mut a = vec!["synth", "-o", inv.to_str().unwrap(), "--lane-km", "0.5", "--dx", "0.25"];
+        a.extend_from_slice(extra);
+        trri(&a)
+    };
+    assert!(synth(&[]).status.success());
+    let before = std::fs::metadata(&inv).unwrap().modified().unwrap();
+    let o = synth(&["--seed", "9"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    assert_eq!(std::fs::metadata(&inv).unwrap().modified().unwrap(), before, "the file was not touched");
+    assert!(synth(&["--seed", "9", "--overwrite"]).status.success());
+    // Commands that do not exist yet are not listed.
+    let help = String::from_utf8_lossy(&trri(&["--help"]).stdout).into_owned();
+    assert!(help.contains("bench") && !help.contains("rank") && !help.contains("compare"), "{help}");
 }
