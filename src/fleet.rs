@@ -33,8 +33,20 @@ struct VehicleSpec {
     c: Option<f64>,
     mu: Option<f64>,
     ms_kg: Option<f64>,
-    speeds_kmh: Vec<f64>,
+    /// One speed or a list; 80 km/h when absent.
+    #[serde(default)]
+    speeds_kmh: Option<Speeds>,
 }
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum Speeds {
+    One(f64),
+    Many(Vec<f64>),
+}
+
+/// Speed of a fleet vehicle given without `speeds_kmh` [km/h].
+pub const DEFAULT_SPEED_KMH: f64 = 80.0;
 
 /// The fleet used when none is given: the IRI car and the TRRI truck at 80 km/h.
 pub fn default_fleet() -> Vec<FleetEntry> {
@@ -46,12 +58,17 @@ pub fn default_fleet() -> Vec<FleetEntry> {
 /// ```
 /// let f = trri::fleet::parse("[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\nspeeds_kmh = [60, 80]\n", "f.toml").unwrap();
 /// assert_eq!(f.len(), 2);
+/// let f = trri::fleet::parse("[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\n", "f.toml").unwrap();
+/// assert_eq!(f[0].speed_kmh, 80.0); // speeds_kmh is optional
+/// let f = trri::fleet::parse("[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\nspeeds_kmh = 60\n", "f.toml").unwrap();
+/// assert_eq!(f[0].speed_kmh, 60.0); // one number is a list of one
 /// let e = trri::fleet::parse("[[vehicle]]\nname = \"x\"\npreset = \"golden_car\"\nspeeds_kmh = [80]\nk3 = 1\n", "f.toml").unwrap_err();
 /// assert!(e.to_string().contains("k3"));
 /// ```
 pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
     let err = |msg: String| FleetError { path: path.to_string(), msg };
-    let file: FleetFile = toml::from_str(text).map_err(|e| err(e.to_string().trim().replace('\n', " ")))?;
+    // TOML's message points at the line with a caret: keep its line breaks.
+    let file: FleetFile = toml::from_str(text).map_err(|e| err(format!("not a valid fleet file:\n{}", e.to_string().trim_end())))?;
     if file.vehicle.is_empty() {
         return Err(err("no [[vehicle]] entries".into()));
     }
@@ -88,10 +105,15 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
             }
         };
         vehicle.validate().map_err(|e| err(e.to_string()))?;
-        if v.speeds_kmh.is_empty() {
+        let speeds = match v.speeds_kmh {
+            None => vec![DEFAULT_SPEED_KMH],
+            Some(Speeds::One(s)) => vec![s],
+            Some(Speeds::Many(s)) => s,
+        };
+        if speeds.is_empty() {
             return Err(verr("speeds_kmh is empty".into()));
         }
-        for &s in &v.speeds_kmh {
+        for &s in &speeds {
             validate_speed_kmh(&v.name, s).map_err(|e| err(e.to_string()))?;
             out.push(FleetEntry { vehicle: vehicle.clone(), speed_kmh: s });
         }

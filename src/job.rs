@@ -167,7 +167,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     let first = InventoryReader::open(&cfg.inputs[0], cfg.elev_unit)?;
     let passthrough = crate::io::results::passthrough_fields(&cfg.inputs[0], first.passthrough_fields())?;
     let segments = matches!(cfg.reporting, Reporting::Segments { .. });
-    let mut sink = ResultSink::create(&cfg.outdir, cfg.overwrite, &passthrough, segments, &cfg.settings.rmsva_bases_m)?;
+    let mut sink = ResultSink::create(&cfg.outdir, cfg.overwrite, &passthrough, segments, &cfg.settings.rmsva_bases_m, &cfg.fleet)?;
     let mut summary = JobSummary::default();
     let mut dx_seen: Vec<f64> = Vec::new();
     let total_rows = first.rows;

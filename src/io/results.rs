@@ -233,6 +233,7 @@ impl ResultSink {
         passthrough: &[FieldRef],
         segments: bool,
         rmsva_bases_m: &[f64],
+        fleet: &[FleetEntry],
     ) -> Result<Self, OutputError> {
         std::fs::create_dir_all(outdir).map_err(|e| out_err(outdir, format!("cannot create the output directory: {e}")))?;
         let bases: Vec<String> = rmsva_bases_m.iter().map(|&b| base_tag(b)).collect();
@@ -298,7 +299,16 @@ impl ResultSink {
             ("road_stress_factor", "1"),
         ];
         for (name, unit) in rnum {
-            f.push(with_unit(name, DataType::Float64, Some(unit)));
+            let mut field = with_unit(name, DataType::Float64, Some(unit));
+            if name == "dyn_load_rms_kn" {
+                // Which sprung mass turned each vehicle's load per unit mass into kN.
+                let masses: serde_json::Map<String, serde_json::Value> =
+                    fleet.iter().map(|e| (e.vehicle.name.clone(), serde_json::json!(e.vehicle.ms_kg))).collect();
+                let mut m = field.metadata().clone();
+                m.insert("sprung_mass_kg".to_string(), serde_json::Value::Object(masses).to_string());
+                field = field.with_metadata(m);
+            }
+            f.push(field);
         }
         let responses = Self::part(outdir, RESPONSES_FILE, f, head_len, passthrough.len(), segments)?;
         Ok(ResultSink { intervals, responses, bases, committed: false })

@@ -2,9 +2,16 @@
 
 use thiserror::Error;
 
-/// Default sprung mass for force outputs when none is given: the report's
-/// programs use 10 000 lb.
+/// Sprung mass for force outputs of an explicit vehicle given without
+/// `ms_kg`: the report's programs use 10 000 lb.
 pub const DEFAULT_MS_KG: f64 = 4535.9;
+
+/// Sprung mass of the car presets [kg]: a passenger car's quarter (about a
+/// tonne of body over four wheels; the usual quarter-car figure).
+pub const CAR_MS_KG: f64 = 250.0;
+
+/// Sprung mass of `todd_truck` [kg]: Todd's 22.9036 lb·s²/in (report Table 1).
+pub const TODD_MS_KG: f64 = 22.9036 * 175.126_835_3;
 
 /// A quarter vehicle, parameters per unit sprung mass (SPEC §3).
 #[derive(Debug, Clone, PartialEq)]
@@ -32,14 +39,17 @@ pub enum VehicleError {
     Impossible { vehicle: String, key: &'static str, value: f64, why: &'static str },
 }
 
-/// (name, k1, k2, c, mu) of each preset, values from the report (SPEC §3 table).
-pub const PRESETS: [(&str, f64, f64, f64, f64); 6] = [
-    ("golden_car", 653.0, 63.3, 6.0, 0.15),
-    ("hsri_car", 667.0, 62.3, 6.0, 0.150),
-    ("bpr_car", 667.0, 133.3, 5.0, 0.167),
-    ("quarter_truck", 755.0, 118.0, 4.7, 0.146),
-    ("trri_truck", 200.0, 118.0, 4.7, 0.146),
-    ("todd_truck", 218.31, 283.80, 0.6549, 0.12994),
+/// (name, k1, k2, c, mu, ms_kg) of each preset: parameters from the report
+/// (SPEC §3 table); sprung masses that fit each vehicle, for the forces in kN
+/// (cars 250 kg, the Wambold and TRRI trucks the report's 10 000 lb, Todd's
+/// truck its own Table 1 mass).
+pub const PRESETS: [(&str, f64, f64, f64, f64, f64); 6] = [
+    ("golden_car", 653.0, 63.3, 6.0, 0.15, CAR_MS_KG),
+    ("hsri_car", 667.0, 62.3, 6.0, 0.150, CAR_MS_KG),
+    ("bpr_car", 667.0, 133.3, 5.0, 0.167, CAR_MS_KG),
+    ("quarter_truck", 755.0, 118.0, 4.7, 0.146, DEFAULT_MS_KG),
+    ("trri_truck", 200.0, 118.0, 4.7, 0.146, DEFAULT_MS_KG),
+    ("todd_truck", 218.31, 283.80, 0.6549, 0.12994, TODD_MS_KG),
 ];
 
 fn preset_names() -> String {
@@ -47,7 +57,7 @@ fn preset_names() -> String {
 }
 
 impl Vehicle {
-    /// A named preset (SPEC §3), with the default sprung mass.
+    /// A named preset (SPEC §3), with its sprung mass ([`PRESETS`]).
     ///
     /// ```
     /// let car = trri::model::Vehicle::preset("golden_car").unwrap();
@@ -55,8 +65,9 @@ impl Vehicle {
     /// assert!(trri::model::Vehicle::preset("tank").is_err());
     /// ```
     pub fn preset(name: &str) -> Result<Self, VehicleError> {
-        let &(n, k1, k2, c, mu) = PRESETS.iter().find(|p| p.0 == name).ok_or_else(|| VehicleError::UnknownPreset(name.to_string()))?;
-        Ok(Vehicle { name: n.to_string(), k1, k2, c, mu, ms_kg: DEFAULT_MS_KG })
+        let &(n, k1, k2, c, mu, ms_kg) =
+            PRESETS.iter().find(|p| p.0 == name).ok_or_else(|| VehicleError::UnknownPreset(name.to_string()))?;
+        Ok(Vehicle { name: n.to_string(), k1, k2, c, mu, ms_kg })
     }
 
     /// The IRI reference vehicle (ASTM E1926).

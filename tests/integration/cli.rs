@@ -547,3 +547,49 @@ fn sanity_checks_on_sample_interval_output_names_and_replacing_files() {
     let help = String::from_utf8_lossy(&trri(&["--help"]).stdout).into_owned();
     assert!(help.contains("bench") && !help.contains("rank") && !help.contains("compare"), "{help}");
 }
+
+/// Issue 6.12: fleet files as README describes them — `speeds_kmh` optional
+/// (80 km/h) or one number — TOML errors that keep their line breaks, and
+/// sprung masses that fit each preset, recorded with the kN column.
+#[test]
+fn fleet_files_default_speed_single_speed_readable_errors_and_preset_masses() {
+    let dir = outdir("fleet-conv");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fleet = dir.join("fleet.toml");
+    std::fs::write(
+        &fleet,
+        "[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\n\n[[vehicle]]\nname = \"truck\"\npreset = \"trri_truck\"\nspeeds_kmh = 60\n",
+    )
+    .unwrap();
+    let res = dir.join("res");
+    let o = trri(&["run", &fx("wide.parquet"), "--fleet", fleet.to_str().unwrap(), "-o", res.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = crate::common::ResultTable::read(&res.join("responses.parquet"));
+    let (vehicle, speed) = (t.strings("vehicle"), t.f64s("speed_kmh"));
+    let speeds_of = |name: &str| {
+        let mut s: Vec<f64> = vehicle.iter().zip(&speed).filter(|(v, _)| v.as_deref() == Some(name)).map(|(_, s)| s.unwrap()).collect();
+        s.dedup();
+        s
+    };
+    assert_eq!(speeds_of("car"), vec![80.0], "no speeds_kmh: 80 km/h");
+    assert_eq!(speeds_of("truck"), vec![60.0], "one number is one speed");
+    // The kN column says which mass it used, and the numbers follow from it.
+    let field = t.batch.schema().field_with_name("dyn_load_rms_kn").unwrap().clone();
+    let masses: serde_json::Value = serde_json::from_str(&field.metadata()["sprung_mass_kg"]).unwrap();
+    assert_eq!(masses["car"], 250.0);
+    assert_eq!(masses["truck"], 4535.9);
+    let (dlc, kn) = (t.f64s("dlc"), t.f64s("dyn_load_rms_kn"));
+    for i in 0..vehicle.len() {
+        if let (Some(d), Some(k)) = (dlc[i], kn[i]) {
+            let (ms, mu) = if vehicle[i].as_deref() == Some("car") { (250.0, 0.15) } else { (4535.9, 0.146) };
+            let want = ms * d * (1.0 + mu) * 9.80665 / 1000.0;
+            assert!(crate::common::rel_diff(k, want, 1e-12) < 1e-9, "row {i}: {k} kN vs {want}");
+        }
+    }
+    // A syntax error keeps TOML's line-and-caret message.
+    std::fs::write(&fleet, "[[vehicle]]\nname = \"car\npreset = \"golden_car\"\n").unwrap();
+    let o = trri(&["run", &fx("wide.parquet"), "--fleet", fleet.to_str().unwrap(), "-o", dir.join("res2").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert!(err.contains("fleet.toml") && err.lines().count() >= 3 && err.contains('^'), "{err}");
+}
