@@ -91,13 +91,11 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
         ));
     }
     let unit_of = |c: usize| -> Result<LengthUnit, InputError> {
-        if let Some(u) = flags.elev {
-            return Ok(u);
-        }
         let u = units.get(c).map(String::as_str).unwrap_or("");
-        u.parse().map_err(|_| {
-            InputError::file(path, format!("channel {} has elevation unit '{u}' in UNITSNAM; pass --elev-unit m|mm|in|ft|mil", c + 1))
-        })
+        super::resolve_unit(path, &format!("elevation (channel {}, UNITSNAM)", c + 1), u.parse().ok(), flags.elev, "--elev-unit")?
+            .ok_or_else(|| {
+                InputError::file(path, format!("channel {} has elevation unit '{u}' in UNITSNAM; pass --elev-unit m|mm|in|ft|mil", c + 1))
+            })
     };
     let mut left = None;
     let mut right = None;
@@ -126,12 +124,8 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     if left.is_none() && right.is_none() {
         return Err(InputError::file(path, format!("no channel named like LElev./RElev. among {names:?}")));
     }
-    let xunit: LengthUnit = match flags.station {
-        Some(u) => u,
-        None => xunits
-            .parse()
-            .map_err(|_| InputError::file(path, format!("XUNITS '{xunits}' is not a length unit; pass --station-unit m|ft")))?,
-    };
+    let xunit: LengthUnit = super::resolve_unit(path, "station (XUNITS)", xunits.parse().ok(), flags.station, "--station-unit")?
+        .ok_or_else(|| InputError::file(path, format!("XUNITS '{xunits}' is not a length unit; pass --station-unit m|ft")))?;
     let dx_m = dx_raw * xunit.to_m();
     if !(dx_m > 0.0) {
         return Err(InputError::file(path, format!("line 2: x increment {dx_raw} must be > 0")));

@@ -65,7 +65,27 @@ impl RawRun {
     }
 }
 
-/// Unit overrides given on the command line.
+/// The unit of a quantity of a profile file: the one the file names; the
+/// flag only fills in where the file names none, and a flag that contradicts
+/// the file is an error (a flag never overrides a file). `None`: neither.
+pub fn resolve_unit(
+    path: &Path,
+    what: &str,
+    named: Option<LengthUnit>,
+    flag: Option<LengthUnit>,
+    flag_name: &str,
+) -> Result<Option<LengthUnit>, InputError> {
+    match (named, flag) {
+        (Some(n), Some(f)) if n != f => Err(InputError::file(
+            path,
+            format!("the file names the {what} unit '{n}' but {flag_name} says '{f}'; drop {flag_name} (it only fills in a unit a file does not name)"),
+        )),
+        (Some(n), _) => Ok(Some(n)),
+        (None, f) => Ok(f),
+    }
+}
+
+/// Unit flags given on the command line: they fill in units a file does not name.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct UnitFlags {
     pub elev: Option<LengthUnit>,

@@ -63,14 +63,22 @@ pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     if stations.len() < 2 {
         return Err(InputError::file(path, "fewer than 2 data rows (station, elevation)"));
     }
-    let su = flags
-        .station
-        .or(header_units.0)
-        .ok_or_else(|| InputError::file(path, "station unit unknown: the file names none; pass --station-unit m|ft (or mm|in|mil)"))?;
-    let eu = flags
-        .elev
-        .or(header_units.1)
-        .ok_or_else(|| InputError::file(path, "elevation unit unknown: the file names none; pass --elev-unit m|mm|in|ft|mil"))?;
+    let su = super::resolve_unit(path, "station", header_units.0, flags.station, "--station-unit")?;
+    let eu = super::resolve_unit(path, "elevation", header_units.1, flags.elev, "--elev-unit")?;
+    let (su, eu) = match (su, eu) {
+        (Some(s), Some(e)) => (s, e),
+        // Every missing unit at once.
+        (s, e) => {
+            let mut missing = Vec::new();
+            if s.is_none() {
+                missing.push("the station unit (pass --station-unit m|ft, or mm|in|mil)");
+            }
+            if e.is_none() {
+                missing.push("the elevation unit (pass --elev-unit m|mm|in|ft|mil)");
+            }
+            return Err(InputError::file(path, format!("the file does not name {}", missing.join(", nor "))));
+        }
+    };
     let stations: Vec<f64> = stations.iter().map(|x| x * su.to_m()).collect();
     for (i, w) in stations.windows(2).enumerate() {
         if !(w[1] > w[0]) {

@@ -593,3 +593,53 @@ fn fleet_files_default_speed_single_speed_readable_errors_and_preset_masses() {
     let err = stderr(&o);
     assert!(err.contains("fleet.toml") && err.lines().count() >= 3 && err.contains('^'), "{err}");
 }
+
+/// Issue 6.4: a unit flag never overrides a unit that a file names. The
+/// natural mixed import (an ERD in feet with a text file in metres, flags in
+/// metres) was IRI 294 instead of 183 in/mi: now the contradiction is an
+/// error naming the file; a file that names its units needs no flag; a CSV
+/// header `elev_mm` with `--elev-unit in` is an error too.
+#[test]
+fn unit_flags_fill_in_and_never_override_what_a_file_names() {
+    let dir = outdir("unit-precedence");
+    std::fs::create_dir_all(&dir).unwrap();
+    let erd = repo_path("datasets/real/basic.erd");
+    let p1 = repo_path("datasets/real/profile_1.txt");
+    let inv = dir.join("mixed.parquet");
+    let o = trri(&[
+        "import",
+        erd.to_str().unwrap(),
+        p1.to_str().unwrap(),
+        "-o",
+        inv.to_str().unwrap(),
+        "--station-unit",
+        "m",
+        "--elev-unit",
+        "m",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("basic.erd") && err.contains("'ft'") && err.contains("drop --"), "{err}");
+    assert!(!inv.exists(), "nothing written");
+    // Without the flags the ERD's own units are used (183 in/mi, as its header says).
+    let erd_inv = dir.join("erd.parquet");
+    let o = trri(&["import", erd.to_str().unwrap(), "-o", erd_inv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let res = dir.join("res");
+    let o = trri(&["run", erd_inv.to_str().unwrap(), "-o", res.to_str().unwrap(), "--interval", "1609.344"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let iri = crate::common::ResultTable::read(&res.join("intervals.parquet")).f64s("iri_left_m_per_km")[0].unwrap() * 63.36;
+    assert!((iri - 183.0).abs() <= 1.0, "{iri} in/mi");
+    // A CSV header naming mm, and a flag saying in.
+    let csv = dir.join("p.csv");
+    std::fs::write(&csv, "station_m,elev_mm\n0,1\n0.25,2\n0.5,1.5\n").unwrap();
+    let o = trri(&["import", csv.to_str().unwrap(), "-o", dir.join("p.parquet").to_str().unwrap(), "--elev-unit", "in"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("p.csv") && stderr(&o).contains("'mm'") && stderr(&o).contains("--elev-unit"), "{}", stderr(&o));
+    // Both units missing: both named in one message.
+    let bare = dir.join("bare.csv");
+    std::fs::write(&bare, "0 1\n0.25 2\n0.5 1.5\n").unwrap();
+    let o = trri(&["import", bare.to_str().unwrap(), "-o", dir.join("bare.parquet").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--station-unit") && stderr(&o).contains("--elev-unit"), "{}", stderr(&o));
+}
