@@ -150,13 +150,24 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Write a vehicle's analytic transfer functions over 0.1–50 Hz.
+    ///
+    /// Example: trri transfer --vehicle trri_truck --speed 80 -o trri_truck.csv
     Transfer {
+        /// A preset (golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck), or a vehicle name from --fleet.
         #[arg(long)]
         vehicle: String,
+        /// Fleet file (TOML) holding the vehicle, for a custom one.
+        #[arg(long)]
+        fleet: Option<PathBuf>,
+        /// Speed [km/h]: adds the wavelength of each frequency (the gains per unit elevation do not depend on it).
         #[arg(long)]
         speed: Option<f64>,
+        /// Output file: .csv (units in the header) or .parquet (units in field metadata).
         #[arg(short, long)]
         output: PathBuf,
+        /// Replace an existing file.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Time the backends on a generated fleet workload (no input files needed), in lane-steps per second.
     ///
@@ -355,7 +366,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             bail!("`trri rank` is not implemented in this version; query OUTDIR/intervals.parquet with polars or DuckDB meanwhile")
         }
         Command::Compare { .. } => bail!("`trri compare` is not implemented in this version"),
-        Command::Transfer { vehicle, speed, output } => transfer(&vehicle, speed, &output),
+        Command::Transfer { vehicle, fleet, speed, output, overwrite } => transfer(&vehicle, fleet.as_deref(), speed, &output, overwrite),
         Command::Bench { backend, adapter, lane_km, dx, vehicles, speeds, repeat, list } => {
             if list {
                 let all = crate::engine::gpu::adapters();
@@ -403,6 +414,33 @@ fn write_parquet(output: &Path, schema: arrow_schema::SchemaRef, batch: &RecordB
     let mut w = ArrowWriter::try_new(file, schema, None)?;
     w.write(batch)?;
     w.close()?;
+    tmp.commit().with_context(|| format!("{}: cannot move into place", output.display()))
+}
+
+/// A table of floats as CSV, each column's unit in its header (`freq_hz [Hz]`), written to a temporary name first.
+fn write_csv(output: &Path, batch: &RecordBatch) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let tmp = crate::io::TempFile::new(output);
+    let mut w =
+        std::io::BufWriter::new(std::fs::File::create(tmp.path()).with_context(|| format!("{}: cannot create", tmp.path().display()))?);
+    let schema = batch.schema();
+    let header: Vec<String> = schema
+        .fields()
+        .iter()
+        .map(|f| match f.metadata().get("unit") {
+            Some(u) => format!("{} [{u}]", f.name()),
+            None => f.name().clone(),
+        })
+        .collect();
+    writeln!(w, "{}", header.join(","))?;
+    let cols: Vec<&Float64Array> =
+        batch.columns().iter().map(|c| c.as_any().downcast_ref::<Float64Array>().expect("transfer columns are f64")).collect();
+    for r in 0..batch.num_rows() {
+        let row: Vec<String> = cols.iter().map(|c| format!("{}", c.value(r))).collect();
+        writeln!(w, "{}", row.join(","))?;
+    }
+    w.flush()?;
+    drop(w);
     tmp.commit().with_context(|| format!("{}: cannot move into place", output.display()))
 }
 
@@ -549,8 +587,26 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn transfer(name: &str, speed: Option<f64>, output: &Path) -> anyhow::Result<ExitCode> {
-    let v = Vehicle::preset(name)?;
+fn transfer(name: &str, fleet: Option<&Path>, speed: Option<f64>, output: &Path, overwrite: bool) -> anyhow::Result<ExitCode> {
+    let csv = match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("csv") => true,
+        Some("parquet") => false,
+        _ => bail!("-o {}: the format follows the extension: .csv or .parquet", output.display()),
+    };
+    if output.exists() && !overwrite {
+        bail!("{}: exists already; pass --overwrite to replace it", output.display());
+    }
+    let v = match fleet {
+        Some(f) => {
+            let entries = crate::fleet::read(f)?;
+            let names: Vec<&str> = entries.iter().map(|e| e.vehicle.name.as_str()).collect();
+            match entries.iter().find(|e| e.vehicle.name == name) {
+                Some(e) => e.vehicle.clone(),
+                None => bail!("{}: no vehicle named '{name}' (it has: {})", f.display(), names.join(", ")),
+            }
+        }
+        None => Vehicle::preset(name)?,
+    };
     if let Some(s) = speed {
         crate::model::vehicle::validate_speed_kmh(name, s)?;
     }
@@ -577,7 +633,11 @@ fn transfer(name: &str, speed: Option<f64>, output: &Path) -> anyhow::Result<Exi
     }
     let schema = Arc::new(Schema::new(fields));
     let batch = RecordBatch::try_new(schema.clone(), cols)?;
-    write_parquet(output, schema, &batch)?;
+    if csv {
+        write_csv(output, &batch)?;
+    } else {
+        write_parquet(output, schema, &batch)?;
+    }
     eprintln!("trri transfer: {name}, 0.1–50 Hz → {}", output.display());
     Ok(ExitCode::SUCCESS)
 }

@@ -304,9 +304,48 @@ fn transfer_writes_the_analytic_gains() {
     let p = python(&["-c", &code]);
     let text = String::from_utf8_lossy(&p.stdout);
     assert!(text.starts_with("500 ['freq_hz', 'accel_gain', 'stroke_rate_gain', 'tyre_load_gain', 'wavelength_m']"), "{text}");
-    let o = trri(&["transfer", "--vehicle", "tank", "-o", f.to_str().unwrap()]);
+    let o = trri(&["transfer", "--vehicle", "tank", "-o", dir.join("tank.parquet").to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("unknown vehicle preset 'tank'"), "{}", stderr(&o));
+}
+
+/// Issue 6.9: `transfer -o tf.csv` writes CSV (units in the header), an
+/// existing file needs --overwrite, a fleet file's custom vehicle works, an
+/// unknown extension is an error, and the help lists the presets.
+#[test]
+fn transfer_format_follows_the_extension_and_honours_overwrite() {
+    let dir = outdir("transfer-csv");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("tf.csv");
+    let o = trri(&["transfer", "--vehicle", "golden_car", "-o", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("freq_hz [Hz],accel_gain [(m/s2)/m],stroke_rate_gain [(m/s)/m],tyre_load_gain [(m/s2)/m]"));
+    let first: Vec<f64> = lines.next().unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(first[0], 0.1);
+    assert_eq!(text.lines().count(), 501);
+    // The golden car's body bounce: the body's displacement gain, accel_gain / ω², peaks near 1.4 Hz.
+    let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let disp = |r: &Vec<f64>| r[1] / (2.0 * std::f64::consts::PI * r[0]).powi(2);
+    let low = rows.iter().filter(|r| r[0] < 5.0).max_by(|a, b| disp(a).total_cmp(&disp(b))).unwrap();
+    assert!((1.0..2.0).contains(&low[0]), "body bounce at {} Hz", low[0]);
+    let o = trri(&["transfer", "--vehicle", "golden_car", "-o", csv.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
+    assert!(trri(&["transfer", "--vehicle", "golden_car", "-o", csv.to_str().unwrap(), "--overwrite"]).status.success());
+    let fleet = dir.join("fleet.toml");
+    std::fs::write(&fleet, "[[vehicle]]\nname = \"soft\"\nk1 = 150.0\nk2 = 90.0\nc = 3.0\nmu = 0.12\n").unwrap();
+    let o = trri(&["transfer", "--vehicle", "soft", "--fleet", fleet.to_str().unwrap(), "-o", dir.join("soft.parquet").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = trri(&["transfer", "--vehicle", "stiff", "--fleet", fleet.to_str().unwrap(), "-o", dir.join("stiff.csv").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("no vehicle named 'stiff'") && stderr(&o).contains("soft"), "{}", stderr(&o));
+    let o = trri(&["transfer", "--vehicle", "golden_car", "-o", dir.join("tf.txt").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains(".csv or .parquet"), "{}", stderr(&o));
+    let help = String::from_utf8_lossy(&trri(&["transfer", "--help"]).stdout).into_owned();
+    assert!(["golden_car", "trri_truck", "todd_truck", "Example"].iter().all(|w| help.contains(w)), "{help}");
 }
 
 #[test]
