@@ -126,8 +126,19 @@ enum Command {
         #[arg(long)]
         overwrite: bool,
     },
-    /// Describe a Parquet, ERD or text file, or say exactly what is wrong with it.
-    Info { file: PathBuf },
+    /// Describe a profile file, an inventory or a result file, or say exactly what is wrong with it (exit 2).
+    ///
+    /// Example: trri info out/intervals.parquet
+    Info {
+        /// A result file (OUTDIR/intervals.parquet, responses.parquet), an inventory (Parquet) or an ERD/text profile.
+        file: PathBuf,
+        /// Elevation unit, where the file does not name it (m, mm, in, ft, mil).
+        #[arg(long)]
+        elev_unit: Option<LengthUnit>,
+        /// Station unit of a text profile, where the file does not name it (m, ft).
+        #[arg(long)]
+        station_unit: Option<LengthUnit>,
+    },
     /// Rank intervals or groups by an index (not in this version).
     #[command(hide = true)]
     Rank {
@@ -361,7 +372,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Command::Info { file } => info(&file),
+        Command::Info { file, elev_unit, station_unit } => info(&file, UnitFlags { elev: elev_unit, station: station_unit }),
         Command::Rank { .. } => {
             bail!("`trri rank` is not implemented in this version; query OUTDIR/intervals.parquet with polars or DuckDB meanwhile")
         }
@@ -538,10 +549,10 @@ fn import(files: &[PathBuf], output: &Path, units: UnitFlags, overwrite: bool) -
     Ok(ExitCode::SUCCESS)
 }
 
-fn info(path: &Path) -> anyhow::Result<ExitCode> {
+fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
     let head = file_head(path)?;
     if !head.starts_with(b"PAR1") {
-        let run = read_profile_file(path, UnitFlags::default())?;
+        let run = read_profile_file(path, units)?;
         let p = run.to_profile(None).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         outln!(
             "{}: profile file, run '{}', {} samples at {} m ({:.1} m), paths: {}{}",
@@ -558,8 +569,12 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
+    if let Some(config) = crate::io::describe::result_config(path)? {
+        out!("{}", crate::io::describe::describe_results(path, &config)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     out!("{}", inventory::describe(path)?);
-    match inventory::InventoryReader::open(path, None) {
+    match inventory::InventoryReader::open(path, units.elev) {
         Ok(reader) => {
             let layout = reader.layout;
             let (mut runs, mut bad, mut samples) = (0usize, 0usize, 0u64);
@@ -582,7 +597,8 @@ fn info(path: &Path) -> anyhow::Result<ExitCode> {
             }
             outln!("inventory ({layout:?} layout): {runs} runs ({bad} unusable), {km:.1} km, {samples} samples per path, dx {dx_min}–{dx_max} m");
         }
-        Err(e) => outln!("not an inventory: {e}"),
+        // Neither results nor a usable inventory: say why, and fail.
+        Err(e) => return Err(anyhow::anyhow!(e).context("not a result file of trri run, nor an inventory")),
     }
     Ok(ExitCode::SUCCESS)
 }

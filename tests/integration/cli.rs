@@ -682,3 +682,34 @@ fn unit_flags_fill_in_and_never_override_what_a_file_names() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--station-unit") && stderr(&o).contains("--elev-unit"), "{}", stderr(&o));
 }
+
+/// Issue 6.8: `trri info` on a result file describes the results; a Parquet
+/// file that is neither results nor an inventory is an error (exit 2); the
+/// unit flags its messages recommend are accepted.
+#[test]
+fn info_describes_results_and_fails_on_what_it_cannot_use() {
+    let dir = outdir("info-results");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = trri(&["info", dir.join("intervals.parquet").to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows = crate::common::ResultTable::read(&dir.join("intervals.parquet")).batch.num_rows();
+    assert!(text.contains("trri results (format_version 1") && text.contains(&format!("{rows} rows")), "{text}");
+    assert!(text.contains("status: ok") && text.contains("iri_left_m_per_km") && text.contains("[m/km]"), "{text}");
+    assert!(!text.contains("not an inventory"), "{text}");
+    // A Parquet file that is neither: exit 2, saying so.
+    let other = dir.join("other.parquet");
+    let code = format!("import pyarrow as pa, pyarrow.parquet as pq\npq.write_table(pa.table({{'x': [1.0, 2.0]}}), '{}')", other.display());
+    assert!(python(&["-c", &code]).status.success());
+    let o = trri(&["info", other.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(stderr(&o).contains("not a result file of trri run, nor an inventory"), "{}", stderr(&o));
+    // A text profile without units, described with the flags its message asks for.
+    let bare = dir.join("bare.txt");
+    std::fs::write(&bare, "0 1\n0.25 2\n0.5 1.5\n").unwrap();
+    let o = trri(&["info", bare.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = trri(&["info", bare.to_str().unwrap(), "--elev-unit", "mm", "--station-unit", "m"]);
+    assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("3 samples"), "{}", stderr(&o));
+}
