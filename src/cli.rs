@@ -27,23 +27,32 @@ struct Cli {
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Backend {
+    /// A hardware GPU when there is one and the job is big enough, else the CPU.
     Auto,
+    /// The CPU backend (SIMD across lanes, all cores).
     Cpu,
+    /// A wgpu adapter (llvmpipe included); an error when there is none.
     Gpu,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum Method {
+    /// Exact simulation in the time domain.
     Time,
+    /// PSD-based fleet method (not in this version: an error).
     Spectral,
 }
 
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Import ERD or two-column text profiles into a Parquet inventory (wide layout).
+    ///
+    /// Example: trri import datasets/real/basic.erd -o erd.parquet
     Import {
+        /// ERD files (units from their header) or text/CSV files of station and elevation (units from a header such as `station_m,elev_mm`, else the flags); the run id is the file stem.
         #[arg(required = true)]
         files: Vec<PathBuf>,
+        /// The inventory to write (Parquet).
         #[arg(short, long)]
         output: PathBuf,
         /// Elevation unit, where the file does not name it (m, mm, in, ft, mil).
@@ -57,9 +66,13 @@ enum Command {
         overwrite: bool,
     },
     /// Compute every index per interval for a fleet; writes OUTDIR/intervals.parquet and OUTDIR/responses.parquet.
+    ///
+    /// Example: trri run datasets/demo-network.parquet -o out/ --interval 100 --fleet fleet.toml
     Run {
+        /// Inventories (Parquet, wide or long layout; see README).
         #[arg(required = true)]
         inventories: Vec<PathBuf>,
+        /// The output directory (created; results are published there when the job succeeds).
         #[arg(short, long)]
         output: PathBuf,
         /// Reporting interval [m] from each run's start (default 0.1 mi).
@@ -68,15 +81,16 @@ enum Command {
         /// Segment table (Parquet: run_id, from_m, to_m, segment_id).
         #[arg(long)]
         segments: Option<PathBuf>,
-        /// Fleet file (TOML); default: golden_car and trri_truck at 80 km/h.
+        /// Fleet file (TOML; presets golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck, or k1 k2 c mu); default: golden_car and trri_truck at 80 km/h.
         #[arg(long)]
         fleet: Option<PathBuf>,
-        /// Where the vehicle simulations run: auto (a hardware GPU when there is one and the job is big enough, else cpu), cpu, or gpu (any wgpu adapter, llvmpipe included; an error when there is none).
+        /// Where the vehicle simulations run.
         #[arg(long, value_enum, default_value = "auto")]
         backend: Backend,
         /// GPU adapter to use with --backend gpu: a case-insensitive part of its name (see `trri bench --list`); also TRRI_ADAPTER.
         #[arg(long)]
         adapter: Option<String>,
+        /// Fleet method.
         #[arg(long, value_enum, default_value = "time")]
         method: Method,
         /// Worker threads (default: all cores).
@@ -85,7 +99,7 @@ enum Command {
         /// Replace existing result files.
         #[arg(long)]
         overwrite: bool,
-        /// Elevation unit for inventories whose fields carry no 'unit' metadata.
+        /// Elevation unit (m, mm, in, ft, mil) for inventories whose fields carry no 'unit' metadata.
         #[arg(long)]
         elev_unit: Option<LengthUnit>,
         /// Resample every run to this sample interval [m] (default: as measured; median spacing for irregular stations).
@@ -100,23 +114,30 @@ enum Command {
         /// Lead-in for the initial state [s of travel].
         #[arg(long, default_value_t = 0.5)]
         lead_in_s: f64,
-        /// Memory for profiles in flight [GB].
+        /// Memory for profiles in flight [GB] (groups of runs of at most a third of it).
         #[arg(long, default_value_t = 4.0)]
         memory_gb: f64,
-        /// Shortest chunk of the chunked integration [samples].
+        /// Shortest chunk of the chunked integration [samples] (results do not depend on it beyond 1e-6).
         #[arg(long, default_value_t = crate::engine::DEFAULT_CHUNK)]
         chunk: usize,
     },
     /// Write a deterministic synthetic network (ISO 8608 classes A–E, two wheel paths).
+    ///
+    /// Example: trri synth -o network.parquet --lane-km 200 --dx 0.1 --seed 7
     Synth {
+        /// The inventory to write (Parquet, wide layout, elevations in m).
         #[arg(short, long)]
         output: PathBuf,
+        /// Network size [lane-km] (runs of a few km).
         #[arg(long)]
         lane_km: f64,
+        /// Sample interval [m].
         #[arg(long, default_value_t = 0.025)]
         dx: f64,
+        /// Random seed (the same seed gives the same network).
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Routes the runs are spread over (a passthrough column).
         #[arg(long, default_value_t = 4)]
         routes: usize,
         /// Dropout gaps per km of wheel path (0.05–3 m of missing samples each).

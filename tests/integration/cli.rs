@@ -713,3 +713,25 @@ fn info_describes_results_and_fails_on_what_it_cannot_use() {
     let o = trri(&["info", bare.to_str().unwrap(), "--elev-unit", "mm", "--station-unit", "m"]);
     assert!(o.status.success() && String::from_utf8_lossy(&o.stdout).contains("3 samples"), "{}", stderr(&o));
 }
+
+/// Issue 6.10: every argument and option of every command has help text, and
+/// each command an example.
+#[test]
+fn every_option_has_help_and_every_command_an_example() {
+    for cmd in ["import", "run", "synth", "info", "transfer", "bench"] {
+        let help = String::from_utf8_lossy(&trri(&[cmd, "--help"]).stdout).into_owned();
+        assert!(help.contains("Example: trri"), "{cmd}: no example\n{help}");
+        // clap prints an option's help on its line, or on the next ones when long: a bare option line has nothing after it.
+        let lines: Vec<&str> = help.lines().collect();
+        for (i, l) in lines.iter().enumerate() {
+            let t = l.trim_start();
+            // Option and argument lines; "- value: …" lines list allowed values.
+            if (t.starts_with('-') || t.starts_with('<')) && !t.starts_with("- ") && !t.starts_with("-h, --help") && !t.starts_with("-V") {
+                let rest = t.split_once("  ").map(|(_, r)| r.trim()).unwrap_or("");
+                let next = lines.get(i + 1).map(|n| n.trim()).unwrap_or("");
+                let next_is_help = !next.is_empty() && (!next.starts_with('-') || next.starts_with("- ")) && !next.starts_with('<');
+                assert!(!rest.is_empty() || next_is_help, "{cmd}: '{t}' has no help text\n{help}");
+            }
+        }
+    }
+}
