@@ -164,36 +164,49 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     if cfg.inputs.is_empty() {
         bail!("no inventory given");
     }
-    let first = InventoryReader::open(&cfg.inputs[0], cfg.elev_unit)?;
-    let passthrough = crate::io::results::passthrough_fields(&cfg.inputs[0], first.passthrough_fields())?;
+    // Every inventory is opened (and checked) before anything is written.
+    let mut readers = Vec::new();
+    for p in &cfg.inputs {
+        readers.push(InventoryReader::open(p, cfg.elev_unit)?);
+    }
+    // The passthrough columns of the job: every inventory's, in order of first
+    // appearance; a run from an inventory without one of them gets null there.
+    let mut passthrough: Vec<arrow_schema::FieldRef> = Vec::new();
+    let mut origin: Vec<&PathBuf> = Vec::new();
+    for (p, r) in cfg.inputs.iter().zip(&readers) {
+        for f in crate::io::results::passthrough_fields(p, r.passthrough_fields())? {
+            match passthrough.iter().position(|g| g.name() == f.name()) {
+                Some(k) if passthrough[k].data_type() != f.data_type() => bail!(
+                    "{}: passthrough column '{}' is {}, but {} in {}; one column of a job has one type (cast it in one inventory)",
+                    p.display(),
+                    f.name(),
+                    f.data_type(),
+                    passthrough[k].data_type(),
+                    origin[k].display()
+                ),
+                Some(_) => {}
+                None => {
+                    passthrough.push(f);
+                    origin.push(p);
+                }
+            }
+        }
+    }
+    // Per inventory: where each job column comes from (None: null).
+    let columns_of: Vec<Vec<Option<usize>>> = readers
+        .iter()
+        .map(|r| passthrough.iter().map(|f| r.passthrough_fields().iter().position(|g| g.name() == f.name())).collect())
+        .collect();
     let segments = matches!(cfg.reporting, Reporting::Segments { .. });
     let mut sink = ResultSink::create(&cfg.outdir, cfg.overwrite, &passthrough, segments, &cfg.settings.rmsva_bases_m, &cfg.fleet)?;
     let mut summary = JobSummary::default();
     let mut dx_seen: Vec<f64> = Vec::new();
-    let total_rows = first.rows;
     let mut progress = Progress {
         enabled: cfg.progress,
         start,
         last: start,
-        total_rows: if first.layout == crate::io::inventory::Layout::Wide { total_rows } else { 0 },
+        total_rows: readers.iter().filter(|r| r.layout == crate::io::inventory::Layout::Wide).map(|r| r.rows).sum(),
     };
-    let first_fields = &first.passthrough_fields().to_vec();
-    let mut readers = vec![first];
-    for p in &cfg.inputs[1..] {
-        let r = InventoryReader::open(p, cfg.elev_unit)?;
-        let names = |f: &[arrow_schema::FieldRef]| f.iter().map(|f| format!("{}: {}", f.name(), f.data_type())).collect::<Vec<_>>();
-        if names(r.passthrough_fields()) != names(first_fields) {
-            bail!(
-                "{}: its passthrough columns {:?} differ from {:?} in {}; inventories of one job must share them",
-                p.display(),
-                names(r.passthrough_fields()),
-                names(first_fields),
-                cfg.inputs[0].display()
-            );
-        }
-        progress.total_rows += if r.layout == crate::io::inventory::Layout::Wide { r.rows } else { 0 };
-        readers.push(r);
-    }
     let input_bytes: u64 = cfg.inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
     let (backend, reason) = crate::engine::select(&cfg.backend, input_bytes)?;
     eprintln!("backend: {} ({reason})", backend.describe());
@@ -207,8 +220,22 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<RunItem>, crate::io::InputError>>(1);
         scope.spawn(move || {
-            for reader in readers {
-                let mut reader = reader.peekable();
+            let job_fields = &passthrough;
+            for (reader, columns) in readers.into_iter().zip(&columns_of) {
+                // This inventory's passthrough values in the job's columns.
+                let to_job = |mut item: RunItem| {
+                    let mut own = std::mem::take(&mut item.passthrough);
+                    item.passthrough = columns
+                        .iter()
+                        .zip(job_fields)
+                        .map(|(c, f)| match c {
+                            Some(k) => std::mem::replace(&mut own[*k], arrow_array::new_null_array(f.data_type(), 1)),
+                            None => arrow_array::new_null_array(f.data_type(), 1),
+                        })
+                        .collect();
+                    item
+                };
+                let mut reader = reader.map(move |r| r.map(to_job)).peekable();
                 loop {
                     // A group of runs that fits the budget (at least one run).
                     let mut group: Vec<RunItem> = Vec::new();

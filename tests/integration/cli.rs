@@ -735,3 +735,42 @@ fn every_option_has_help_and_every_command_an_example() {
         }
     }
 }
+
+/// Issue 6.13: inventories with different passthrough columns run together in
+/// one job; a run whose inventory lacks a column gets null there. One column
+/// with two types is an error naming both files.
+#[test]
+fn inventories_with_different_passthrough_columns_run_in_one_job() {
+    let dir = outdir("mixed-passthrough");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b, c) = (dir.join("a.parquet"), dir.join("b.parquet"), dir.join("c.parquet"));
+    let code = format!(
+        "import pyarrow as pa, pyarrow.parquet as pq, math\n\
+         y = [0.002 * math.sin(0.3 * i) for i in range(2000)]\n\
+         f = lambda: pa.field('left_elev', pa.list_(pa.float64()), metadata={{'unit': 'm'}})\n\
+         pq.write_table(pa.table({{'run_id': ['a1'], 'route': ['R1'], 'dx_m': [0.1], 'left_elev': [y]}}, schema=pa.schema([('run_id', pa.string()), ('route', pa.string()), ('dx_m', pa.float64()), f()])), '{a}')\n\
+         pq.write_table(pa.table({{'run_id': ['b1'], 'district': ['D7'], 'dx_m': [0.1], 'left_elev': [y]}}, schema=pa.schema([('run_id', pa.string()), ('district', pa.string()), ('dx_m', pa.float64()), f()])), '{b}')\n\
+         pq.write_table(pa.table({{'run_id': ['c1'], 'route': [5], 'dx_m': [0.1], 'left_elev': [y]}}, schema=pa.schema([('run_id', pa.string()), ('route', pa.int64()), ('dx_m', pa.float64()), f()])), '{c}')\n",
+        a = a.display(),
+        b = b.display(),
+        c = c.display()
+    );
+    let p = python(&["-c", &code]);
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    let res = dir.join("res");
+    let o = trri(&["run", a.to_str().unwrap(), b.to_str().unwrap(), "-o", res.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = crate::common::ResultTable::read(&res.join("intervals.parquet"));
+    let (ids, route, district) = (t.strings("run_id"), t.strings("route"), t.strings("district"));
+    for i in 0..ids.len() {
+        match ids[i].as_deref() {
+            Some("a1") => assert_eq!((route[i].as_deref(), district[i].as_deref()), (Some("R1"), None)),
+            Some("b1") => assert_eq!((route[i].as_deref(), district[i].as_deref()), (None, Some("D7"))),
+            other => panic!("unexpected run {other:?}"),
+        }
+    }
+    assert!(ids.iter().any(|i| i.as_deref() == Some("b1")));
+    let o = trri(&["run", a.to_str().unwrap(), c.to_str().unwrap(), "-o", dir.join("res2").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("c.parquet") && stderr(&o).contains("a.parquet") && stderr(&o).contains("'route'"), "{}", stderr(&o));
+}
