@@ -45,11 +45,11 @@ enum Method {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// Import ERD or two-column text profiles into a Parquet inventory (wide layout).
+    /// Import ERD, TxDOT .PRO or two-column text profiles into a Parquet inventory (wide layout).
     ///
     /// Example: trri import datasets/real/basic.erd -o erd.parquet
     Import {
-        /// ERD files (units from their header) or text/CSV files of station and elevation (units from a header such as `station_m,elev_mm`, else the flags); the run id is the file stem.
+        /// ERD or .PRO files (units from their header) or text/CSV files of station and elevation (units from a header such as `station_m,elev_mm`, else the flags); the run id is the file stem.
         #[arg(required = true)]
         files: Vec<PathBuf>,
         /// The inventory to write (Parquet).
@@ -488,6 +488,13 @@ fn read_profile_file(path: &Path, units: UnitFlags) -> anyhow::Result<RawRun> {
     let head = file_head(path)?;
     if head.starts_with(b"ERDFILEV") || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("erd")) {
         Ok(erd::read_erd(path, units)?)
+    } else if crate::io::pro::looks_like_pro(&head) || path.extension().is_some_and(|e| e.eq_ignore_ascii_case("pro")) {
+        // A .PRO file states its units in line 3; a flag that differs is refused.
+        let run = crate::io::pro::read_pro(path)?;
+        if let Some(u) = units.station.or(units.elev) {
+            bail!("{}: a .PRO file states its own units (line 3); drop --elev-unit/--station-unit ({u})", path.display());
+        }
+        Ok(run)
     } else {
         Ok(text::read_text(path, units)?)
     }

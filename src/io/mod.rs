@@ -5,6 +5,7 @@ pub mod arrays;
 pub mod describe;
 pub mod erd;
 pub mod inventory;
+pub mod pro;
 pub mod results;
 pub mod text;
 

@@ -774,3 +774,65 @@ fn inventories_with_different_passthrough_columns_run_in_one_job() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("c.parquet") && stderr(&o).contains("a.parquet") && stderr(&o).contains("'route'"), "{}", stderr(&o));
 }
+
+/// Issue 6.6 (and 6.3 on the run the issue names): the TxDOT .PRO file of a
+/// Dynatest RSP is imported from what its header states (mil, LR, 3 in); its
+/// 12.1 km in 0.1-mi rows tile the run, the 55.6 m tail in the last row; and
+/// per-interval IRI equals the independent standard algorithm on its samples.
+#[test]
+fn txdot_pro_file_is_imported_from_its_header_and_every_metre_is_reported() {
+    let dir = outdir("pro");
+    std::fs::create_dir_all(&dir).unwrap();
+    let src = repo_path("datasets/real/Test_Run1.PRO");
+    let inv = dir.join("pro.parquet");
+    let o = trri(&["import", src.to_str().unwrap(), "-o", inv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let run = trri::io::pro::read_pro(&src).unwrap();
+    let p = run.to_profile(None).unwrap();
+    assert_eq!(p.len(), 159_131);
+    assert!((p.dx - 0.0762).abs() < 1e-12, "3 in");
+    // mil: the first row is -427, 15.
+    assert!(
+        (run.left.as_ref().unwrap()[0] + 427.0 * 2.54e-5).abs() < 1e-12 && (run.right.as_ref().unwrap()[0] - 15.0 * 2.54e-5).abs() < 1e-12
+    );
+    let res = dir.join("res");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", res.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = crate::common::ResultTable::read(&res.join("intervals.parquet"));
+    let (from, to) = (t.f64s("from_m"), t.f64s("to_m"));
+    let end = p.end_station_m();
+    assert!((to.last().unwrap().unwrap() - end).abs() < 1e-6);
+    let last = to.last().unwrap().unwrap() - from.last().unwrap().unwrap();
+    let tail = end - 75.0 * 160.9344;
+    assert!((tail - 55.6).abs() < 0.1 && (last - (160.9344 + tail)).abs() < 1e-6, "tail {tail:.1} m, last row {last:.1} m");
+    let bounds = crate::common::fixed_bounds(0.0, end, 160.9344);
+    let want = crate::common::independent_iri(run.left.as_ref().unwrap(), p.dx, 0.0, &bounds);
+    let got = t.f64s("iri_left_m_per_km");
+    let mut worst: f64 = 0.0;
+    for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+        let e = crate::common::rel_diff(g.unwrap(), *w, 0.0);
+        worst = worst.max(e);
+        assert!(e < 1e-3, "interval {k}: {g:?} vs {w}");
+    }
+    eprintln!(
+        "Test_Run1.PRO: {} rows, IRI left {:.2}–{:.2} m/km, worst rel. deviation from the independent IRI {worst:.1e}",
+        got.len(),
+        want.iter().cloned().fold(f64::INFINITY, f64::min),
+        want.iter().cloned().fold(0.0, f64::max)
+    );
+    // What cannot be confirmed from a file is refused, saying what is unknown.
+    let text = std::fs::read_to_string(&src).unwrap();
+    let head: Vec<&str> = text.lines().take(8).collect();
+    for (name, edit, needle) in [
+        ("unit.PRO", head.join("\n").replace("Dynatest,mil,LR,3,i", "Dynatest,furlong,LR,3,i"), "elevation unit 'furlong' is unknown"),
+        ("paths.PRO", head.join("\n").replace("Dynatest,mil,LR,3,i", "Dynatest,mil,LCR,3,i"), "path code 'LCR' is unknown"),
+        ("flag.PRO", head.join("\n").replace("-414,21,0", "-414,21,7"), "the flag column"),
+        ("comment.PRO", format!("{}\nComment inside\n-1,2,0\n", head.join("\n")), "line 9"),
+    ] {
+        let f = dir.join(name);
+        std::fs::write(&f, edit).unwrap();
+        let o = trri(&["import", f.to_str().unwrap(), "-o", dir.join("x.parquet").to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        assert!(stderr(&o).contains(name) && stderr(&o).contains(needle), "{name}: {}", stderr(&o));
+    }
+}
