@@ -500,16 +500,73 @@ fn read_profile_file(path: &Path, units: UnitFlags) -> anyhow::Result<RawRun> {
     }
 }
 
+/// `X_left.txt` and `X_right.txt` (also `-left`/`.left`, any case) are the two
+/// wheel paths of one run `X`: merged when both are one-path profiles on the
+/// same stations, an error when their stations differ.
+fn pair_wheel_paths(runs: Vec<(String, String, RawRun)>) -> anyhow::Result<Vec<(String, String, RawRun)>> {
+    let side_of = |id: &str| -> Option<(String, bool)> {
+        let lower = id.to_ascii_lowercase();
+        for (suffix, left) in [("left", true), ("right", false)] {
+            for sep in ['_', '-', '.'] {
+                let tail = format!("{sep}{suffix}");
+                if lower.ends_with(&tail) {
+                    return Some((id[..id.len() - tail.len()].to_string(), left));
+                }
+            }
+        }
+        None
+    };
+    let mut out: Vec<(String, String, RawRun)> = Vec::new();
+    for (id, file, run) in runs {
+        let single = run.left.is_some() != run.right.is_some();
+        match side_of(&id).filter(|_| single) {
+            Some((base, is_left)) => {
+                let y = run.left.clone().or(run.right.clone());
+                if let Some(k) = out.iter().position(|(i, _, r)| *i == base && r.left.is_some() != r.right.is_some()) {
+                    let (_, other_file, other) = &mut out[k];
+                    if other.stations != run.stations {
+                        bail!("{file} and {other_file}: the left and right paths of run '{base}' have different stations; they must share them");
+                    }
+                    let taken = if is_left { other.left.is_some() } else { other.right.is_some() };
+                    if taken {
+                        bail!("{file}: run '{base}' has its {} path twice", if is_left { "left" } else { "right" });
+                    }
+                    if is_left {
+                        other.left = y;
+                    } else {
+                        other.right = y;
+                    }
+                    *other_file = format!("{other_file} + {file}");
+                } else {
+                    let (left, right) = if is_left { (y, None) } else { (None, y) };
+                    out.push((base, file, RawRun { run_id: id.clone(), left, right, ..run }));
+                }
+            }
+            None => out.push((id, file, run)),
+        }
+    }
+    // A side without its partner stays the run it was.
+    for (id, _, run) in &mut out {
+        if run.left.is_some() != run.right.is_some() {
+            *id = run.run_id.clone();
+        } else {
+            run.run_id = id.clone();
+        }
+    }
+    Ok(out)
+}
+
 fn import(files: &[PathBuf], output: &Path, units: UnitFlags, overwrite: bool) -> anyhow::Result<ExitCode> {
     if output.exists() && !overwrite {
         bail!("{}: exists already; pass --overwrite to replace it", output.display());
     }
-    let mut runs = Vec::new();
+    let mut runs: Vec<(String, String, RawRun)> = Vec::new();
     for f in files {
         let run = read_profile_file(f, units)?;
         run.to_profile(None).map_err(|e| anyhow::anyhow!("{}: {e}", f.display()))?;
         runs.push((run_id_of(f), f.display().to_string(), run));
     }
+    let runs = pair_wheel_paths(runs)?;
     let mut ids: Vec<&String> = runs.iter().map(|r| &r.0).collect();
     ids.sort();
     if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {

@@ -836,3 +836,63 @@ fn txdot_pro_file_is_imported_from_its_header_and_every_metre_is_reported() {
         assert!(stderr(&o).contains(name) && stderr(&o).contains(needle), "{name}: {}", stderr(&o));
     }
 }
+
+/// Issue 6.5: text import as users meet it — three columns (station, left,
+/// right), semicolon-separated with decimal commas, left and right files of
+/// one run, a long-layout CSV, a GPS line inside the data — each gives the
+/// run or a message that says what is wrong, naming the line.
+#[test]
+fn text_import_reads_what_users_have_and_names_what_it_cannot() {
+    let dir = outdir("text-import");
+    std::fs::create_dir_all(&dir).unwrap();
+    let rows = |f: &dyn Fn(f64) -> String| -> String { (0..200).map(|i| f(i as f64 * 0.25)).collect() };
+    let import = |files: &[&Path], out: &str, extra: &[&str]| {
+        let mut a: Vec<String> = vec!["import".into()];
+        a.extend(files.iter().map(|f| f.display().to_string()));
+        a.extend(["-o".to_string(), dir.join(out).display().to_string(), "--overwrite".to_string()]);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        trri(&a)
+    };
+    let info = |out: &str| String::from_utf8_lossy(&trri(&["info", dir.join(out).to_str().unwrap()]).stdout).into_owned();
+    // station, left, right in one CSV.
+    let three = dir.join("three.csv");
+    std::fs::write(&three, format!("station_m,left_mm,right_mm\n{}", rows(&|x| format!("{x},{},{}\n", (x * 0.7).sin(), (x * 0.5).cos()))))
+        .unwrap();
+    let o = import(&[&three], "three.parquet", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = info("three.parquet");
+    assert!(t.contains("1 runs (0 unusable)"), "{t}");
+    let p = trri::io::text::read_text(&three, Default::default()).unwrap();
+    assert!(p.left.is_some() && p.right.is_some() && (p.right.as_ref().unwrap()[0] - 0.001).abs() < 1e-12, "right = cos(0) mm");
+    // Semicolons with decimal commas (a European spreadsheet's CSV).
+    let semi = dir.join("semi.csv");
+    std::fs::write(&semi, format!("station [m];elev [mm]\n{}", rows(&|x| format!("{};{}\n", x.to_string().replace('.', ","), "1,5"))))
+        .unwrap();
+    let o = import(&[&semi], "semi.parquet", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let p = trri::io::text::read_text(&semi, Default::default()).unwrap();
+    assert!((p.left.as_ref().unwrap()[3] - 0.0015).abs() < 1e-12 && p.to_profile(None).unwrap().dx == 0.25);
+    // Left and right files of one run.
+    let (l, r) = (dir.join("sh130_left.txt"), dir.join("sh130_right.txt"));
+    std::fs::write(&l, rows(&|x| format!("{x} {}\n", (x * 0.3).sin()))).unwrap();
+    std::fs::write(&r, rows(&|x| format!("{x} {}\n", (x * 0.2).sin()))).unwrap();
+    let o = import(&[&l, &r], "pair.parquet", &["--station-unit", "m", "--elev-unit", "mm"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let t = info("pair.parquet");
+    assert!(t.contains("1 runs (0 unusable)"), "one run from two files: {t}");
+    // A long-layout CSV: said so, with the way out.
+    let long = dir.join("long.csv");
+    std::fs::write(&long, "run_id,station_m,left_elev,right_elev\nA,0,1,1\nA,0.25,2,2\n").unwrap();
+    let o = import(&[&long], "long.parquet", &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("long-layout") && stderr(&o).contains("Parquet inventory"), "{}", stderr(&o));
+    // A GPS line inside the data is an error naming its line, not a sample.
+    let gps = dir.join("gps.csv");
+    let mut body = format!("station_m,elev_mm\n{}", rows(&|x| format!("{x},{}\n", x.sin())));
+    body.insert_str(body.find("2.5,").unwrap(), "30.4000,-97.5809,637\n");
+    std::fs::write(&gps, body).unwrap();
+    let o = import(&[&gps], "gps.parquet", &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("gps.csv") && stderr(&o).contains("line 12") && stderr(&o).contains("not a sample"), "{}", stderr(&o));
+}
