@@ -78,7 +78,7 @@ enum Command {
         /// Reporting interval [m] from each run's start (default 0.1 mi).
         #[arg(long, conflicts_with = "segments")]
         interval: Option<f64>,
-        /// Segment table (Parquet: run_id, from_m, to_m, segment_id).
+        /// Segment table (Parquet or CSV: run_id, from_m, to_m [m], segment_id; other columns pass through to the results).
         #[arg(long)]
         segments: Option<PathBuf>,
         /// Fleet file (TOML; presets golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck, or k1 k2 c mu); default: golden_car and trri_truck at 80 km/h.
@@ -337,7 +337,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             }
             let reporting = match segments {
                 Some(path) => {
-                    let table = inventory::read_segments(&path)?;
+                    let table = crate::io::segments::read_segments(&path)?;
                     Reporting::Segments { path, table }
                 }
                 None => Reporting::Interval(interval),
@@ -365,11 +365,22 @@ pub fn run() -> anyhow::Result<ExitCode> {
             for (run, why) in &s.failed {
                 eprintln!("run '{run}' failed: {why}");
             }
+            if s.unmatched_segments > 0 {
+                let ids = &s.unmatched_segment_runs;
+                let shown: Vec<&str> = ids.iter().take(10).map(String::as_str).collect();
+                eprintln!(
+                    "warning: {} segment rows name run_ids that are in no inventory, so no row reports them: {}{}",
+                    s.unmatched_segments,
+                    shown.join(", "),
+                    if ids.len() > shown.len() { format!(" … ({} run_ids)", ids.len()) } else { String::new() }
+                );
+            }
             eprintln!(
-                "trri run: {} runs ({} failed), {} intervals, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend {}; wrote {}",
+                "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend {}; wrote {}",
                 s.runs,
                 s.failed.len(),
                 s.intervals,
+                if s.unmatched_segments > 0 { format!(" ({} segment rows unmatched)", s.unmatched_segments) } else { String::new() },
                 s.samples as f64 / 1e6,
                 s.seconds,
                 s.samples as f64 / 1e6 / s.seconds.max(1e-9),

@@ -1,7 +1,6 @@
 //! `trri run`: streams inventories, computes every run in bounded-memory
 //! groups on all cores, and writes the result files.
 
-use std::collections::HashMap;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -11,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::engine::{Backend, BackendChoice};
 use crate::indices::intervals::fixed;
-use crate::indices::{analyze_runs, Interval, RunInput, RunResult, Settings};
+use crate::indices::{analyze_runs, RunInput, RunResult, Settings};
 use crate::io::inventory::{InventoryReader, RunItem};
 use crate::io::results::{ResultSink, RunOutcome};
 use crate::model::FleetEntry;
@@ -23,7 +22,7 @@ pub enum Reporting {
     /// Fixed length [m] from each run's start.
     Interval(f64),
     /// User segments per run_id, from a segment table.
-    Segments { path: PathBuf, table: HashMap<String, Vec<Interval>> },
+    Segments { path: PathBuf, table: crate::io::segments::SegmentTable },
 }
 
 /// Everything `trri run` needs.
@@ -54,6 +53,9 @@ pub struct JobSummary {
     pub samples: u64,
     pub seconds: f64,
     pub outputs: Vec<PathBuf>,
+    /// Segment-table rows whose run_id is in no inventory, and those run ids.
+    pub unmatched_segments: usize,
+    pub unmatched_segment_runs: Vec<String>,
     /// What ran the simulations, and why it was chosen.
     pub backend: String,
     pub backend_reason: String,
@@ -84,7 +86,7 @@ fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig
     let profile = raw.into_profile(cfg.dx, cfg.settings.max_gap_m).map_err(Computed::Failed)?;
     let (intervals, segment_ids) = match &cfg.reporting {
         Reporting::Interval(len) => (fixed(profile.start_station_m, profile.end_station_m(), *len), None),
-        Reporting::Segments { table, .. } => match table.get(run_id) {
+        Reporting::Segments { table, .. } => match table.runs.get(run_id) {
             Some(segs) => (segs.clone(), Some(segs.iter().map(|s| s.segment_id.clone().unwrap_or_default()).collect())),
             None => return Err(Computed::NoIntervals("no_segments: the segment table has no row for this run".into())),
         },
@@ -197,8 +199,20 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         .iter()
         .map(|r| passthrough.iter().map(|f| r.passthrough_fields().iter().position(|g| g.name() == f.name())).collect())
         .collect();
-    let segments = matches!(cfg.reporting, Reporting::Segments { .. });
-    let mut sink = ResultSink::create(&cfg.outdir, cfg.overwrite, &passthrough, segments, &cfg.settings.rmsva_bases_m, &cfg.fleet)?;
+    let segment_table = match &cfg.reporting {
+        Reporting::Segments { table, .. } => Some(table),
+        Reporting::Interval(_) => None,
+    };
+    let extra_fields = segment_table.map_or(&[][..], |t| &t.extra_fields[..]);
+    let mut sink = ResultSink::create(
+        &cfg.outdir,
+        cfg.overwrite,
+        &passthrough,
+        segment_table.is_some(),
+        extra_fields,
+        &cfg.settings.rmsva_bases_m,
+        &cfg.fleet,
+    )?;
     let mut summary = JobSummary::default();
     let mut dx_seen: Vec<f64> = Vec::new();
     let mut progress = Progress {
@@ -217,6 +231,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     // Groups are also kept small enough (a few million points) that the first
     // read and the last computation, which cannot overlap, stay short.
     let budget_points = (cfg.memory_budget / BYTES_PER_POINT / 3).clamp(1, MAX_GROUP_POINTS);
+    let mut seen: std::collections::HashSet<String> = std::collections::HashSet::new();
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<RunItem>, crate::io::InputError>>(1);
         scope.spawn(move || {
@@ -263,7 +278,6 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                 }
             }
         });
-        let mut seen = std::collections::HashSet::new();
         for group in rx {
             let mut group = group?;
             // Run ids are unique across all inventories of a job, not only within one.
@@ -290,13 +304,18 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                         RunOutcome::NoIntervals { status: format!("failed: {why}") }
                     }
                 };
-                sink.write_run(&item.run_id, &item.passthrough, &outcome, &cfg.fleet).with_context(|| format!("run '{}'", item.run_id))?;
+                let extra = segment_table.and_then(|t| t.extra.get(&item.run_id)).map(Vec::as_slice);
+                sink.write_run(&item.run_id, &item.passthrough, extra, &outcome, &cfg.fleet)
+                    .with_context(|| format!("run '{}'", item.run_id))?;
             }
             progress.update(summary.runs, summary.samples, summary.failed.len());
         }
         Ok(())
     })?;
     progress.clear();
+    if let Some(t) = segment_table {
+        (summary.unmatched_segments, summary.unmatched_segment_runs) = t.unmatched(&seen);
+    }
     if summary.runs == 0 {
         let names: Vec<String> = cfg.inputs.iter().map(|p| p.display().to_string()).collect();
         bail!("{}: the inventory holds no runs: nothing to compute (no output written)", names.join(", "));

@@ -2,7 +2,7 @@
 //! columns) and the long layout (one row per sample), detected from the
 //! schema, streamed as record batches.
 
-use std::collections::{HashMap, HashSet, VecDeque};
+use std::collections::{HashSet, VecDeque};
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -74,7 +74,7 @@ pub struct InventoryReader {
     done: bool,
 }
 
-fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
+pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
     ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| {
         InputError::file(path, format!("not a readable Parquet file ({e}); inventories are Parquet files, see `trri import` for ERD/CSV"))
@@ -415,54 +415,7 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
     Ok(out)
 }
 
-/// Reads a segment table (run_id, from_m, to_m, segment_id): per run, sorted,
-/// non-overlapping segments.
-pub fn read_segments(path: &Path) -> Result<HashMap<String, Vec<crate::indices::Interval>>, InputError> {
-    let builder = open_builder(path)?;
-    let schema = builder.schema().clone();
-    for (name, ok) in [("run_id", is_string as fn(&DataType) -> bool), ("from_m", is_numeric), ("to_m", is_numeric)] {
-        match schema.index_of(name) {
-            Ok(i) if ok(schema.field(i).data_type()) => {}
-            Ok(i) => return Err(InputError::column(path, name, format!("has type {}", schema.field(i).data_type()))),
-            Err(_) => {
-                return Err(InputError::column(path, name, "missing; a segment table has run_id (utf8), from_m, to_m (f64), segment_id"))
-            }
-        }
-    }
-    let reader = builder.build().map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
-    let mut out: HashMap<String, Vec<crate::indices::Interval>> = HashMap::new();
-    let mut row = 0usize;
-    for b in reader {
-        let b = b.map_err(|e| InputError::file(path, format!("corrupt or truncated Parquet data: {e}")))?;
-        let col = |n: &str| b.column(b.schema().index_of(n).expect("checked"));
-        let from = to_f64(col("from_m").as_ref()).expect("checked");
-        let to = to_f64(col("to_m").as_ref()).expect("checked");
-        let seg_id = b.schema().index_of("segment_id").ok().map(|i| b.column(i).clone());
-        for i in 0..b.num_rows() {
-            row += 1;
-            let run =
-                string_at(col("run_id").as_ref(), i).ok_or_else(|| InputError::column(path, "run_id", format!("row {row} is null")))?;
-            if !(from[i] < to[i]) {
-                return Err(InputError::run(path, &run, format!("segment at row {row}: from_m {} must be < to_m {}", from[i], to[i])));
-            }
-            let id = seg_id.as_ref().map(|a| value_string(a.as_ref(), i)).unwrap_or_else(|| row.to_string());
-            out.entry(run).or_default().push(crate::indices::Interval { from_m: from[i], to_m: to[i], segment_id: Some(id) });
-        }
-    }
-    for (run, segs) in out.iter_mut() {
-        segs.sort_by(|a, b| a.from_m.total_cmp(&b.from_m));
-        if let Some(w) = segs.windows(2).find(|w| w[1].from_m < w[0].to_m) {
-            return Err(InputError::run(
-                path,
-                run,
-                format!("segments overlap: {}–{} m and {}–{} m", w[0].from_m, w[0].to_m, w[1].from_m, w[1].to_m),
-            ));
-        }
-    }
-    Ok(out)
-}
-
 /// Any scalar as a string (segment ids may be numbers).
-fn value_string(a: &dyn Array, i: usize) -> String {
+pub(crate) fn value_string(a: &dyn Array, i: usize) -> String {
     string_at(a, i).or_else(|| to_f64(&a.slice(i, 1)).map(|v| format!("{}", v[0]))).unwrap_or_default()
 }

@@ -7,6 +7,7 @@ pub mod erd;
 pub mod inventory;
 pub mod pro;
 pub mod results;
+pub mod segments;
 pub mod text;
 
 use std::path::{Path, PathBuf};

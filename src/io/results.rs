@@ -140,17 +140,20 @@ struct Columns {
     run_id: StringBuilder,
     passthrough: Vec<Vec<ArrayRef>>,
     segment_id: Option<StringBuilder>,
+    /// The segment table's own extra columns (after segment_id).
+    segment_extra: Vec<Vec<ArrayRef>>,
     index: UInt32Builder,
     tail: Vec<Col>,
     rows: usize,
 }
 
 impl Columns {
-    fn new(n_pass: usize, segments: bool, tail_types: &[DataType]) -> Self {
+    fn new(n_pass: usize, segments: bool, n_extra: usize, tail_types: &[DataType]) -> Self {
         Columns {
             run_id: StringBuilder::new(),
             passthrough: vec![Vec::new(); n_pass],
             segment_id: segments.then(StringBuilder::new),
+            segment_extra: vec![Vec::new(); n_extra],
             index: UInt32Builder::new(),
             tail: tail_types
                 .iter()
@@ -203,6 +206,13 @@ impl Part {
         if let Some(s) = c.segment_id.as_mut() {
             arrays.push(Arc::new(s.finish()));
         }
+        for (k, parts) in c.segment_extra.iter_mut().enumerate() {
+            let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
+            let joined =
+                arrow_select::concat::concat(&refs).map_err(|e| out_err(&self.tmp_path, format!("segment table column {k}: {e}")))?;
+            arrays.push(joined);
+            parts.clear();
+        }
         arrays.push(Arc::new(c.index.finish()));
         for b in c.tail.iter_mut() {
             arrays.push(match b {
@@ -222,6 +232,8 @@ pub struct ResultSink {
     intervals: Part,
     responses: Part,
     bases: Vec<String>,
+    /// Types of the segment table's extra columns (for null rows).
+    segment_extra_types: Vec<DataType>,
     committed: bool,
 }
 
@@ -232,9 +244,19 @@ impl ResultSink {
         overwrite: bool,
         passthrough: &[FieldRef],
         segments: bool,
+        segment_extra: &[FieldRef],
         rmsva_bases_m: &[f64],
         fleet: &[FleetEntry],
     ) -> Result<Self, OutputError> {
+        for f in segment_extra {
+            let name = f.name().as_str();
+            if OWN_COLUMNS.contains(&name) || passthrough.iter().any(|p| p.name() == name) {
+                return Err(out_err(
+                    outdir,
+                    format!("the segment table's column '{name}' clashes with a result or inventory column of that name; rename it in the segment table"),
+                ));
+            }
+        }
         std::fs::create_dir_all(outdir).map_err(|e| out_err(outdir, format!("cannot create the output directory: {e}")))?;
         let bases: Vec<String> = rmsva_bases_m.iter().map(|&b| base_tag(b)).collect();
         for name in [INTERVALS_FILE, RESPONSES_FILE] {
@@ -248,12 +270,14 @@ impl ResultSink {
             fields.extend(passthrough.iter().map(|f| f.as_ref().clone()));
             if segments {
                 fields.push(Field::new("segment_id", DataType::Utf8, true));
+                fields.extend(segment_extra.iter().map(|f| f.as_ref().clone()));
             }
             fields.push(with_unit("interval_index", DataType::UInt32, Some("1")));
             fields.push(with_unit("from_m", DataType::Float64, Some("m")));
             fields.push(with_unit("to_m", DataType::Float64, Some("m")));
         };
-        let head_len = 2 + passthrough.len() + usize::from(segments);
+        let n_extra = if segments { segment_extra.len() } else { 0 };
+        let head_len = 2 + passthrough.len() + usize::from(segments) + n_extra;
         // intervals.parquet
         let mut f = Vec::new();
         head(&mut f);
@@ -281,7 +305,7 @@ impl ResultSink {
             f.push(with_unit(name, DataType::Float64, Some(unit)));
         }
         f.push(Field::new("iso8608_class", DataType::Utf8, true));
-        let intervals = Self::part(outdir, INTERVALS_FILE, f, head_len, passthrough.len(), segments)?;
+        let intervals = Self::part(outdir, INTERVALS_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
 
         // responses.parquet
         let mut f = Vec::new();
@@ -310,12 +334,21 @@ impl ResultSink {
             }
             f.push(field);
         }
-        let responses = Self::part(outdir, RESPONSES_FILE, f, head_len, passthrough.len(), segments)?;
-        Ok(ResultSink { intervals, responses, bases, committed: false })
+        let responses = Self::part(outdir, RESPONSES_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
+        let segment_extra_types = if segments { segment_extra.iter().map(|f| f.data_type().clone()).collect() } else { Vec::new() };
+        Ok(ResultSink { intervals, responses, bases, segment_extra_types, committed: false })
     }
 
     /// Opens one file; columns after the first `head_len` are tail columns.
-    fn part(outdir: &Path, name: &str, fields: Vec<Field>, head_len: usize, n_pass: usize, segments: bool) -> Result<Part, OutputError> {
+    fn part(
+        outdir: &Path,
+        name: &str,
+        fields: Vec<Field>,
+        head_len: usize,
+        n_pass: usize,
+        segments: bool,
+        n_extra: usize,
+    ) -> Result<Part, OutputError> {
         let final_path = outdir.join(name);
         let tmp_path = outdir.join(format!(".{name}.{}.tmp", std::process::id()));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
@@ -331,7 +364,7 @@ impl ResultSink {
         let options = parquet::arrow::arrow_writer::ArrowWriterOptions::new().with_properties(props).with_skip_arrow_metadata(true);
         let writer = ArrowWriter::try_new_with_options(file, schema.clone(), options).map_err(|e| out_err(&tmp_path, e.to_string()))?;
         let tail: Vec<DataType> = schema.fields()[head_len..].iter().map(|f| f.data_type().clone()).collect();
-        Ok(Part { final_path, tmp_path, writer: Some(writer), schema, cols: Columns::new(n_pass, segments, &tail) })
+        Ok(Part { final_path, tmp_path, writer: Some(writer), schema, cols: Columns::new(n_pass, segments, n_extra, &tail) })
     }
 
     /// Appends one run's rows to both files.
@@ -339,6 +372,7 @@ impl ResultSink {
         &mut self,
         run_id: &str,
         passthrough: &[ArrayRef],
+        segment_extra: Option<&[ArrayRef]>,
         outcome: &RunOutcome,
         fleet: &[FleetEntry],
     ) -> Result<(), OutputError> {
@@ -352,6 +386,9 @@ impl ResultSink {
                 for (k, a) in passthrough.iter().enumerate() {
                     c.passthrough[k].push(repeat(a, 1)?);
                 }
+                for (k, t) in self.segment_extra_types.iter().enumerate() {
+                    c.segment_extra[k].push(arrow_array::new_null_array(t, 1));
+                }
                 // All null but the status (tail column 4: from, to, dx, valid, status).
                 let mut tail: Vec<Val> = c.tail.iter().map(|b| if matches!(b, Col::S(_)) { Val::S(None) } else { Val::N(None) }).collect();
                 tail[4] = Val::S(Some(status));
@@ -363,6 +400,14 @@ impl ResultSink {
                 let c = &mut self.intervals.cols;
                 for (k, a) in passthrough.iter().enumerate() {
                     c.passthrough[k].push(repeat(a, n)?);
+                }
+                // The segment table's columns: one value per segment (= interval row).
+                let extra: Vec<ArrayRef> = match segment_extra {
+                    Some(e) => e.to_vec(),
+                    None => self.segment_extra_types.iter().map(|t| arrow_array::new_null_array(t, n)).collect(),
+                };
+                for (k, a) in extra.iter().enumerate() {
+                    c.segment_extra[k].push(a.clone());
                 }
                 for (i, iv) in result.intervals.iter().enumerate() {
                     let mut tail = vec![
@@ -387,6 +432,14 @@ impl ResultSink {
                 let m = result.responses.len();
                 for (k, a) in passthrough.iter().enumerate() {
                     r.passthrough[k].push(repeat(a, m)?);
+                }
+                if !extra.is_empty() {
+                    let idx = UInt32Array::from(result.responses.iter().map(|row| row.interval as u32).collect::<Vec<_>>());
+                    for (k, a) in extra.iter().enumerate() {
+                        let rows = arrow_select::take::take(a.as_ref(), &idx, None)
+                            .map_err(|e| out_err(&self.responses.tmp_path, e.to_string()))?;
+                        r.segment_extra[k].push(rows);
+                    }
                 }
                 for row in &result.responses {
                     let iv = &result.intervals[row.interval];

@@ -896,3 +896,45 @@ fn text_import_reads_what_users_have_and_names_what_it_cannot() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("gps.csv") && stderr(&o).contains("line 12") && stderr(&o).contains("not a sample"), "{}", stderr(&o));
 }
+
+/// Issue 6.14: a CSV segment table; its extra columns pass through to every
+/// row of their segment (intervals and responses); rows whose run_id is in no
+/// inventory are listed in a warning and counted in the summary.
+#[test]
+fn csv_segment_tables_pass_their_columns_through_and_report_unmatched_rows() {
+    let dir = outdir("segments-csv");
+    std::fs::create_dir_all(&dir).unwrap();
+    let table = dir.join("segments.csv");
+    std::fs::write(
+        &table,
+        "run_id,from_m,to_m,segment_id,surface,district\nrun-0,250,350,S2,chip seal,D7\nrun-0,0,200,S1,asphalt,D7\nrun-1,1100,1300,S3,concrete,D9\nghost-run,0,100,G1,asphalt,D1\nghost-run,100,200,G2,asphalt,D1\n",
+    )
+    .unwrap();
+    let res = dir.join("res");
+    let o = trri(&["run", &fx("wide.parquet"), "--segments", table.to_str().unwrap(), "-o", res.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("warning: 2 segment rows name run_ids that are in no inventory") && err.contains("ghost-run"), "{err}");
+    assert!(err.contains("(2 segment rows unmatched)"), "the summary line counts them: {err}");
+    let t = crate::common::ResultTable::read(&res.join("intervals.parquet"));
+    let (ids, seg, surface, district) = (t.strings("run_id"), t.strings("segment_id"), t.strings("surface"), t.strings("district"));
+    let row = |s: &str| (0..ids.len()).find(|&i| seg[i].as_deref() == Some(s)).unwrap_or_else(|| panic!("no segment {s}"));
+    assert_eq!((surface[row("S1")].as_deref(), district[row("S1")].as_deref()), (Some("asphalt"), Some("D7")));
+    assert_eq!(surface[row("S2")].as_deref(), Some("chip seal"));
+    assert_eq!((ids[row("S3")].as_deref(), surface[row("S3")].as_deref()), (Some("run-1"), Some("concrete")));
+    // A run with no segment row: null there.
+    let none = (0..ids.len()).find(|&i| ids[i].as_deref() == Some("run-2")).expect("run-2 has a no_segments row");
+    assert_eq!(surface[none], None);
+    let r = crate::common::ResultTable::read(&res.join("responses.parquet"));
+    let (rseg, rsurface) = (r.strings("segment_id"), r.strings("surface"));
+    assert!(rseg.len() > 0);
+    for (s, v) in rseg.iter().zip(&rsurface) {
+        let want = match s.as_deref() {
+            Some("S1") => "asphalt",
+            Some("S2") => "chip seal",
+            Some("S3") => "concrete",
+            other => panic!("response row of segment {other:?}"),
+        };
+        assert_eq!(v.as_deref(), Some(want));
+    }
+}
