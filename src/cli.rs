@@ -365,6 +365,13 @@ pub fn run() -> anyhow::Result<ExitCode> {
             for (run, why) in &s.failed {
                 eprintln!("run '{run}' failed: {why}");
             }
+            if let (Some((run, measured)), Some(d)) = (&s.coarse_dx_example, dx) {
+                eprintln!(
+                    "warning: --dx {d} m is more than {}× the measured spacing of {} runs (run '{run}': {measured} m); resampling that coarse smooths away the short wavelengths the vehicles respond to",
+                    crate::job::COARSE_DX_FACTOR,
+                    s.coarse_dx_runs
+                );
+            }
             if s.unmatched_segments > 0 {
                 let ids = &s.unmatched_segment_runs;
                 let shown: Vec<&str> = ids.iter().take(10).map(String::as_str).collect();

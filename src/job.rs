@@ -53,6 +53,10 @@ pub struct JobSummary {
     pub samples: u64,
     pub seconds: f64,
     pub outputs: Vec<PathBuf>,
+    /// Runs resampled (--dx) more than [`COARSE_DX_FACTOR`] times coarser than
+    /// they were measured, and one of them with its measured spacing [m].
+    pub coarse_dx_runs: usize,
+    pub coarse_dx_example: Option<(String, f64)>,
     /// Segment-table rows whose run_id is in no inventory, and those run ids.
     pub unmatched_segments: usize,
     pub unmatched_segment_runs: Vec<String>,
@@ -60,6 +64,9 @@ pub struct JobSummary {
     pub backend: String,
     pub backend_reason: String,
 }
+
+/// `--dx` more than this many times the measured spacing gets a warning.
+pub const COARSE_DX_FACTOR: f64 = 4.0;
 
 /// Peak working memory per profile point during analysis [bytes] (raw and
 /// prepared f64 paths, mean path, slope series, f32 copies).
@@ -69,7 +76,7 @@ const BYTES_PER_POINT: u64 = 160;
 const MAX_GROUP_POINTS: u64 = 4 << 20;
 
 enum Computed {
-    Ok { result: RunResult, dx: f64, segment_ids: Option<Vec<String>> },
+    Ok { result: RunResult, dx: f64, measured_dx: f64, segment_ids: Option<Vec<String>> },
     NoIntervals(String),
     Failed(String),
 }
@@ -77,12 +84,18 @@ enum Computed {
 /// A run ready for the engine: its profile and reporting intervals.
 struct Prepared {
     input: RunInput,
+    /// The run's measured sample spacing [m] (median for irregular stations).
+    measured_dx: f64,
     segment_ids: Option<Vec<String>>,
 }
 
 /// Checks and prepares one run: its uniform profile and its intervals, or why there is nothing to compute.
 fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig) -> Result<Prepared, Computed> {
     let raw = run.map_err(Computed::Failed)?;
+    let measured_dx = match &raw.stations {
+        crate::io::Stations::Uniform { dx_m, .. } => *dx_m,
+        crate::io::Stations::Irregular(x) => crate::profile::median_spacing(x).unwrap_or(f64::NAN),
+    };
     let profile = raw.into_profile(cfg.dx, cfg.settings.max_gap_m).map_err(Computed::Failed)?;
     let (intervals, segment_ids) = match &cfg.reporting {
         Reporting::Interval(len) => (fixed(profile.start_station_m, profile.end_station_m(), *len), None),
@@ -95,13 +108,13 @@ fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig
         let len = profile.end_station_m() - profile.start_station_m;
         return Err(Computed::NoIntervals(format!("too_short: the run is {len:.1} m long (one sample); an index needs at least two")));
     }
-    Ok(Prepared { input: RunInput { profile, intervals }, segment_ids })
+    Ok(Prepared { input: RunInput { profile, intervals }, measured_dx, segment_ids })
 }
 
 /// Computes a group of runs: each prepared on its own, then all their
 /// simulations in one lane plan on the job's backend.
 fn compute_group(items: &mut [RunItem], cfg: &JobConfig, backend: &Backend) -> anyhow::Result<Vec<Computed>> {
-    let mut prepared: Vec<Result<(f64, Option<Vec<String>>), Computed>> = Vec::with_capacity(items.len());
+    let mut prepared: Vec<Result<(f64, f64, Option<Vec<String>>), Computed>> = Vec::with_capacity(items.len());
     let mut inputs: Vec<RunInput> = Vec::new();
     let each: Vec<Result<Prepared, Computed>> = items
         .par_iter_mut()
@@ -115,7 +128,7 @@ fn compute_group(items: &mut [RunItem], cfg: &JobConfig, backend: &Backend) -> a
         prepared.push(p.map(|p| {
             let dx = p.input.profile.dx;
             inputs.push(p.input);
-            (dx, p.segment_ids)
+            (dx, p.measured_dx, p.segment_ids)
         }));
     }
     let mut results =
@@ -123,7 +136,9 @@ fn compute_group(items: &mut [RunItem], cfg: &JobConfig, backend: &Backend) -> a
     Ok(prepared
         .into_iter()
         .map(|p| match p {
-            Ok((dx, segment_ids)) => Computed::Ok { result: results.next().expect("one result per prepared run"), dx, segment_ids },
+            Ok((dx, measured_dx, segment_ids)) => {
+                Computed::Ok { result: results.next().expect("one result per prepared run"), dx, measured_dx, segment_ids }
+            }
             Err(c) => c,
         })
         .collect())
@@ -290,7 +305,12 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
             for (item, c) in group.iter().zip(&computed) {
                 summary.runs += 1;
                 let outcome = match c {
-                    Computed::Ok { result, dx, segment_ids } => {
+                    Computed::Ok { result, dx, measured_dx, segment_ids } => {
+                        // --dx much coarser than measured loses the short wavelengths the vehicles respond to.
+                        if *dx > COARSE_DX_FACTOR * measured_dx {
+                            summary.coarse_dx_runs += 1;
+                            summary.coarse_dx_example.get_or_insert((item.run_id.clone(), *measured_dx));
+                        }
                         summary.intervals += result.intervals.len();
                         summary.samples += result.samples;
                         if !dx_seen.contains(dx) {

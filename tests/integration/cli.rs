@@ -938,3 +938,17 @@ fn csv_segment_tables_pass_their_columns_through_and_report_unmatched_rows() {
         assert_eq!(v.as_deref(), Some(want));
     }
 }
+
+/// Issue 6.13: `--dx` far coarser than the measured spacing warns (the demo
+/// network is measured at 0.1 m).
+#[test]
+fn a_dx_far_coarser_than_measured_warns() {
+    let out = outdir("coarse-vs-measured");
+    let o = trri(&["run", repo_path("datasets/demo-network.parquet").to_str().unwrap(), "--dx", "0.5", "-o", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("more than 4× the measured spacing of 5 runs") && err.contains("0.1 m"), "{err}");
+    let out2 = outdir("fine-vs-measured");
+    let o = trri(&["run", repo_path("datasets/demo-network.parquet").to_str().unwrap(), "--dx", "0.2", "-o", out2.to_str().unwrap()]);
+    assert!(o.status.success() && !stderr(&o).contains("warning"), "{}", stderr(&o));
+}
