@@ -582,6 +582,10 @@ fn sanity_checks_on_sample_interval_output_names_and_replacing_files() {
     assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
     assert_eq!(std::fs::metadata(&inv).unwrap().modified().unwrap(), before, "the file was not touched");
     assert!(synth(&["--seed", "9", "--overwrite"]).status.success());
+    // "backend: …" comes after the inputs are validated, not before a file-not-found error.
+    let o = trri(&["run", "/nonexistent/inventory.parquet", "-o", outdir("nofile").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("inventory.parquet") && !stderr(&o).contains("backend:"), "{}", stderr(&o));
     // Commands that do not exist yet are not listed.
     let help = String::from_utf8_lossy(&trri(&["--help"]).stdout).into_owned();
     assert!(help.contains("bench") && !help.contains("rank") && !help.contains("compare"), "{help}");
