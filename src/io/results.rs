@@ -195,23 +195,23 @@ impl Part {
             return Ok(());
         }
         let c = &mut self.cols;
+        let tmp = &self.tmp_path;
+        // Columns gathered as slices per run: joined once per flush.
+        let join = |parts: &mut Vec<ArrayRef>, what: &str, k: usize| -> Result<ArrayRef, OutputError> {
+            let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
+            let joined = arrow_select::concat::concat(&refs).map_err(|e| out_err(tmp, format!("{what} column {k}: {e}")))?;
+            parts.clear();
+            Ok(joined)
+        };
         let mut arrays: Vec<ArrayRef> = vec![Arc::new(c.run_id.finish())];
         for (k, parts) in c.passthrough.iter_mut().enumerate() {
-            let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
-            let joined =
-                arrow_select::concat::concat(&refs).map_err(|e| out_err(&self.tmp_path, format!("passthrough column {k}: {e}")))?;
-            arrays.push(joined);
-            parts.clear();
+            arrays.push(join(parts, "passthrough", k)?);
         }
         if let Some(s) = c.segment_id.as_mut() {
             arrays.push(Arc::new(s.finish()));
         }
         for (k, parts) in c.segment_extra.iter_mut().enumerate() {
-            let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
-            let joined =
-                arrow_select::concat::concat(&refs).map_err(|e| out_err(&self.tmp_path, format!("segment table column {k}: {e}")))?;
-            arrays.push(joined);
-            parts.clear();
+            arrays.push(join(parts, "segment table", k)?);
         }
         arrays.push(Arc::new(c.index.finish()));
         for b in c.tail.iter_mut() {
