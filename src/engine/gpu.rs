@@ -179,7 +179,7 @@ impl GpuContext {
         let accumulate = pipeline("accumulate", ACCUMULATE_WGSL);
         // A CPU adapter shares the host's memory: it keeps the CPU backend's blocks.
         let block_len = if info.is_hardware() { GPU_BLOCK } else { CPU_BLOCK };
-        let binding_limit = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+        let binding_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let ctx = GpuContext { adapter: info, device, queue, limits, settle, accumulate, error, block_len, binding_limit };
         ctx.check("building the compute pipelines")?;
         Ok(ctx)
