@@ -62,7 +62,7 @@ fn network(cfg: &BenchConfig) -> Vec<(Vec<f32>, Vec<Segment>, usize)> {
         let grade = (y[n - 1] - y[0]) as f64 / ((n - 1) as f64 * cfg.dx_m);
         let slopes: Vec<f32> = y.windows(2).map(|w| ((w[1] - w[0]) as f64 / cfg.dx_m - grade) as f32).collect();
         let end = (n - 1) as f64 * cfg.dx_m;
-        let iv = fixed(0.0, end, DEFAULT_INTERVAL_M);
+        let iv = fixed(0.0, end, DEFAULT_INTERVAL_M, u64::MAX).expect("a synthetic run of plausible length");
         let segs = Locator::new(&iv).segments(slopes.len(), cfg.dx_m, cfg.dx_m);
         out.push((slopes, segs, iv.len()));
         done += n;

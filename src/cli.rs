@@ -16,7 +16,7 @@ use crate::indices::{Settings, DEFAULT_INTERVAL_M};
 use crate::io::{erd, inventory, run_id_of, text, RawRun, Stations, UnitFlags};
 use crate::job::{run_job, JobConfig, Reporting};
 use crate::model::{response, Vehicle};
-use crate::profile::LengthUnit;
+use crate::profile::{LengthUnit, Limits};
 
 #[derive(Parser, Debug)]
 #[command(name = "trri", version, about = "Truck Response to Roughness Index, IRI and ride/load indices for road profiles")]
@@ -120,6 +120,15 @@ enum Command {
         /// Shortest chunk of the chunked integration [samples] (results do not depend on it beyond 1e-6).
         #[arg(long, default_value_t = crate::engine::DEFAULT_CHUNK)]
         chunk: usize,
+        /// Most samples one run may have on its computation grid (a plausibility limit; raise it for a real, longer run).
+        #[arg(long, default_value_t = Limits::default().max_run_samples)]
+        max_run_samples: u64,
+        /// Most reporting intervals (or segments) one run may have.
+        #[arg(long, default_value_t = Limits::default().max_run_intervals)]
+        max_run_intervals: u64,
+        /// Most response rows one run may have (intervals × wheel paths × fleet entries).
+        #[arg(long, default_value_t = Limits::default().max_run_rows)]
+        max_run_rows: u64,
     },
     /// Write a deterministic synthetic network (ISO 8608 classes A–E, two wheel paths).
     ///
@@ -262,6 +271,9 @@ pub fn is_broken_pipe(e: &anyhow::Error) -> bool {
 
 /// Parses the arguments and runs the command; the exit code follows SPEC §10.
 pub fn run() -> anyhow::Result<ExitCode> {
+    // Decoder panics on corrupt input become errors naming the file, quietly.
+    crate::io::guard::install_panic_hook();
+    crate::interrupt::install_handlers();
     let cli = Cli::parse();
     match cli.command {
         Command::Import { files, output, elev_unit, station_unit, overwrite } => {
@@ -285,6 +297,9 @@ pub fn run() -> anyhow::Result<ExitCode> {
             lead_in_s,
             memory_gb,
             chunk,
+            max_run_samples,
+            max_run_intervals,
+            max_run_rows,
         } => {
             let backend = match backend {
                 Backend::Gpu => BackendChoice::Gpu { adapter },
@@ -360,6 +375,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 memory_budget: (memory_gb * 1e9) as u64,
                 progress: crate::job::progress_wanted(),
                 backend,
+                limits: Limits { max_run_samples, max_run_intervals, max_run_rows, memory: None },
             };
             let s = run_job(&cfg)?;
             for (run, why) in &s.failed {

@@ -14,7 +14,7 @@ use crate::indices::{analyze_runs, RunInput, RunResult, Settings};
 use crate::io::inventory::{InventoryReader, RunItem};
 use crate::io::results::{ResultSink, RunOutcome};
 use crate::model::FleetEntry;
-use crate::profile::LengthUnit;
+use crate::profile::{LengthUnit, Limits};
 
 /// How intervals are formed.
 #[derive(Debug, Clone)]
@@ -42,6 +42,8 @@ pub struct JobConfig {
     pub progress: bool,
     /// Where the vehicle simulations run (resolved once the inputs are open).
     pub backend: BackendChoice,
+    /// Per-run size limits (the memory bound is added from `memory_budget`).
+    pub limits: Limits,
 }
 
 /// Outcome of a job.
@@ -90,17 +92,29 @@ struct Prepared {
 }
 
 /// Checks and prepares one run: its uniform profile and its intervals, or why there is nothing to compute.
-fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig) -> Result<Prepared, Computed> {
+fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig, limits: &Limits) -> Result<Prepared, Computed> {
     let raw = run.map_err(Computed::Failed)?;
     let measured_dx = match &raw.stations {
         crate::io::Stations::Uniform { dx_m, .. } => *dx_m,
         crate::io::Stations::Irregular(x) => crate::profile::median_spacing(x).unwrap_or(f64::NAN),
     };
-    let profile = raw.into_profile(cfg.dx, cfg.settings.max_gap_m).map_err(Computed::Failed)?;
+    let profile = raw.into_profile(cfg.dx, cfg.settings.max_gap_m, limits).map_err(Computed::Failed)?;
+    // Wheel paths with responses: left, right and (with both) their mean.
+    let paths = match (&profile.left, &profile.right) {
+        (Some(_), Some(_)) => 3,
+        _ => 1,
+    };
+    let (start, end) = (profile.start_station_m, profile.end_station_m());
     let (intervals, segment_ids) = match &cfg.reporting {
-        Reporting::Interval(len) => (fixed(profile.start_station_m, profile.end_station_m(), *len), None),
+        Reporting::Interval(len) => {
+            limits.check_intervals(((end - start) / len).ceil(), paths, cfg.fleet.len()).map_err(Computed::Failed)?;
+            (fixed(start, end, *len, limits.max_run_intervals).map_err(Computed::Failed)?, None)
+        }
         Reporting::Segments { table, .. } => match table.runs.get(run_id) {
-            Some(segs) => (segs.clone(), Some(segs.iter().map(|s| s.segment_id.clone().unwrap_or_default()).collect())),
+            Some(segs) => {
+                limits.check_intervals(segs.len() as f64, paths, cfg.fleet.len()).map_err(Computed::Failed)?;
+                (segs.clone(), Some(segs.iter().map(|s| s.segment_id.clone().unwrap_or_default()).collect()))
+            }
             None => return Err(Computed::NoIntervals("no_segments: the segment table has no row for this run".into())),
         },
     };
@@ -111,37 +125,108 @@ fn prepare(run_id: &str, run: Result<crate::io::RawRun, String>, cfg: &JobConfig
     Ok(Prepared { input: RunInput { profile, intervals }, measured_dx, segment_ids })
 }
 
-/// Computes a group of runs: each prepared on its own, then all their
-/// simulations in one lane plan on the job's backend.
-fn compute_group(items: &mut [RunItem], cfg: &JobConfig, backend: &Backend) -> anyhow::Result<Vec<Computed>> {
-    let mut prepared: Vec<Result<(f64, f64, Option<Vec<String>>), Computed>> = Vec::with_capacity(items.len());
-    let mut inputs: Vec<RunInput> = Vec::new();
-    let each: Vec<Result<Prepared, Computed>> = items
-        .par_iter_mut()
-        .map(|item| {
-            let run = std::mem::replace(&mut item.run, Err(String::new()));
-            prepare(&item.run_id, run, cfg)
-        })
-        .collect();
-    // The profiles move into the engine's plan (no second copy of the group).
-    for p in each {
-        prepared.push(p.map(|p| {
-            let dx = p.input.profile.dx;
-            inputs.push(p.input);
-            (dx, p.measured_dx, p.segment_ids)
-        }));
+/// Response rows computed at once: a group (or a run) with more is computed
+/// one run at a time, its fleet in slices, so that memory stays bounded for
+/// any fleet size and interval length.
+const MAX_GROUP_ROWS: u64 = 1 << 20;
+
+/// Working memory per response row while it is computed and written [bytes]
+/// (the lane sums it comes from, the row, its share of the writer's buffers).
+const BYTES_PER_ROW: u64 = 320;
+
+/// Wheel paths with responses: left, right and (with both) their mean.
+fn response_paths(left: bool, right: bool) -> u64 {
+    if left && right {
+        3
+    } else {
+        1
     }
-    let mut results =
-        analyze_runs(backend, inputs, &cfg.fleet, &cfg.settings).with_context(|| format!("backend {}", backend.describe()))?.into_iter();
-    Ok(prepared
-        .into_iter()
-        .map(|p| match p {
-            Ok((dx, measured_dx, segment_ids)) => {
-                Computed::Ok { result: results.next().expect("one result per prepared run"), dx, measured_dx, segment_ids }
+}
+
+/// Response rows a run read from an inventory will have (an estimate from its
+/// stations and the reporting; exact for segments).
+fn estimated_rows(item: &RunItem, cfg: &JobConfig) -> u64 {
+    let Ok(run) = &item.run else { return 0 };
+    let span = match &run.stations {
+        crate::io::Stations::Uniform { dx_m, .. } => run.len().saturating_sub(1) as f64 * dx_m,
+        crate::io::Stations::Irregular(x) => x.last().zip(x.first()).map_or(0.0, |(b, a)| b - a),
+    };
+    let intervals = match &cfg.reporting {
+        Reporting::Interval(len) => (span / len).ceil().clamp(1.0, 1e15) as u64,
+        Reporting::Segments { table, .. } => table.runs.get(&item.run_id).map_or(0, Vec::len) as u64,
+    };
+    intervals.saturating_mul(response_paths(run.left.is_some(), run.right.is_some())).saturating_mul(cfg.fleet.len() as u64)
+}
+
+/// Computes a group of runs and hands each result to `emit` in run order:
+/// the runs prepared each on its own, then all their simulations in one lane
+/// plan on the job's backend; past `row_budget` response rows, run by
+/// run with the fleet in slices (`emit` then gets a run's interval rows with
+/// its first slice, and each slice's responses in fleet order).
+fn compute_group(
+    runs: Vec<(String, Result<crate::io::RawRun, String>)>,
+    cfg: &JobConfig,
+    limits: &Limits,
+    backend: &Backend,
+    row_budget: u64,
+    emit: &mut dyn FnMut(usize, Computed, std::ops::Range<usize>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let each: Vec<Result<Prepared, Computed>> = runs.into_par_iter().map(|(id, run)| prepare(&id, run, cfg, limits)).collect();
+    let rows_of = |p: &Prepared| {
+        let prof = &p.input.profile;
+        p.input.intervals.len() as u64 * response_paths(prof.left.is_some(), prof.right.is_some())
+    };
+    let whole = 0..cfg.fleet.len();
+    let rows: u64 = each.iter().flatten().map(|p| rows_of(p) * cfg.fleet.len() as u64).sum();
+    let analyze = |inputs: Vec<RunInput>, fleet: &[FleetEntry]| {
+        analyze_runs(backend, inputs, fleet, &cfg.settings).with_context(|| format!("backend {}", backend.describe()))
+    };
+    if rows <= row_budget || cfg.fleet.len() == 1 {
+        // The profiles move into the engine's plan (no second copy of the group).
+        let mut inputs = Vec::new();
+        let mut rest = Vec::with_capacity(each.len());
+        for p in each {
+            rest.push(p.map(|p| {
+                let dx = p.input.profile.dx;
+                inputs.push(p.input);
+                (dx, p.measured_dx, p.segment_ids)
+            }));
+        }
+        let mut results = analyze(inputs, &cfg.fleet)?.into_iter();
+        for (k, p) in rest.into_iter().enumerate() {
+            let c = match p {
+                Ok((dx, measured_dx, segment_ids)) => {
+                    Computed::Ok { result: results.next().expect("one result per prepared run"), dx, measured_dx, segment_ids }
+                }
+                Err(c) => c,
+            };
+            emit(k, c, whole.clone())?;
+        }
+        return Ok(());
+    }
+    for (k, p) in each.into_iter().enumerate() {
+        let p = match p {
+            Ok(p) => p,
+            Err(c) => {
+                emit(k, c, whole.clone())?;
+                continue;
             }
-            Err(c) => c,
-        })
-        .collect())
+        };
+        let step = (row_budget / rows_of(&p).max(1)).max(1) as usize;
+        let dx = p.input.profile.dx;
+        let mut input = Some(p.input);
+        let mut first = 0;
+        while first < cfg.fleet.len() {
+            let slice = first..(first + step).min(cfg.fleet.len());
+            crate::interrupt::check()?;
+            let this =
+                if slice.end == cfg.fleet.len() { input.take().expect("kept for the last slice") } else { input.clone().expect("kept") };
+            let result = analyze(vec![this], &cfg.fleet[slice.clone()])?.remove(0);
+            emit(k, Computed::Ok { result, dx, measured_dx: p.measured_dx, segment_ids: p.segment_ids.clone() }, slice.clone())?;
+            first = slice.end;
+        }
+    }
+    Ok(())
 }
 
 /// Progress on a terminal: one line on stderr, redrawn at most 5 times a second.
@@ -247,6 +332,10 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     // read and the last computation, which cannot overlap, stay short.
     let budget_points = (cfg.memory_budget / BYTES_PER_POINT / 3).clamp(1, MAX_GROUP_POINTS);
     let mut seen: std::collections::HashSet<String> = std::collections::HashSet::new();
+    // One run alone may take the whole budget (it is then its own group).
+    let limits = Limits { memory: Some((cfg.memory_budget, BYTES_PER_POINT)), ..cfg.limits };
+    // Response rows computed at once: a share of the budget, at most MAX_GROUP_ROWS.
+    let row_budget = (cfg.memory_budget / 3 / BYTES_PER_ROW).clamp(4096, MAX_GROUP_ROWS);
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<RunItem>, crate::io::InputError>>(1);
         scope.spawn(move || {
@@ -267,14 +356,19 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                 };
                 let mut reader = reader.map(move |r| r.map(to_job)).peekable();
                 loop {
+                    if crate::interrupt::check().is_err() {
+                        return; // the consumer reports it
+                    }
                     // A group of runs that fits the budget (at least one run).
                     let mut group: Vec<RunItem> = Vec::new();
-                    let mut points = 0u64;
+                    let (mut points, mut rows) = (0u64, 0u64);
                     while let Some(next) = reader.peek() {
                         let size = next.as_ref().map_or(0, |item| item.run.as_ref().map_or(0, |r| r.len() as u64));
-                        if !group.is_empty() && points + size > budget_points {
+                        let more_rows = next.as_ref().map_or(0, |item| estimated_rows(item, cfg));
+                        if !group.is_empty() && (points + size > budget_points || rows + more_rows > row_budget) {
                             break;
                         }
+                        rows += more_rows;
                         match reader.next().expect("peeked") {
                             Ok(item) => group.push(item),
                             Err(e) => {
@@ -294,6 +388,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
             }
         });
         for group in rx {
+            crate::interrupt::check()?;
             let mut group = group?;
             // Run ids are unique across all inventories of a job, not only within one.
             for item in &mut group {
@@ -301,33 +396,44 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                     item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
                 }
             }
-            let computed = compute_group(&mut group, cfg, &backend)?;
-            for (item, c) in group.iter().zip(&computed) {
-                summary.runs += 1;
-                let outcome = match c {
+            let runs = group.iter_mut().map(|item| (item.run_id.clone(), std::mem::replace(&mut item.run, Err(String::new())))).collect();
+            let group = &group;
+            compute_group(runs, cfg, &limits, &backend, row_budget, &mut |k, c, slice| {
+                let item = &group[k];
+                let first = slice.start == 0;
+                let outcome = match &c {
                     Computed::Ok { result, dx, measured_dx, segment_ids } => {
-                        // --dx much coarser than measured loses the short wavelengths the vehicles respond to.
-                        if *dx > COARSE_DX_FACTOR * measured_dx {
-                            summary.coarse_dx_runs += 1;
-                            summary.coarse_dx_example.get_or_insert((item.run_id.clone(), *measured_dx));
+                        let dx = *dx;
+                        if first {
+                            summary.runs += 1;
+                            // --dx much coarser than measured loses the short wavelengths the vehicles respond to.
+                            if dx > COARSE_DX_FACTOR * measured_dx {
+                                summary.coarse_dx_runs += 1;
+                                summary.coarse_dx_example.get_or_insert((item.run_id.clone(), *measured_dx));
+                            }
+                            summary.intervals += result.intervals.len();
+                            summary.samples += result.samples;
+                            if !dx_seen.contains(&dx) {
+                                dx_seen.push(dx);
+                            }
                         }
-                        summary.intervals += result.intervals.len();
-                        summary.samples += result.samples;
-                        if !dx_seen.contains(dx) {
-                            dx_seen.push(*dx);
-                        }
-                        RunOutcome::Computed { result, dx_m: *dx, segment_ids: segment_ids.clone() }
+                        RunOutcome::Computed { result, dx_m: dx, segment_ids: segment_ids.clone(), with_intervals: first }
                     }
-                    Computed::NoIntervals(status) => RunOutcome::NoIntervals { status: status.clone() },
+                    Computed::NoIntervals(status) => {
+                        summary.runs += 1;
+                        RunOutcome::NoIntervals { status: status.clone() }
+                    }
                     Computed::Failed(why) => {
+                        summary.runs += 1;
                         summary.failed.push((item.run_id.clone(), why.clone()));
                         RunOutcome::NoIntervals { status: format!("failed: {why}") }
                     }
                 };
                 let extra = segment_table.and_then(|t| t.extra.get(&item.run_id)).map(Vec::as_slice);
-                sink.write_run(&item.run_id, &item.passthrough, extra, &outcome, &cfg.fleet)
+                sink.write_run(&item.run_id, &item.passthrough, extra, &outcome, &cfg.fleet[slice])
                     .with_context(|| format!("run '{}'", item.run_id))?;
-            }
+                Ok(())
+            })?;
             progress.update(summary.runs, summary.samples, summary.failed.len());
         }
         Ok(())
@@ -380,6 +486,7 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         "iri": {"vehicle": "golden_car", "speed_kmh": 80.0},
         "trri": {"vehicle": "trri_truck", "dx_ref_m": crate::indices::trri::DX_REF_M, "dt_ref_s": cfg.settings.trri_dt_s, "nfft": crate::indices::trri::NFFT},
         "settings": cfg.settings,
+        "limits": cfg.limits,
         "elev_unit_override": cfg.elev_unit.map(|u| u.to_string()),
         "dx_override_m": cfg.dx,
         "dx_m_used": dx_seen,

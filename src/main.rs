@@ -9,12 +9,19 @@ fn main() -> ExitCode {
         Ok(Ok(code)) => code,
         // The reader of our output went away (`| head`): nothing more to say.
         Ok(Err(e)) if trri::cli::is_broken_pipe(&e) => ExitCode::SUCCESS,
+        // SIGINT/SIGTERM: the job cleaned up on its way out.
+        Ok(Err(e)) if e.chain().any(|c| c.is::<trri::interrupt::Interrupted>()) => {
+            let stop = e.chain().find_map(|c| c.downcast_ref::<trri::interrupt::Interrupted>()).expect("found above");
+            eprintln!("trri: {stop}");
+            ExitCode::from(stop.exit_code())
+        }
         Ok(Err(e)) => {
             eprintln!("error: {e:#}");
             ExitCode::from(2)
         }
         Err(_) => {
-            eprintln!("error: internal error (a bug in trri, please report it with the command line); no result was written");
+            // The panic hook printed where (trri::io::guard keeps it quiet only inside decoders).
+            eprintln!("error: internal error (a bug in trri, please report it with the command line and the message above); no result was written");
             ExitCode::from(2)
         }
     }

@@ -168,6 +168,8 @@ pub enum EngineError {
     Gpu(#[from] GpuError),
     #[error("the plan needs {0} values in one buffer, more than 32-bit lane offsets address; use a smaller --memory-gb")]
     TooLarge(usize),
+    #[error(transparent)]
+    Interrupted(#[from] crate::interrupt::Interrupted),
 }
 
 /// Runs `plan` on `backend`: per series, per variant, the sums of each slot.
@@ -197,6 +199,7 @@ pub fn execute(backend: &Backend, plan: &LanePlan) -> Result<Vec<Vec<Vec<Sums>>>
             }
         }
     }
+    crate::interrupt::check()?;
     let ends = backend.settle(&plan.input, plan, &settle_lanes)?;
 
     // Scan: true start state of every chunk, in f64.
@@ -235,6 +238,9 @@ pub fn execute(backend: &Backend, plan: &LanePlan) -> Result<Vec<Vec<Vec<Sums>>>
             }
         }
     };
-    backend.accumulate(plan, &mut waves, &mut done)?;
+    // A stop request ends the waves early; the partial sums are then discarded.
+    let mut until_stopped = std::iter::from_fn(|| if crate::interrupt::check().is_ok() { waves.next() } else { None });
+    backend.accumulate(plan, &mut until_stopped, &mut done)?;
+    crate::interrupt::check()?;
     Ok(out)
 }

@@ -571,11 +571,13 @@ fn finish_run(
         results.intervals.push(r);
     }
 
-    // Responses: every fleet entry on every available path.
-    for (slot, iv) in results.intervals.iter().enumerate() {
-        let computed = iv.status == "ok" || iv.status.starts_with("partial");
-        for (e, entry) in fleet.iter().enumerate() {
-            let m = run.model_of[e];
+    // Responses: every fleet entry on every available path, entry by entry
+    // (so that a run's rows for a slice of the fleet are contiguous, and a
+    // job that computes a large fleet in slices writes the same order).
+    for (e, entry) in fleet.iter().enumerate() {
+        let m = run.model_of[e];
+        for (slot, iv) in results.intervals.iter().enumerate() {
+            let computed = iv.status == "ok" || iv.status.starts_with("partial");
             for (i, (path, _)) in run.paths.iter().enumerate() {
                 let s = sims[i].usable(m, slot).filter(|_| computed);
                 let val = |f: &dyn Fn(&Sums) -> f64| s.map(f);

@@ -25,24 +25,44 @@ impl Interval {
 /// exactly (SPEC §4.5, §10): a last partial interval is its own row when at
 /// least half as long (with its real end), else it is merged into the
 /// interval before it; a run shorter than half an interval is one row. Empty
-/// only when `end <= start`.
+/// only when `end <= start`. An error when the intervals cannot be formed:
+/// a length that is not a number > 0, more than `max_count` of them, or a
+/// length below the resolution of f64 at these stations (where `from +
+/// length == from`).
 ///
 /// ```
 /// use trri::indices::intervals::fixed;
-/// let iv = fixed(100.0, 350.0, 100.0);
+/// let iv = fixed(100.0, 350.0, 100.0, 1000).unwrap();
 /// assert_eq!(iv.len(), 3); // 100–200, 200–300, 300–350 (half long: its own row)
 /// assert_eq!(iv[2].to_m, 350.0);
-/// let iv = fixed(0.0, 240.0, 100.0); // the 40 m tail joins the row before it
+/// let iv = fixed(0.0, 240.0, 100.0, 1000).unwrap(); // the 40 m tail joins the row before it
 /// assert_eq!((iv.len(), iv[1].from_m, iv[1].to_m), (2, 100.0, 240.0));
-/// assert_eq!(fixed(0.0, 7.5, 100.0).len(), 1); // a short run is one row
+/// assert_eq!(fixed(0.0, 7.5, 100.0, 1000).unwrap().len(), 1); // a short run is one row
+/// assert!(fixed(1e300, 2e300, 100.0, 1000).is_err()); // far more than 1000 rows
+/// assert!(fixed(1e17, 1e17 + 1e3, 1.0, 10_000).is_err()); // 1 m is below f64's step at 1e17 m
 /// ```
-pub fn fixed(start: f64, end: f64, length: f64) -> Vec<Interval> {
-    let mut out: Vec<Interval> = Vec::new();
-    if !(end > start) {
-        return out;
+pub fn fixed(start: f64, end: f64, length: f64, max_count: u64) -> Result<Vec<Interval>, String> {
+    if !(length > 0.0 && length.is_finite()) {
+        return Err(format!("interval length {length}: must be a number > 0 m"));
     }
-    let mut k = 0u64;
-    loop {
+    if !(start.is_finite() && end.is_finite()) {
+        return Err(format!("run from {start} m to {end} m: the stations are not finite"));
+    }
+    if !(end > start) {
+        return Ok(Vec::new());
+    }
+    let count = ((end - start) / length).ceil();
+    if !(count <= max_count as f64) {
+        return Err(format!("{count:.3e} intervals of {length} m, more than the limit of {max_count} per run"));
+    }
+    // Every row must advance: at stations this large an interval shorter
+    // than the f64 resolution would repeat the same bounds.
+    let scale = start.abs().max(end.abs());
+    if length <= scale * 4.0 * f64::EPSILON {
+        return Err(format!("interval length {length} m is below the f64 resolution of stations near {scale:e} m"));
+    }
+    let mut out: Vec<Interval> = Vec::with_capacity(count as usize + 1);
+    for k in 0..=count as u64 {
         let from = start + k as f64 * length;
         let to = start + (k + 1) as f64 * length;
         if to <= end + 1e-9 * length {
@@ -56,13 +76,12 @@ pub fn fixed(start: f64, end: f64, length: f64) -> Vec<Interval> {
             }
             break;
         }
-        k += 1;
     }
     // The last row ends at the run's end, whatever rounding did.
     if let Some(last) = out.last_mut() {
         last.to_m = end;
     }
-    out
+    Ok(out)
 }
 
 /// Rounding allowance for "the run's end station lies in its last interval"
@@ -155,7 +174,7 @@ mod tests {
 
     #[test]
     fn index_ranges_agree_with_slot_lookup() {
-        let mut iv = fixed(3.0, 250.0, 16.09344);
+        let mut iv = fixed(3.0, 250.0, 16.09344, 1000).unwrap();
         iv.remove(4); // a hole
         let loc = Locator::new(&iv);
         for (x0, dx, n) in [(3.0, 0.25, 990), (0.0, 0.1524, 1700), (2.9, 0.0317, 7800)] {

@@ -6,7 +6,6 @@ use std::fs::File;
 use std::path::Path;
 
 use arrow_array::{Array, Float64Array, StringArray};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::results::CONFIG_KEY;
 use super::InputError;
@@ -14,8 +13,7 @@ use super::InputError;
 /// The job configuration of a result file (`trri.config`), if it is one.
 pub fn result_config(path: &Path) -> Result<Option<serde_json::Value>, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
-    let builder =
-        ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| InputError::file(path, format!("not a readable Parquet file ({e})")))?;
+    let builder = super::inventory::builder_of(path, file)?;
     let kv = builder.metadata().file_metadata().key_value_metadata();
     let Some(text) = kv.and_then(|kv| kv.iter().find(|e| e.key == CONFIG_KEY)).and_then(|e| e.value.clone()) else { return Ok(None) };
     serde_json::from_str(&text)
@@ -34,16 +32,15 @@ struct Range {
 /// A short description of a result file written by `trri run`.
 pub fn describe_results(path: &Path, config: &serde_json::Value) -> Result<String, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
-    let builder =
-        ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| InputError::file(path, format!("not a readable Parquet file ({e})")))?;
+    let builder = super::inventory::builder_of(path, file)?;
     let schema = builder.schema().clone();
     let reader = builder.with_batch_size(65_536).build().map_err(|e| InputError::file(path, e.to_string()))?;
     let mut rows = 0u64;
     let mut runs = std::collections::HashSet::new();
     let mut status: BTreeMap<String, u64> = BTreeMap::new();
     let mut ranges: BTreeMap<usize, Range> = BTreeMap::new();
-    for batch in reader {
-        let batch = batch.map_err(|e| InputError::file(path, format!("corrupt data ({e})")))?;
+    for batch in super::inventory::guarded_batches(path, reader) {
+        let batch = batch?;
         rows += batch.num_rows() as u64;
         for (k, f) in schema.fields().iter().enumerate() {
             let col = batch.column(k);

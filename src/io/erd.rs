@@ -13,7 +13,12 @@ use crate::profile::LengthUnit;
 /// left/right; other keywords are kept as metadata).
 pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let bytes = std::fs::read(path).map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
-    let text = String::from_utf8_lossy(&bytes);
+    parse_erd(path, &bytes, flags)
+}
+
+/// [`read_erd`] on the file's bytes (`path` names the run and the messages).
+pub fn parse_erd(path: &Path, bytes: &[u8], flags: UnitFlags) -> Result<RawRun, InputError> {
+    let text = String::from_utf8_lossy(bytes);
     let mut lines = text.lines();
     let magic = lines.next().unwrap_or("").trim();
     if !magic.starts_with("ERDFILEV") {
@@ -127,9 +132,7 @@ pub fn read_erd(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let xunit: LengthUnit = super::resolve_unit(path, "station (XUNITS)", xunits.parse().ok(), flags.station, "--station-unit")?
         .ok_or_else(|| InputError::file(path, format!("XUNITS '{xunits}' is not a length unit; pass --station-unit m|ft")))?;
     let dx_m = dx_raw * xunit.to_m();
-    if !(dx_m > 0.0) {
-        return Err(InputError::file(path, format!("line 2: x increment {dx_raw} must be > 0")));
-    }
+    crate::profile::limits::check_dx(&format!("line 2: x increment {dx_raw} {xunit}"), dx_m).map_err(|e| InputError::file(path, e))?;
     Ok(RawRun { run_id: run_id_of(path), stations: Stations::Uniform { start_m: 0.0, dx_m }, left, right, metadata })
 }
 

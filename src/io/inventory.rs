@@ -11,6 +11,7 @@ use arrow_array::{Array, ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, FieldRef, SchemaRef};
 use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 use parquet::arrow::ProjectionMask;
+use parquet::file::reader::ChunkReader;
 
 use super::arrays::{is_numeric, is_string, list_item, list_row_f64, string_at, to_f64, Strings};
 use super::{InputError, RawRun, Stations};
@@ -58,11 +59,24 @@ struct LongRun {
     passthrough: Vec<ArrayRef>,
 }
 
+/// Where an inventory's bytes are: a file, or bytes in memory (fuzzing, tests).
+#[derive(Clone)]
+enum Source {
+    File,
+    Bytes(bytes::Bytes),
+}
+
 /// Streaming reader of one inventory file.
 pub struct InventoryReader {
     path: PathBuf,
+    source: Source,
     pub layout: Layout,
     reader: ParquetRecordBatchReader,
+    /// Rows of each row group, and the rows decoded so far (to name the row group of a decoder failure).
+    row_group_rows: Vec<u64>,
+    rows_read: u64,
+    /// Schema indices of the projected columns, in projection order, with their names.
+    projected: Vec<(usize, String)>,
     cols: Columns,
     units: [Option<LengthUnit>; 2],
     passthrough_fields: Vec<FieldRef>,
@@ -76,9 +90,55 @@ pub struct InventoryReader {
 
 pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
-    ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| {
-        InputError::file(path, format!("not a readable Parquet file ({e}); inventories are Parquet files, see `trri import` for ERD/CSV"))
+    builder_of(path, file)
+}
+
+/// A reader builder over any bytes; a footer the decoder cannot read (by
+/// error or by panic) is an error naming the file.
+pub(crate) fn builder_of<T: ChunkReader + 'static>(path: &Path, bytes: T) -> Result<ParquetRecordBatchReaderBuilder<T>, InputError> {
+    let not_parquet = |why: String| {
+        InputError::file(path, format!("not a readable Parquet file ({why}); inventories are Parquet files, see `trri import` for ERD/CSV"))
+    };
+    match super::guard::decode(|| ParquetRecordBatchReaderBuilder::try_new(bytes)) {
+        Ok(Ok(b)) => Ok(b),
+        Ok(Err(e)) => Err(not_parquet(e.to_string())),
+        Err(panic) => Err(not_parquet(format!("corrupt footer metadata: {panic}"))),
+    }
+}
+
+/// Record batches of a reader, a decoder panic ending them with an error naming the file.
+pub(crate) fn guarded_batches(
+    path: &Path,
+    mut reader: ParquetRecordBatchReader,
+) -> impl Iterator<Item = Result<RecordBatch, InputError>> + '_ {
+    let mut done = false;
+    std::iter::from_fn(move || {
+        if done {
+            return None;
+        }
+        let next = match super::guard::decode(|| reader.next()) {
+            Ok(n) => n.map(|b| b.map_err(|e| e.to_string())),
+            Err(panic) => Some(Err(panic)),
+        };
+        if matches!(next, Some(Err(_)) | None) {
+            done = true;
+        }
+        next.map(|b| {
+            b.map_err(|why| {
+                InputError::file(path, format!("corrupt or truncated Parquet data ({why}); the file is damaged: re-export or re-copy it"))
+            })
+        })
     })
+}
+
+/// Whether decoding `column` (a root column index) of `row_group` fails, by error or panic.
+fn column_fails<T: ChunkReader + 'static>(builder: ParquetRecordBatchReaderBuilder<T>, row_group: usize, column: usize) -> bool {
+    let mask = ProjectionMask::roots(builder.parquet_schema(), [column]);
+    super::guard::decode(move || match builder.with_row_groups(vec![row_group]).with_projection(mask).build() {
+        Ok(reader) => reader.into_iter().any(|b| b.is_err()),
+        Err(_) => true,
+    })
+    .unwrap_or(true)
 }
 
 /// Unit of an elevation field: its `unit` metadata (or its list item's), else the flag.
@@ -110,7 +170,21 @@ impl InventoryReader {
     /// Opens an inventory and checks its schema. Wide-layout batches hold one
     /// row (a whole run), long-layout batches 65 536 samples.
     pub fn open(path: &Path, elev_unit: Option<LengthUnit>) -> Result<Self, InputError> {
-        let builder = open_builder(path)?;
+        Self::from_builder(path, Source::File, open_builder(path)?, elev_unit)
+    }
+
+    /// [`InventoryReader::open`] over bytes in memory; `label` names them in messages.
+    pub fn from_bytes(label: &Path, bytes: bytes::Bytes, elev_unit: Option<LengthUnit>) -> Result<Self, InputError> {
+        let builder = builder_of(label, bytes.clone())?;
+        Self::from_builder(label, Source::Bytes(bytes), builder, elev_unit)
+    }
+
+    fn from_builder<T: ChunkReader + 'static>(
+        path: &Path,
+        source: Source,
+        builder: ParquetRecordBatchReaderBuilder<T>,
+        elev_unit: Option<LengthUnit>,
+    ) -> Result<Self, InputError> {
         let schema = builder.schema().clone();
         let rows = builder.metadata().file_metadata().num_rows().max(0) as u64;
         let find = |name: &str| schema.index_of(name).ok();
@@ -222,13 +296,19 @@ impl InventoryReader {
             Layout::Wide => 1,
             Layout::Long => 65_536,
         };
-        let reader = builder
-            .with_projection(mask)
-            .with_batch_size(batch)
-            .build()
-            .map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+        let row_group_rows = builder.metadata().row_groups().iter().map(|g| g.num_rows().max(0) as u64).collect();
+        let projected = keep.iter().map(|&i| (i, schema.field(i).name().clone())).collect();
+        let reader = match super::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
+            Ok(Ok(r)) => r,
+            Ok(Err(e)) => return Err(InputError::file(path, format!("cannot read: {e}"))),
+            Err(panic) => return Err(InputError::file(path, format!("corrupt Parquet metadata: the decoder failed ({panic})"))),
+        };
         Ok(InventoryReader {
             path: path.to_path_buf(),
+            source,
+            row_group_rows,
+            rows_read: 0,
+            projected,
             layout,
             reader,
             cols,
@@ -249,6 +329,36 @@ impl InventoryReader {
 
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The error for data the decoder cannot read: the row group being
+    /// read and, found by decoding each column of it alone, the column.
+    fn corrupt(&self, why: &str) -> InputError {
+        let mut first = 0u64;
+        let group = self.row_group_rows.iter().position(|&n| {
+            first += n;
+            self.rows_read < first
+        });
+        let Some(group) = group else {
+            return InputError::file(&self.path, format!("corrupt or truncated Parquet data ({why})"));
+        };
+        let failing = self.projected.iter().find(|(i, _)| match &self.source {
+            Source::File => {
+                File::open(&self.path).ok().and_then(|f| builder_of(&self.path, f).ok()).is_none_or(|b| column_fails(b, group, *i))
+            }
+            Source::Bytes(b) => builder_of(&self.path, b.clone()).ok().is_none_or(|b| column_fails(b, group, *i)),
+        });
+        match failing {
+            Some((_, name)) => InputError::column(
+                &self.path,
+                name,
+                format!("corrupt Parquet page in row group {group} ({why}); the file is damaged: re-export or re-copy it"),
+            ),
+            None => InputError::file(
+                &self.path,
+                format!("corrupt Parquet data in row group {group} ({why}); the file is damaged: re-export or re-copy it"),
+            ),
+        }
     }
 
     fn check_unique(&mut self, item: &mut RunItem) {
@@ -371,8 +481,14 @@ impl Iterator for InventoryReader {
             if self.done {
                 return None;
             }
-            match self.reader.next() {
-                Some(Ok(batch)) => {
+            let next = super::guard::decode(|| self.reader.next());
+            match next {
+                Err(panic) => {
+                    self.done = true;
+                    return Some(Err(self.corrupt(&panic)));
+                }
+                Ok(Some(Ok(batch))) => {
+                    self.rows_read += batch.num_rows() as u64;
                     let r = match self.layout {
                         Layout::Wide => self.wide_batch(&batch),
                         Layout::Long => self.long_batch(&batch),
@@ -382,11 +498,11 @@ impl Iterator for InventoryReader {
                         return Some(Err(e));
                     }
                 }
-                Some(Err(e)) => {
+                Ok(Some(Err(e))) => {
                     self.done = true;
-                    return Some(Err(InputError::file(&self.path, format!("corrupt or truncated Parquet data: {e}"))));
+                    return Some(Err(self.corrupt(&e.to_string())));
                 }
-                None => {
+                Ok(None) => {
                     self.done = true;
                     self.finish_long();
                 }

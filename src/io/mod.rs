@@ -4,7 +4,9 @@
 pub mod arrays;
 pub mod describe;
 pub mod erd;
+pub mod guard;
 pub mod inventory;
+pub mod page_crc;
 pub mod pro;
 pub mod results;
 pub mod segments;
@@ -104,13 +106,20 @@ impl RawRun {
     /// Validates the run and brings it onto a uniform grid (`dx` override or,
     /// for irregular stations, their median spacing), SPEC §4.1–4.2.
     pub fn to_profile(&self, dx: Option<f64>) -> Result<crate::profile::RunProfile, String> {
-        self.clone().into_profile(dx, 1.0)
+        self.clone().into_profile(dx, 1.0, &crate::profile::Limits::default())
     }
 
     /// [`RawRun::to_profile`], reusing the run's buffers. Resampled points
     /// between stations more than `max_gap_m` apart are dropouts (NaN), so a
-    /// hole in irregular stations is not bridged silently.
-    pub fn into_profile(self, dx: Option<f64>, max_gap_m: f64) -> Result<crate::profile::RunProfile, String> {
+    /// hole in irregular stations is not bridged silently. The geometry is
+    /// checked against `limits` before anything is resampled.
+    pub fn into_profile(
+        self,
+        dx: Option<f64>,
+        max_gap_m: f64,
+        limits: &crate::profile::Limits,
+    ) -> Result<crate::profile::RunProfile, String> {
+        use crate::profile::limits::{check_dx, check_station};
         let (l, r) = (self.left.as_ref(), self.right.as_ref());
         if let (Some(l), Some(r)) = (l, r) {
             if l.len() != r.len() {
@@ -132,20 +141,17 @@ impl RawRun {
             ));
         }
         if let Some(d) = dx {
-            if !(d > 0.0 && d.is_finite()) {
-                return Err(format!("--dx {d} must be > 0"));
-            }
+            check_dx("--dx", d)?;
         }
         match &self.stations {
             Stations::Uniform { start_m, dx_m } => {
                 let (start_m, dx_m) = (*start_m, *dx_m);
-                if !(dx_m > 0.0 && dx_m.is_finite()) {
-                    return Err(format!("dx_m = {dx_m}: the sample interval must be > 0"));
-                }
-                if !start_m.is_finite() {
-                    return Err(format!("start_station_m = {start_m} is not a finite station"));
-                }
-                check_resample(n, (n - 1) as f64 * dx_m, dx)?;
+                check_dx("dx_m", dx_m)?;
+                check_station("start_station_m", start_m)?;
+                let span = (n - 1) as f64 * dx_m;
+                check_station("the run's end station", start_m + span)?;
+                limits.check_grid(span, dx.unwrap_or(dx_m))?;
+                check_resample(n, span, dx)?;
                 let resample = dx.filter(|d| (d - dx_m).abs() > 1e-9 * dx_m);
                 let grid = |y: Vec<f64>| match resample {
                     Some(d) => {
@@ -165,8 +171,8 @@ impl RawRun {
                 if x.len() != n {
                     return Err(format!("station_m has {} values but the elevations have {n}", x.len()));
                 }
-                if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-                    return Err(format!("station_m[{i}] is not a number"));
+                if let Some(i) = x.iter().position(|v| !(v.abs() <= crate::profile::limits::MAX_STATION_M)) {
+                    check_station(&format!("station_m[{i}]"), x[i])?;
                 }
                 if let Some(i) = x.windows(2).position(|w| !(w[1] > w[0])) {
                     let what = if x[i + 1] == x[i] { "duplicate" } else { "decreasing" };
@@ -178,7 +184,9 @@ impl RawRun {
                     ));
                 }
                 let median = crate::profile::median_spacing(x).unwrap_or(1.0);
+                check_dx("the median station spacing", median)?;
                 let d = dx.unwrap_or(median);
+                limits.check_grid(x[n - 1] - x[0], d)?;
                 check_resample(n, x[n - 1] - x[0], Some(d))?;
                 let hole = hole_threshold(max_gap_m, median);
                 Ok(crate::profile::RunProfile {

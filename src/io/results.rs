@@ -115,11 +115,11 @@ pub enum RunOutcome<'a> {
         result: &'a RunResult,
         dx_m: f64,
         segment_ids: Option<Vec<String>>,
+        /// Whether to write the interval rows (false for a later slice of the fleet: responses only).
+        with_intervals: bool,
     },
     /// One row with this status and null indices (`failed: …`, `no_segments`, …).
-    NoIntervals {
-        status: String,
-    },
+    NoIntervals { status: String },
 }
 
 #[derive(Clone, Copy)]
@@ -394,22 +394,24 @@ impl ResultSink {
                 tail[4] = Val::S(Some(status));
                 c.push(run_id, None, None, &tail);
             }
-            RunOutcome::Computed { result, dx_m, segment_ids } => {
+            RunOutcome::Computed { result, dx_m, segment_ids, with_intervals } => {
                 let seg = |i: usize| segment_ids.as_ref().map(|ids| ids[i].as_str());
                 let n = result.intervals.len();
-                let c = &mut self.intervals.cols;
-                for (k, a) in passthrough.iter().enumerate() {
-                    c.passthrough[k].push(repeat(a, n)?);
-                }
                 // The segment table's columns: one value per segment (= interval row).
                 let extra: Vec<ArrayRef> = match segment_extra {
                     Some(e) => e.to_vec(),
                     None => self.segment_extra_types.iter().map(|t| arrow_array::new_null_array(t, n)).collect(),
                 };
-                for (k, a) in extra.iter().enumerate() {
-                    c.segment_extra[k].push(a.clone());
+                let c = &mut self.intervals.cols;
+                if *with_intervals {
+                    for (k, a) in passthrough.iter().enumerate() {
+                        c.passthrough[k].push(repeat(a, n)?);
+                    }
+                    for (k, a) in extra.iter().enumerate() {
+                        c.segment_extra[k].push(a.clone());
+                    }
                 }
-                for (i, iv) in result.intervals.iter().enumerate() {
+                for (i, iv) in result.intervals.iter().enumerate().filter(|_| *with_intervals) {
                     let mut tail = vec![
                         Val::N(Some(iv.from_m)),
                         Val::N(Some(iv.to_m)),

@@ -10,7 +10,7 @@ use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array}
 use arrow_schema::{DataType, Field, FieldRef, Schema};
 
 use super::arrays::{is_numeric, is_string, string_at, to_f64};
-use super::inventory::{open_builder, value_string};
+use super::inventory::value_string;
 use super::InputError;
 use crate::indices::Interval;
 
@@ -41,28 +41,33 @@ impl SegmentTable {
 
 /// Reads a segment table, Parquet or CSV (by its first bytes).
 pub fn read_segments(path: &Path) -> Result<SegmentTable, InputError> {
-    let mut head = [0u8; 4];
-    let parquet = std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
-        .map(|_| &head == b"PAR1")
-        .map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
-    let batch = if parquet { read_parquet(path)? } else { read_csv(path)? };
+    let bytes = std::fs::read(path).map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+    parse_segments(path, bytes::Bytes::from(bytes))
+}
+
+/// [`read_segments`] on the file's bytes (`path` names them in messages).
+pub fn parse_segments(path: &Path, bytes: bytes::Bytes) -> Result<SegmentTable, InputError> {
+    let batch = if bytes.starts_with(b"PAR1") {
+        read_parquet(path, bytes)?
+    } else {
+        let text =
+            std::str::from_utf8(&bytes).map_err(|e| InputError::file(path, format!("cannot read (not Parquet, nor UTF-8 text: {e})")))?;
+        read_csv(path, text)?
+    };
     from_batch(path, &batch)
 }
 
-fn read_parquet(path: &Path) -> Result<RecordBatch, InputError> {
-    let builder = open_builder(path)?;
+fn read_parquet(path: &Path, bytes: bytes::Bytes) -> Result<RecordBatch, InputError> {
+    let builder = super::inventory::builder_of(path, bytes)?;
     let schema = builder.schema().clone();
     let reader = builder.build().map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
-    let batches: Vec<RecordBatch> =
-        reader.collect::<Result<_, _>>().map_err(|e| InputError::file(path, format!("corrupt or truncated Parquet data: {e}")))?;
+    let batches: Vec<RecordBatch> = super::inventory::guarded_batches(path, reader).collect::<Result<_, _>>()?;
     arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| InputError::file(path, e.to_string()))
 }
 
 /// A CSV segment table: a header line, then one segment per line; every
 /// column but from_m and to_m is read as text.
-fn read_csv(path: &Path) -> Result<RecordBatch, InputError> {
-    let text = std::fs::read_to_string(path).map_err(|e| InputError::file(path, format!("cannot read (not Parquet, nor text): {e}")))?;
+fn read_csv(path: &Path, text: &str) -> Result<RecordBatch, InputError> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
     let Some((_, header)) = lines.next() else {
         return Err(InputError::file(path, "empty: a segment table has a header line run_id,from_m,to_m[,segment_id,…]"));

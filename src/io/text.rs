@@ -47,6 +47,11 @@ fn header_fields(line: &str) -> Vec<String> {
 /// row of that many numbers is an error naming the line.
 pub fn read_text(path: &Path, flags: UnitFlags) -> Result<RawRun, InputError> {
     let text = std::fs::read_to_string(path).map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+    parse_text(path, &text, flags)
+}
+
+/// [`read_text`] on the file's text (`path` names the run and the messages).
+pub fn parse_text(path: &Path, text: &str, flags: UnitFlags) -> Result<RawRun, InputError> {
     let mut stations = Vec::new();
     let mut cols: Vec<Vec<f64>> = Vec::new();
     let mut header: Vec<String> = Vec::new();

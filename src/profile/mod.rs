@@ -1,10 +1,12 @@
 //! Profile preparation (SPEC §4): units, uniform resampling, dropouts,
 //! tyre enveloping and lead-in initialisation. All in f64.
 
+pub mod limits;
 pub mod prep;
 pub mod run;
 pub mod units;
 
+pub use limits::Limits;
 pub use prep::{
     bridge_dropouts, enveloped_slopes, enveloping_base_samples, kernel_slopes, lead_in_slope, median_spacing, resample_uniform, Dropouts,
     LeadIn, SubRun, PLAUSIBLE_ELEVATION_M,

@@ -307,7 +307,7 @@ fn run_both(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry]) ->
 }
 
 fn run_pair(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry], gpu_backend: &Backend) -> Result<(), Failed> {
-    let intervals: Vec<_> = profiles.iter().map(|(p, len)| fixed(p.start_station_m, p.end_station_m(), *len)).collect();
+    let intervals: Vec<_> = profiles.iter().map(|(p, len)| fixed(p.start_station_m, p.end_station_m(), *len, 1 << 20).unwrap()).collect();
     let inputs: Vec<RunInput> =
         profiles.iter().zip(&intervals).map(|((p, _), iv)| RunInput { profile: p.clone(), intervals: iv.clone() }).collect();
     let settings = Settings::default();

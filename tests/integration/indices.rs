@@ -85,7 +85,7 @@ fn trri_spectral_agrees_with_time_domain_by_parseval() {
             let r = iso_profile(n, dx, gd, seed + 100);
             let p = run_profile(dx, l, Some(r));
             // 300 m intervals: 1968 samples at 6 in.
-            let iv = fixed(0.0, p.end_station_m(), 300.0);
+            let iv = fixed(0.0, p.end_station_m(), 300.0, 1 << 20).unwrap();
             let res = analyze_run(&p, &iv, &[], &Settings::default());
             for (k, i) in res.intervals.iter().enumerate() {
                 let (s, t) = (i.trri.unwrap(), i.trri_td.unwrap());
@@ -110,7 +110,7 @@ fn indices_scale_linearly_with_the_profile() {
     let l = iso_profile(20_000, dx, 256e-6, 5);
     let r = iso_profile(20_000, dx, 256e-6, 6);
     let fleet = [FleetEntry { vehicle: Vehicle::trri_truck(), speed_kmh: 80.0 }];
-    let iv = fixed(0.0, 999.0, 160.9344);
+    let iv = fixed(0.0, 999.0, 160.9344, 1 << 20).unwrap();
     let base = analyze_run(&run_profile(dx, l.clone(), Some(r.clone())), &iv, &fleet, &Settings::default());
     let twice = |v: &Vec<f64>| v.iter().map(|y| 2.0 * y).collect::<Vec<f64>>();
     let doubled = analyze_run(&run_profile(dx, twice(&l), Some(twice(&r))), &iv, &fleet, &Settings::default());
@@ -139,7 +139,7 @@ fn flat_and_constant_grade_profiles_give_zero_roughness() {
     let dx = 0.1;
     for grade in [0.0, 0.03] {
         let y: Vec<f64> = (0..5000).map(|i| 120.0 + grade * i as f64 * dx).collect();
-        let iv = fixed(0.0, 499.9, 100.0);
+        let iv = fixed(0.0, 499.9, 100.0, 1 << 20).unwrap();
         let fleet = [FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 60.0 }];
         let res = analyze_run(&run_profile(dx, y.clone(), Some(y)), &iv, &fleet, &Settings::default());
         for i in &res.intervals {
@@ -169,7 +169,8 @@ fn hri_never_exceeds_mri() {
         let common = iso_profile(8000, dx, 512e-6, seed);
         let own = iso_profile(8000, dx, 256e-6, seed + 50);
         let right: Vec<f64> = common.iter().zip(&own).map(|(c, o)| c + o).collect();
-        let res = analyze_run(&run_profile(dx, common, Some(right)), &fixed(0.0, 799.9, 100.0), &[], &Settings::default());
+        let res =
+            analyze_run(&run_profile(dx, common, Some(right)), &fixed(0.0, 799.9, 100.0, 1 << 20).unwrap(), &[], &Settings::default());
         for i in &res.intervals {
             assert!(i.hri.unwrap() <= i.mri.unwrap() * (1.0 + 1e-6), "seed {seed}: HRI {:?} > MRI {:?}", i.hri, i.mri);
         }
@@ -181,7 +182,7 @@ fn iso8608_recovers_the_class_of_synthetic_profiles() {
     let dx = 0.05;
     for (class, gd) in [("A", 16e-6), ("B", 64e-6), ("C", 256e-6), ("D", 1024e-6), ("E", 4096e-6)] {
         let p = iso_profile(40_000, dx, gd, 9);
-        let res = analyze_run(&run_profile(dx, p, None), &fixed(0.0, 1999.9, 200.0), &[], &Settings::default());
+        let res = analyze_run(&run_profile(dx, p, None), &fixed(0.0, 1999.9, 200.0, 1 << 20).unwrap(), &[], &Settings::default());
         let est: Vec<f64> = res.intervals.iter().map(|i| i.iso_gd_n0.unwrap()).collect();
         let geo = (est.iter().map(|g| g.ln()).sum::<f64>() / est.len() as f64).exp();
         assert!((geo / gd - 1.0).abs() < 0.25, "class {class}: estimated Gd(n0) {geo:.3e} vs true {gd:.3e}");
@@ -197,7 +198,7 @@ fn road_stress_factor_matches_gaussian_identity() {
     let dx = 0.1;
     let p = iso_profile(50_000, dx, 4096e-6, 21);
     let fleet = [FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 80.0 }];
-    let res = analyze_run(&run_profile(dx, p, None), &fixed(0.0, 4999.0, 5000.0), &fleet, &Settings::default());
+    let res = analyze_run(&run_profile(dx, p, None), &fixed(0.0, 4999.0, 5000.0, 1 << 20).unwrap(), &fleet, &Settings::default());
     let r = &res.responses[0];
     let dlc = r.dlc.unwrap();
     let want = 1.0 + 6.0 * dlc * dlc + 3.0 * dlc.powi(4);

@@ -2,6 +2,7 @@
 
 mod cli;
 mod common;
+mod fuzz_corpus;
 mod indices;
 mod kernel;
 mod model;

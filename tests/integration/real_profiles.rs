@@ -48,7 +48,7 @@ fn profile_1_iri_in_20_m_intervals_matches_f64_reference() {
     assert!((dx_m - 0.25).abs() < 1e-9 && start_m == 478.0);
     let y = run.left.clone().unwrap();
     let p = run.to_profile(None).unwrap();
-    let iv = fixed(p.start_station_m, p.end_station_m(), 20.0);
+    let iv = fixed(p.start_station_m, p.end_station_m(), 20.0, 1 << 20).unwrap();
     assert_eq!(iv.len(), 27, "544 m in 20 m intervals: 27, the 4 m tail in the last");
     assert_eq!((iv[26].from_m, iv[26].to_m), (998.0, p.end_station_m()));
     let got = analyze_run(&p, &iv, &[], &Settings::default());
@@ -81,7 +81,7 @@ fn profile_1_iri_per_interval_matches_an_independent_implementation() {
     for length in [20.0, 100.0] {
         let bounds = independent_bounds(p.start_station_m, p.end_station_m(), length);
         let want = independent_iri(&y, p.dx, p.start_station_m, &bounds);
-        let iv = fixed(p.start_station_m, p.end_station_m(), length);
+        let iv = fixed(p.start_station_m, p.end_station_m(), length, 1 << 20).unwrap();
         assert_eq!(iv.iter().map(|i| (i.from_m, i.to_m)).collect::<Vec<_>>(), bounds, "interval layout");
         let got = analyze_run(&p, &iv, &[], &Settings::default());
         let mut worst: f64 = 0.0;
@@ -112,7 +112,7 @@ fn profiles_of_5_and_11_m_get_the_standard_whole_profile_iri() {
             .collect();
         let want = independent_iri(&y, dx, 0.0, &[(0.0, length)])[0];
         let p = trri::profile::RunProfile { dx, start_station_m: 0.0, left: Some(y), right: None };
-        let iv = fixed(0.0, p.end_station_m(), trri::indices::DEFAULT_INTERVAL_M);
+        let iv = fixed(0.0, p.end_station_m(), trri::indices::DEFAULT_INTERVAL_M, 1 << 20).unwrap();
         assert_eq!(iv.len(), 1, "a run shorter than half an interval is one row");
         let r = &analyze_run(&p, &iv, &[], &Settings::default()).intervals[0];
         let got = r.iri_left.unwrap_or_else(|| panic!("{length} m: IRI must be computed ({})", r.status));
@@ -186,8 +186,8 @@ fn a_hole_in_irregular_stations_is_a_dropout_not_a_bridge() {
     x.extend((1000..2000).map(|i| i as f64 * dx)); // nothing between 199.75 m and 250 m
     let y: Vec<f64> = x.iter().map(|x| 0.001 * (x * 0.7).sin()).collect();
     let run = trri::io::RawRun { run_id: "hole".into(), stations: Stations::Irregular(x), left: Some(y), right: None, metadata: vec![] };
-    let p = run.into_profile(Some(dx), 1.0).unwrap();
-    let iv = fixed(0.0, p.end_station_m(), 100.0);
+    let p = run.into_profile(Some(dx), 1.0, &trri::profile::Limits::default()).unwrap();
+    let iv = fixed(0.0, p.end_station_m(), 100.0, 1 << 20).unwrap();
     let r = analyze_run(&p, &iv, &[], &Settings::default());
     let status: Vec<&str> = r.intervals.iter().map(|i| i.status.as_str()).collect();
     assert_eq!(status[0], "ok");
