@@ -16,7 +16,7 @@ targets=("$@")
 export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$HOME/.cache/trri-fuzz-target}"
 mkdir -p logs
 status=0
-flock /tmp/trri-cargo.lock cargo +nightly fuzz build --sanitizer none >/dev/null 2>logs/build.log || { tail -20 logs/build.log; exit 2; }
+cargo +nightly fuzz build --sanitizer none >/dev/null 2>logs/build.log || { tail -20 logs/build.log; exit 2; }
 for t in "${targets[@]}"; do
     mkdir -p "corpus/$t" "artifacts/$t"
     # 2 GB RSS and 64 KiB inputs: an input that makes trri allocate beyond

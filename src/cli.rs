@@ -13,7 +13,7 @@ use parquet::arrow::ArrowWriter;
 
 use crate::engine::BackendChoice;
 use crate::indices::{Settings, DEFAULT_INTERVAL_M};
-use crate::io::{erd, inventory, run_id_of, text, RawRun, Stations, UnitFlags};
+use crate::io::{erd, inventory, printable, run_id_of, text, RawRun, Stations, UnitFlags};
 use crate::job::{run_job, JobConfig, Reporting};
 use crate::model::{response, Vehicle};
 use crate::profile::{LengthUnit, Limits};
@@ -379,9 +379,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
             };
             let s = run_job(&cfg)?;
             for (run, why) in &s.failed {
-                eprintln!("run '{run}' failed: {why}");
+                eprintln!("run '{}' failed: {}", printable(run), printable(why));
             }
             if let (Some((run, measured)), Some(d)) = (&s.coarse_dx_example, dx) {
+                let run = printable(run);
                 eprintln!(
                     "warning: --dx {d} m is more than {}× the measured spacing of {} runs (run '{run}': {measured} m); resampling that coarse smooths away the short wavelengths the vehicles respond to",
                     crate::job::COARSE_DX_FACTOR,
@@ -390,7 +391,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             }
             if s.unmatched_segments > 0 {
                 let ids = &s.unmatched_segment_runs;
-                let shown: Vec<&str> = ids.iter().take(10).map(String::as_str).collect();
+                let shown: Vec<String> = ids.iter().take(10).map(|id| printable(id).into_owned()).collect();
                 eprintln!(
                     "warning: {} segment rows name run_ids that are in no inventory, so no row reports them: {}{}",
                     s.unmatched_segments,
@@ -476,11 +477,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
 /// Writes one batch to `output` via a temporary file (no partial file on failure).
 fn write_parquet(output: &Path, schema: arrow_schema::SchemaRef, batch: &RecordBatch) -> anyhow::Result<()> {
     let tmp = crate::io::TempFile::new(output);
-    let file = std::fs::File::create(tmp.path()).with_context(|| format!("{}: cannot create", tmp.path().display()))?;
+    let file = std::fs::File::create(tmp.raw_path()).with_context(|| format!("{}: cannot create", tmp.path().display()))?;
     let mut w = ArrowWriter::try_new(file, schema, None)?;
-    w.write(batch)?;
-    w.close()?;
-    tmp.commit().with_context(|| format!("{}: cannot move into place", output.display()))
+    w.write(batch).with_context(|| format!("{}: cannot write", output.display()))?;
+    crate::io::finish_parquet(w, tmp).map_err(anyhow::Error::msg)
 }
 
 /// A table of floats as CSV, each column's unit in its header (`freq_hz [Hz]`), written to a temporary name first.
@@ -498,15 +498,15 @@ fn write_csv(output: &Path, batch: &RecordBatch) -> anyhow::Result<()> {
             None => f.name().clone(),
         })
         .collect();
-    writeln!(w, "{}", header.join(","))?;
+    let cannot_write = || format!("{}: cannot write", output.display());
+    writeln!(w, "{}", header.join(",")).with_context(cannot_write)?;
     let cols: Vec<&Float64Array> =
         batch.columns().iter().map(|c| c.as_any().downcast_ref::<Float64Array>().expect("transfer columns are f64")).collect();
     for r in 0..batch.num_rows() {
         let row: Vec<String> = cols.iter().map(|c| format!("{}", c.value(r))).collect();
-        writeln!(w, "{}", row.join(","))?;
+        writeln!(w, "{}", row.join(",")).with_context(cannot_write)?;
     }
-    w.flush()?;
-    drop(w);
+    w.into_inner().map_err(|e| e.into_error()).and_then(|f| f.sync_all()).with_context(cannot_write)?;
     tmp.commit().with_context(|| format!("{}: cannot move into place", output.display()))
 }
 
@@ -669,6 +669,22 @@ fn import(files: &[PathBuf], output: &Path, units: UnitFlags, overwrite: bool) -
 }
 
 fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
+    // A result directory: its current set, checked against its manifest, then each file.
+    if path.is_dir() {
+        let v = crate::io::publish::verify(path)?.expect("a directory's set has a manifest");
+        outln!(
+            "{}: result set {} ({}), every file matches its manifest (rows, bytes, CRC32, configuration)",
+            path.display(),
+            v.manifest.set_id,
+            v.dir.display()
+        );
+        for f in &v.manifest.files {
+            let p = v.dir.join(&f.name);
+            let config = crate::io::describe::result_config(&p)?.unwrap_or_default();
+            out!("{}", crate::io::describe::describe_results(&p, &config)?);
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
     let head = file_head(path)?;
     if !head.starts_with(b"PAR1") {
         let run = read_profile_file(path, units)?;
@@ -676,7 +692,7 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
         outln!(
             "{}: profile file, run '{}', {} samples at {} m ({:.1} m), paths: {}{}",
             path.display(),
-            run.run_id,
+            printable(&run.run_id),
             p.len(),
             p.dx,
             p.end_station_m() - p.start_station_m,
@@ -684,11 +700,18 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
             if p.right.is_some() { "right" } else { "" }
         );
         for (k, v) in &run.metadata {
-            outln!("  {k}: {v}");
+            outln!("  {}: {}", printable(k), printable(v));
         }
         return Ok(ExitCode::SUCCESS);
     }
     if let Some(config) = crate::io::describe::result_config(path)? {
+        match crate::io::publish::verify(path)? {
+            Some(v) => outln!("verified against {} (set {})", v.dir.join(crate::io::publish::MANIFEST_FILE).display(), v.manifest.set_id),
+            None => eprintln!(
+                "note: {}: no manifest.json beside it, so it is not verified (a copied file, or one an older trri wrote)",
+                path.display()
+            ),
+        }
         out!("{}", crate::io::describe::describe_results(path, &config)?);
         return Ok(ExitCode::SUCCESS);
     }
@@ -710,7 +733,7 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
                     }
                     Err(why) => {
                         bad += 1;
-                        outln!("  run '{}': cannot be computed: {why}", item.run_id);
+                        outln!("  run '{}': cannot be computed: {}", printable(&item.run_id), printable(&why));
                     }
                 }
             }

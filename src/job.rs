@@ -448,8 +448,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     }
     summary.seconds = start.elapsed().as_secs_f64();
     let config = config_json(cfg, &summary, &dx_seen, &backend);
-    let (a, b) = sink.finish(&config, cfg.overwrite)?;
-    summary.outputs = vec![a, b];
+    summary.outputs = sink.finish(&config, cfg.overwrite)?;
     Ok(summary)
 }
 

@@ -16,7 +16,8 @@ fn main() -> ExitCode {
             ExitCode::from(stop.exit_code())
         }
         Ok(Err(e)) => {
-            eprintln!("error: {e:#}");
+            // Messages echo input values (run ids, column names, file text): no control character gets through.
+            eprintln!("error: {}", trri::io::printable_message(&format!("{e:#}")));
             ExitCode::from(2)
         }
         Err(_) => {

@@ -146,7 +146,7 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
         Field::new("right_elev", DataType::List(item.clone()), true).with_metadata(unit),
     ]));
     let tmp = crate::io::TempFile::new(path);
-    let file = File::create(tmp.path()).map_err(|e| format!("{}: cannot create: {e}", tmp.path().display()))?;
+    let file = File::create(tmp.raw_path()).map_err(|e| format!("{}: cannot create: {e}", tmp.path().display()))?;
     let props = WriterProperties::builder().set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid"))).build();
     let mut writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| e.to_string())?;
     let mut rng = Rng::new(cfg.seed);
@@ -185,7 +185,7 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
             list(true),
         ];
         let batch = RecordBatch::try_new(schema.clone(), cols).map_err(|e| e.to_string())?;
-        writer.write(&batch).map_err(|e| e.to_string())
+        writer.write(&batch).map_err(|e| format!("{}: cannot write: {e}", path.display()))
     };
     'routes: for seq in 0.. {
         for route in 0..cfg.routes {
@@ -225,7 +225,6 @@ pub fn write_network(path: &Path, cfg: &SynthConfig) -> Result<SynthSummary, Str
         }
     }
     flush(&mut rows, &mut writer)?;
-    writer.close().map_err(|e| e.to_string())?;
-    tmp.commit().map_err(|e| format!("{}: cannot move into place: {e}", path.display()))?;
+    crate::io::finish_parquet(writer, tmp)?;
     Ok(SynthSummary { runs, samples_per_path: samples })
 }

@@ -273,7 +273,12 @@ impl InventoryReader {
                 continue;
             }
             if f.data_type().is_nested() {
-                eprintln!("note: {}: column '{}' ({}) is nested and is not passed through", path.display(), f.name(), f.data_type());
+                eprintln!(
+                    "note: {}: column '{}' ({}) is nested and is not passed through",
+                    path.display(),
+                    super::printable(f.name()),
+                    f.data_type()
+                );
                 continue;
             }
             passthrough.push(i);

@@ -8,6 +8,7 @@ pub mod guard;
 pub mod inventory;
 pub mod page_crc;
 pub mod pro;
+pub mod publish;
 pub mod results;
 pub mod segments;
 pub mod text;
@@ -23,9 +24,9 @@ use crate::profile::LengthUnit;
 pub enum InputError {
     #[error("{path}: {msg}")]
     File { path: PathBuf, msg: String },
-    #[error("{path}: run '{run}': {msg}")]
+    #[error("{path}: run '{}': {msg}", printable(run))]
     Run { path: PathBuf, run: String, msg: String },
-    #[error("{path}: column '{column}': {msg}")]
+    #[error("{path}: column '{}': {msg}", printable(column))]
     Column { path: PathBuf, column: String, msg: String },
 }
 
@@ -39,6 +40,27 @@ impl InputError {
     pub fn column(path: &Path, column: &str, msg: impl Into<String>) -> Self {
         InputError::Column { path: path.to_path_buf(), column: column.to_string(), msg: msg.into() }
     }
+}
+
+/// `s` with its control characters (newline, carriage return, escape, …)
+/// written as escapes, so that an input value echoed in a message cannot
+/// forge lines or send terminal codes.
+///
+/// ```
+/// assert_eq!(trri::io::printable("run\n1\x1b[2J"), "run\\n1\\u{1b}[2J");
+/// assert_eq!(trri::io::printable("I-35 N"), "I-35 N");
+/// ```
+pub fn printable(s: &str) -> std::borrow::Cow<'_, str> {
+    if !s.chars().any(char::is_control) {
+        return std::borrow::Cow::Borrowed(s);
+    }
+    std::borrow::Cow::Owned(s.chars().map(|c| if c.is_control() { c.escape_debug().to_string() } else { c.to_string() }).collect())
+}
+
+/// [`printable`] for a whole message, which may span lines: its newlines are
+/// kept (a value inside it was made printable where it was put in).
+pub fn printable_message(s: &str) -> String {
+    s.split('\n').map(|line| printable(line).into_owned()).collect::<Vec<_>>().join("\n")
 }
 
 /// Stations of a run: a uniform grid or explicit (irregular) positions.
@@ -238,6 +260,12 @@ impl TempFile {
     pub fn path(&self) -> &Path {
         &self.tmp
     }
+    /// Where a Parquet writer writes before page CRCs are added ([`finish_parquet`]).
+    pub fn raw_path(&self) -> PathBuf {
+        let mut p = self.tmp.clone().into_os_string();
+        p.push(".raw");
+        PathBuf::from(p)
+    }
     pub fn commit(mut self) -> std::io::Result<()> {
         std::fs::rename(&self.tmp, &self.target)?;
         self.committed = true;
@@ -247,8 +275,19 @@ impl TempFile {
 
 impl Drop for TempFile {
     fn drop(&mut self) {
+        let _ = std::fs::remove_file(self.raw_path());
         if !self.committed {
             let _ = std::fs::remove_file(&self.tmp);
         }
     }
+}
+
+/// Closes a Parquet writer of `tmp`'s [`TempFile::raw_path`], adds page CRCs
+/// and moves the file into place; a failure (a full disk, say) names the file.
+pub fn finish_parquet(writer: parquet::arrow::ArrowWriter<std::fs::File>, tmp: TempFile) -> Result<(), String> {
+    let target = tmp.target.clone();
+    writer.close().map_err(|e| format!("{}: cannot write: {e}", target.display()))?;
+    page_crc::add_page_checksums(&tmp.raw_path(), tmp.path()).map_err(|e| format!("{}: cannot write: {e}", target.display()))?;
+    let _ = std::fs::remove_file(tmp.raw_path());
+    tmp.commit().map_err(|e| format!("{}: cannot move into place: {e}", target.display()))
 }

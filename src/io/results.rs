@@ -1,7 +1,8 @@
 //! Result files (SPEC §8): `intervals.parquet` and `responses.parquet`,
 //! zstd-compressed and dictionary-encoded, a `unit` in each numeric field's
-//! metadata and the job configuration as JSON under `trri.config`. Both are
-//! written under temporary names and renamed only when the job succeeds.
+//! metadata and the job configuration as JSON under `trri.config`, page
+//! CRC32s in every page header. Rows stream to the files in row groups as
+//! runs finish; the pair is published as one set ([`super::publish`]).
 
 use std::collections::HashMap;
 use std::fs::File;
@@ -20,7 +21,7 @@ use parquet::file::properties::WriterProperties;
 pub const CONFIG_KEY: &str = "trri.config";
 
 /// Version of the result layout, recorded in `trri.config` (`format_version`).
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 use thiserror::Error;
 
 use crate::indices::RunResult;
@@ -182,11 +183,14 @@ impl Columns {
 
 /// One output file being written.
 struct Part {
+    name: &'static str,
+    /// The file in the set being staged, and what the Arrow writer writes before page CRCs are added.
     final_path: PathBuf,
     tmp_path: PathBuf,
     writer: Option<ArrowWriter<File>>,
     schema: SchemaRef,
     cols: Columns,
+    rows_written: u64,
 }
 
 impl Part {
@@ -220,6 +224,7 @@ impl Part {
                 Col::N(b) => Arc::new(b.finish()),
             });
         }
+        self.rows_written += c.rows as u64;
         c.rows = 0;
         let batch = RecordBatch::try_new(self.schema.clone(), arrays)
             .map_err(|e| out_err(&self.tmp_path, format!("internal schema mismatch: {e}")))?;
@@ -234,7 +239,8 @@ pub struct ResultSink {
     bases: Vec<String>,
     /// Types of the segment table's extra columns (for null rows).
     segment_extra_types: Vec<DataType>,
-    committed: bool,
+    /// The set being written; dropped unpublished, it removes itself.
+    staging: super::publish::Staging,
 }
 
 impl ResultSink {
@@ -257,13 +263,10 @@ impl ResultSink {
                 ));
             }
         }
-        std::fs::create_dir_all(outdir).map_err(|e| out_err(outdir, format!("cannot create the output directory: {e}")))?;
         let bases: Vec<String> = rmsva_bases_m.iter().map(|&b| base_tag(b)).collect();
-        for name in [INTERVALS_FILE, RESPONSES_FILE] {
-            let p = outdir.join(name);
-            if p.exists() && !overwrite {
-                return Err(out_err(&p, "exists already; pass --overwrite to replace it (nothing was written)"));
-            }
+        let staging = super::publish::Staging::open(outdir, overwrite)?;
+        if staging.stale_removed > 0 {
+            eprintln!("note: {}: removed {} leftovers of interrupted jobs", outdir.display(), staging.stale_removed);
         }
         let head = |fields: &mut Vec<Field>| {
             fields.push(Field::new("run_id", DataType::Utf8, false));
@@ -305,7 +308,7 @@ impl ResultSink {
             f.push(with_unit(name, DataType::Float64, Some(unit)));
         }
         f.push(Field::new("iso8608_class", DataType::Utf8, true));
-        let intervals = Self::part(outdir, INTERVALS_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
+        let intervals = Self::part(&staging, INTERVALS_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
 
         // responses.parquet
         let mut f = Vec::new();
@@ -334,23 +337,23 @@ impl ResultSink {
             }
             f.push(field);
         }
-        let responses = Self::part(outdir, RESPONSES_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
+        let responses = Self::part(&staging, RESPONSES_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
         let segment_extra_types = if segments { segment_extra.iter().map(|f| f.data_type().clone()).collect() } else { Vec::new() };
-        Ok(ResultSink { intervals, responses, bases, segment_extra_types, committed: false })
+        Ok(ResultSink { intervals, responses, bases, segment_extra_types, staging })
     }
 
     /// Opens one file; columns after the first `head_len` are tail columns.
     fn part(
-        outdir: &Path,
-        name: &str,
+        staging: &super::publish::Staging,
+        name: &'static str,
         fields: Vec<Field>,
         head_len: usize,
         n_pass: usize,
         segments: bool,
         n_extra: usize,
     ) -> Result<Part, OutputError> {
-        let final_path = outdir.join(name);
-        let tmp_path = outdir.join(format!(".{name}.{}.tmp", std::process::id()));
+        let final_path = staging.path(name);
+        let tmp_path = staging.path(&format!(".{name}.raw"));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
         let props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
@@ -364,7 +367,15 @@ impl ResultSink {
         let options = parquet::arrow::arrow_writer::ArrowWriterOptions::new().with_properties(props).with_skip_arrow_metadata(true);
         let writer = ArrowWriter::try_new_with_options(file, schema.clone(), options).map_err(|e| out_err(&tmp_path, e.to_string()))?;
         let tail: Vec<DataType> = schema.fields()[head_len..].iter().map(|f| f.data_type().clone()).collect();
-        Ok(Part { final_path, tmp_path, writer: Some(writer), schema, cols: Columns::new(n_pass, segments, n_extra, &tail) })
+        Ok(Part {
+            name,
+            final_path,
+            tmp_path,
+            writer: Some(writer),
+            schema,
+            cols: Columns::new(n_pass, segments, n_extra, &tail),
+            rows_written: 0,
+        })
     }
 
     /// Appends one run's rows to both files.
@@ -478,14 +489,9 @@ impl ResultSink {
         Ok(())
     }
 
-    /// Writes the configuration, closes both files and renames them into place.
-    pub fn finish(mut self, config_json: &str, overwrite: bool) -> Result<(PathBuf, PathBuf), OutputError> {
-        for part in [&self.intervals, &self.responses] {
-            // Something may have written the result while the job ran.
-            if !overwrite && part.final_path.exists() {
-                return Err(out_err(&part.final_path, "appeared while the job ran; pass --overwrite to replace it (nothing was written)"));
-            }
-        }
+    /// Writes the configuration, closes both files, adds page CRCs and
+    /// publishes the pair as the directory's current result set.
+    pub fn finish(mut self, config_json: &str, overwrite: bool) -> Result<Vec<PathBuf>, OutputError> {
         for part in [&mut self.intervals, &mut self.responses] {
             part.flush()?;
             let mut w = part.writer.take().expect("open until finish");
@@ -497,59 +503,11 @@ impl ResultSink {
                 parquet::arrow::encode_arrow_schema(&with_config),
             ));
             w.close().map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
+            super::page_crc::add_page_checksums(&part.tmp_path, &part.final_path)
+                .map_err(|e| out_err(&part.final_path, format!("cannot write: {e}")))?;
+            std::fs::remove_file(&part.tmp_path).map_err(|e| out_err(&part.tmp_path, format!("cannot remove: {e}")))?;
         }
-        // Replace both files or neither: earlier results step aside first and
-        // come back if a rename fails.
-        let backup =
-            |p: &Path| p.with_file_name(format!(".{}.{}.old", p.file_name().unwrap_or_default().to_string_lossy(), std::process::id()));
-        let parts = [&self.intervals, &self.responses];
-        let mut moved: Vec<(PathBuf, PathBuf)> = Vec::new();
-        let mut placed: Vec<PathBuf> = Vec::new();
-        let mut result = Ok(());
-        for part in parts {
-            if part.final_path.exists() {
-                let b = backup(&part.final_path);
-                if let Err(e) = std::fs::rename(&part.final_path, &b) {
-                    result = Err(out_err(&part.final_path, format!("cannot move the earlier result aside: {e}")));
-                    break;
-                }
-                moved.push((b, part.final_path.clone()));
-            }
-        }
-        if result.is_ok() {
-            for part in parts {
-                if let Err(e) = std::fs::rename(&part.tmp_path, &part.final_path) {
-                    result = Err(out_err(&part.final_path, format!("cannot move the result into place: {e}")));
-                    break;
-                }
-                placed.push(part.final_path.clone());
-            }
-        }
-        if result.is_err() {
-            for p in &placed {
-                let _ = std::fs::remove_file(p);
-            }
-            for (b, p) in &moved {
-                let _ = std::fs::rename(b, p);
-            }
-            result?;
-        }
-        for (b, _) in &moved {
-            let _ = std::fs::remove_file(b);
-        }
-        self.committed = true;
-        Ok((self.intervals.final_path.clone(), self.responses.final_path.clone()))
-    }
-}
-
-impl Drop for ResultSink {
-    /// A job that did not finish leaves no partial file behind.
-    fn drop(&mut self) {
-        if !self.committed {
-            for part in [&mut self.intervals, &mut self.responses] {
-                drop(part.writer.take());
-                let _ = std::fs::remove_file(&part.tmp_path);
-            }
-        }
+        let files = [(self.intervals.name, self.intervals.rows_written), (self.responses.name, self.responses.rows_written)];
+        self.staging.publish(&files, config_json, overwrite)
     }
 }

@@ -206,8 +206,11 @@ fn existing_results_are_kept_without_overwrite() {
     assert_eq!(before, std::fs::read(out.join("intervals.parquet")).unwrap(), "earlier result clobbered");
     let o = trri(&["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50", "--overwrite"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-    assert_eq!(names.len(), 2, "only the two result files remain: {names:?}");
+    let mut names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    assert_eq!(names, ["current", "intervals.parquet", "manifest.json", "responses.parquet", "sets"], "only the published set remains");
+    let sets: Vec<_> = std::fs::read_dir(out.join("sets")).unwrap().collect();
+    assert_eq!(sets.len(), 1, "the replaced set is removed: {sets:?}");
 }
 
 #[test]
@@ -699,7 +702,7 @@ fn info_describes_results_and_fails_on_what_it_cannot_use() {
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = crate::common::ResultTable::read(&dir.join("intervals.parquet")).batch.num_rows();
-    assert!(text.contains("trri results (format_version 1") && text.contains(&format!("{rows} rows")), "{text}");
+    assert!(text.contains("trri results (format_version 2") && text.contains(&format!("{rows} rows")), "{text}");
     assert!(text.contains("status: ok") && text.contains("iri_left_m_per_km") && text.contains("[m/km]"), "{text}");
     assert!(!text.contains("not an inventory"), "{text}");
     // A Parquet file that is neither: exit 2, saying so.
