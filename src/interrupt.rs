@@ -41,6 +41,16 @@ pub fn check() -> Result<(), Interrupted> {
     }
 }
 
+/// The stop request behind an error, if that is what ended the work.
+pub fn find(e: &anyhow::Error) -> Option<&Interrupted> {
+    e.chain().find_map(|c| {
+        c.downcast_ref::<Interrupted>().or(match c.downcast_ref::<crate::engine::EngineError>() {
+            Some(crate::engine::EngineError::Interrupted(i)) => Some(i),
+            _ => None,
+        })
+    })
+}
+
 /// Asks running work to stop, as a signal would (tests, embedding code).
 pub fn request(signal: i32) {
     SIGNAL.store(signal, Ordering::Relaxed);

@@ -10,8 +10,8 @@ fn main() -> ExitCode {
         // The reader of our output went away (`| head`): nothing more to say.
         Ok(Err(e)) if trri::cli::is_broken_pipe(&e) => ExitCode::SUCCESS,
         // SIGINT/SIGTERM: the job cleaned up on its way out.
-        Ok(Err(e)) if e.chain().any(|c| c.is::<trri::interrupt::Interrupted>()) => {
-            let stop = e.chain().find_map(|c| c.downcast_ref::<trri::interrupt::Interrupted>()).expect("found above");
+        Ok(Err(e)) if trri::interrupt::find(&e).is_some() => {
+            let stop = trri::interrupt::find(&e).expect("found above");
             eprintln!("trri: {stop}");
             ExitCode::from(stop.exit_code())
         }

@@ -10,7 +10,16 @@
 
 use std::cell::Cell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Once;
+
+/// Panics [`decode`] has turned into errors in this process.
+static CAUGHT: AtomicU64 = AtomicU64::new(0);
+
+/// How many decoder panics were turned into errors so far (diagnostics, tests).
+pub fn panics_caught() -> u64 {
+    CAUGHT.load(Ordering::Relaxed)
+}
 
 thread_local! {
     /// Depth of [`decode`] calls on this thread.
@@ -29,6 +38,7 @@ pub fn decode<R>(f: impl FnOnce() -> R) -> Result<R, String> {
     let out = catch_unwind(AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(g.get() - 1));
     out.map_err(|payload| {
+        CAUGHT.fetch_add(1, Ordering::Relaxed);
         payload
             .downcast_ref::<String>()
             .cloned()

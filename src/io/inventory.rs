@@ -102,7 +102,7 @@ pub(crate) fn builder_of<T: ChunkReader + 'static>(path: &Path, bytes: T) -> Res
     match super::guard::decode(|| ParquetRecordBatchReaderBuilder::try_new(bytes)) {
         Ok(Ok(b)) => Ok(b),
         Ok(Err(e)) => Err(not_parquet(e.to_string())),
-        Err(panic) => Err(not_parquet(format!("corrupt footer metadata: {panic}"))),
+        Err(_panic) => Err(not_parquet("corrupt footer metadata: the decoder could not read it".to_string())),
     }
 }
 
@@ -118,7 +118,7 @@ pub(crate) fn guarded_batches(
         }
         let next = match super::guard::decode(|| reader.next()) {
             Ok(n) => n.map(|b| b.map_err(|e| e.to_string())),
-            Err(panic) => Some(Err(panic)),
+            Err(_panic) => Some(Err("the decoder could not read it".to_string())),
         };
         if matches!(next, Some(Err(_)) | None) {
             done = true;
@@ -306,7 +306,9 @@ impl InventoryReader {
         let reader = match super::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
             Ok(Ok(r)) => r,
             Ok(Err(e)) => return Err(InputError::file(path, format!("cannot read: {e}"))),
-            Err(panic) => return Err(InputError::file(path, format!("corrupt Parquet metadata: the decoder failed ({panic})"))),
+            Err(_panic) => {
+                return Err(InputError::file(path, "corrupt Parquet metadata: the decoder could not read it; the file is damaged"))
+            }
         };
         Ok(InventoryReader {
             path: path.to_path_buf(),
@@ -488,9 +490,9 @@ impl Iterator for InventoryReader {
             }
             let next = super::guard::decode(|| self.reader.next());
             match next {
-                Err(panic) => {
+                Err(_panic) => {
                     self.done = true;
-                    return Some(Err(self.corrupt(&panic)));
+                    return Some(Err(self.corrupt("the decoder could not read it")));
                 }
                 Ok(Some(Ok(batch))) => {
                     self.rows_read += batch.num_rows() as u64;

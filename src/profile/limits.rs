@@ -45,8 +45,9 @@ pub fn check_dx(what: &str, dx_m: f64) -> Result<(), String> {
         return Err(format!("{what} = {dx_m}: the sample interval must be a number > 0 m"));
     }
     if !(MIN_DX_M..=MAX_DX_M).contains(&dx_m) {
+        let shown = if (1e-3..1e6).contains(&dx_m) { dx_m.to_string() } else { format!("{dx_m:e}") };
         return Err(format!(
-            "{what} = {dx_m} m is outside the plausible range {MIN_DX_M}–{MAX_DX_M} m of a road profile's sample interval; check the station unit"
+            "{what} = {shown} m is outside the plausible range {MIN_DX_M}–{MAX_DX_M} m of a road profile's sample interval; check the station unit"
         ));
     }
     Ok(())

@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use crate::common::repo_path;
 
 /// Fixture directory, written once per test process by tests/python/fixtures.py.
-fn fixtures() -> &'static Path {
+pub(crate) fn fixtures() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let dir = std::env::temp_dir().join(format!("trri-fixtures-{}", std::process::id()));
@@ -19,29 +19,29 @@ fn fixtures() -> &'static Path {
     })
 }
 
-fn python(args: &[&str]) -> Output {
+pub(crate) fn python(args: &[&str]) -> Output {
     Command::new("python3")
         .args(args)
         .output()
         .unwrap_or_else(|e| panic!("python3 is needed for the interop tests (pip install pyarrow duckdb; .ci/run does this): {e}"))
 }
 
-fn trri(args: &[&str]) -> Output {
+pub(crate) fn trri(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_trri")).args(args).output().expect("run the trri binary")
 }
 
-fn stderr(o: &Output) -> String {
+pub(crate) fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// A fresh, empty output directory path (not created).
-fn outdir(name: &str) -> PathBuf {
+pub(crate) fn outdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("trri-out-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }
 
-fn fx(name: &str) -> String {
+pub(crate) fn fx(name: &str) -> String {
     fixtures().join(name).display().to_string()
 }
 

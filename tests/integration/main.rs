@@ -7,3 +7,4 @@ mod indices;
 mod kernel;
 mod model;
 mod real_profiles;
+mod robustness;

@@ -154,6 +154,22 @@ def main(out):
         '[[vehicle]]\nname = "soft_truck"\nk1 = 200.0\nk2 = 118.0\nc = 4.7\nmu = 0.146\nms_kg = 4536.0\nspeeds_kmh = [40, 60, 80]\n')
     (out / "fleet_unknown_preset.toml").write_text('[[vehicle]]\nname = "tank"\npreset = "abrams"\nspeeds_kmh = [40]\n')
     (out / "fleet_negative.toml").write_text('[[vehicle]]\nname = "weird"\nk1 = -200.0\nk2 = 118.0\nc = 4.7\nmu = 0.146\nspeeds_kmh = [60]\n')
+    # Issue 7: absurd geometry beside good runs (each must fail alone, with its limit).
+    t = wide_table(rs + [("huge-dx", "R8", 1001, walk(1001, 21), walk(1001, 22)), ("dx-1e300", "R8", 1001, walk(1001, 23), walk(1001, 24)),
+                         ("far-start", "R8", 1001, walk(1001, 25), walk(1001, 26))])
+    t = t.set_column(t.schema.get_field_index("dx_m"), "dx_m", pa.array([DX, DX, DX, 1e6, 1e300, DX]))
+    t = t.set_column(t.schema.get_field_index("start_station_m"), "start_station_m", pa.array([0.0, 1000.0, 2000.0, 0.0, 0.0, 1e300]))
+    pq.write_table(t, out / "absurd_geometry.parquet")
+    # Long layout: one run whose stations jump 1e8 m (a wrong unit, or a corrupt row).
+    far = long_table(rs[:1], shuffle=False).to_pylist()
+    far += [{"run_id": "far-apart", "route": "R9", "station_m": k * 1e8, "left_elev": float(k), "right_elev": float(k)} for k in range(5)]
+    pq.write_table(pa.Table.from_pylist(far, schema=long_table(rs[:1]).schema), out / "far_stations_long.parquet")
+    # A run id that would forge terminal lines and colours, on a run that fails.
+    t = wide_table(rs[:1] + [("evil\n\x1b[31mrun", "R9", 1001, walk(1001, 27), walk(1001, 28))])
+    t = t.set_column(t.schema.get_field_index("dx_m"), "dx_m", pa.array([DX, -1.0]))
+    pq.write_table(t, out / "control_chars.parquet")
+    # Uncompressed (dictionary-encoded), so that bytes patched into a page reach the decoder.
+    pq.write_table(wide_table(rs), out / "wide_plain.parquet", compression="none", row_group_size=1)
     json.dump({"runs": [[r[0], r[2]] for r in rs], "dx": DX}, open(out / "fixtures.json", "w"))
 
 
