@@ -400,7 +400,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 );
             }
             eprintln!(
-                "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend {}; wrote {}",
+                "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend {}, peak memory {}; wrote {}",
                 s.runs,
                 s.failed.len(),
                 s.intervals,
@@ -409,6 +409,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 s.seconds,
                 s.samples as f64 / 1e6 / s.seconds.max(1e-9),
                 s.backend,
+                s.peak_memory_bytes.map_or("unknown".to_string(), |b| format!("{:.2} GB", b as f64 / 1e9)),
                 s.outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
             );
             Ok(if s.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })

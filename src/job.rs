@@ -62,6 +62,8 @@ pub struct JobSummary {
     /// Segment-table rows whose run_id is in no inventory, and those run ids.
     pub unmatched_segments: usize,
     pub unmatched_segment_runs: Vec<String>,
+    /// Peak resident memory of the process [bytes] (Linux; `None` elsewhere).
+    pub peak_memory_bytes: Option<u64>,
     /// What ran the simulations, and why it was chosen.
     pub backend: String,
     pub backend_reason: String,
@@ -449,6 +451,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     summary.seconds = start.elapsed().as_secs_f64();
     let config = config_json(cfg, &summary, &dx_seen, &backend);
     summary.outputs = sink.finish(&config, cfg.overwrite)?;
+    summary.peak_memory_bytes = peak_memory_bytes();
     Ok(summary)
 }
 
@@ -501,6 +504,14 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         "failed_runs": summary.failed.len(),
     })
     .to_string()
+}
+
+/// The process' peak resident memory so far (`VmHWM` in /proc/self/status).
+pub fn peak_memory_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// Whether progress should be drawn (stderr is a terminal).
