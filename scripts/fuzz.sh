@@ -31,6 +31,7 @@ for t in "${targets[@]}"; do
     units=$(find "corpus/$t" -type f | wc -l)
     if [ $rc -ne 0 ]; then
         status=1
+        mkdir -p "regressions/$t"
         for a in artifacts/"$t"/*; do [ -f "$a" ] && cp "$a" "regressions/$t/" && echo "  crash kept as fuzz/regressions/$t/$(basename "$a")"; done
     fi
     printf '%-10s %6ss  rc=%d  execs=%s  cov=%s  ft=%s  corpus=%s\n' "$t" "$seconds" "$rc" "${execs:-?}" "${cov:-?}" "${ft:-?}" "$units"

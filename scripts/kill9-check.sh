@@ -3,7 +3,9 @@
 # after each that the output directory holds a complete, verifiable result
 # set: the previous one or the new one, never a mix (both files carry the
 # same configuration, and `trri info OUTDIR` verifies every file against the
-# manifest); then that the next run leaves no debris.
+# manifest); then that the next run leaves no debris. The moments are uniform
+# over each job's own duration; as many again fall in its last tenth, where
+# the files are finished and the set is published.
 #
 #   scripts/kill9-check.sh [KILLS] [LANE_KM]     (needs a release build and python3 with pyarrow)
 set -euo pipefail
@@ -31,16 +33,19 @@ b = pq.read_schema('$out/responses.parquet').metadata[b'trri.config']
 assert a == b, 'MIXED SET'
 print(pq.ParquetFile('$out/intervals.parquet').metadata.num_rows, json.loads(a)['reporting']['interval_m'])"
 }
-job 100
+timed() { local t0; t0=$(date +%s.%N); job "$1"; python3 -c "print(round($(date +%s.%N) - $t0, 2))"; }
+full100=$(timed 100)
 old="$(state)"
-start=$(date +%s.%N); job 25; full=$(python3 -c "print(round($(date +%s.%N) - $start, 2))")
+full25=$(timed 25)
 new="$(state)"
-echo "full job: ${full} s; sets: [$old] and [$new]"
+echo "full jobs: ${full25} s (--interval 25: [$new]) and ${full100} s (--interval 100: [$old])"
 fail=0
-for k in $(seq 1 "$kills"); do
+for k in $(seq 1 $((2 * kills))); do
     interval=$([ $((k % 2)) -eq 0 ] && echo 100 || echo 25)
+    full=$([ "$interval" = 100 ] && echo "$full100" || echo "$full25")
     prior="$(state)"
-    at=$(python3 -c "import random; random.seed($k); print(round(random.uniform(0, 1.05 * $full), 3))")
+    # The first KILLS moments uniform over the job, the rest in its last tenth.
+    at=$(python3 -c "import random; random.seed($k); f = $full; print(round(random.uniform(0, 1.02 * f) if $k <= $kills else random.uniform(0.9 * f, 1.02 * f), 3))")
     "$bin" run "$work/net.parquet" -o "$out" --fleet "$work/fleet.toml" --interval "$interval" --overwrite >/dev/null 2>&1 &
     pid=$!
     sleep "$at"
@@ -51,6 +56,34 @@ for k in $(seq 1 "$kills"); do
     verdict=ok
     [ "$now" = "$prior" ] || [ "$now" = "$([ "$interval" = 100 ] && echo "$old" || echo "$new")" ] || { verdict=MIX; fail=1; }
     echo "kill $k at ${at} s (killed: $killed): current set [$now], was [$prior], entries in sets/: $debris — $verdict"
+done
+# Kills aimed at the publication itself: the moment the staging set has its
+# manifest, or a complete set exists that is not yet current (polled).
+for k in $(seq 1 "$kills"); do
+    prior="$(state)"
+    python3 - "$bin" "$work" "$out" "$k" <<'PY'
+import os, signal, subprocess, sys, time
+bin, work, out, k = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+interval = "100" if k % 2 == 0 else "25"
+p = subprocess.Popen([bin, "run", f"{work}/net.parquet", "-o", out, "--fleet", f"{work}/fleet.toml", "--interval", interval, "--overwrite"],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+sets, moment = f"{out}/sets", None
+while p.poll() is None and moment is None:
+    current = os.path.basename(os.readlink(f"{out}/current")) if os.path.islink(f"{out}/current") else None
+    for name in os.listdir(sets) if os.path.isdir(sets) else []:
+        if name.endswith(".partial") and os.path.exists(f"{sets}/{name}/manifest.json"):
+            moment = "manifest written"
+        elif not name.startswith(".") and name != current:
+            moment = "set complete, not yet current"
+    if moment is None:
+        time.sleep(0.0002)
+if moment:
+    p.send_signal(signal.SIGKILL)
+p.wait()
+print(f"publication kill {k} (--interval {interval}): {moment or 'missed: the job finished first'}")
+PY
+    now="$(state)" || { fail=1; now="?"; }
+    echo "  current set [$now], was [$prior]"
 done
 job 100
 left=$(find "$out/sets" -maxdepth 1 -mindepth 1 | wc -l); tmp=$(find "$out" -maxdepth 1 -name '*.tmp' | wc -l)

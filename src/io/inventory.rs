@@ -131,6 +131,40 @@ pub(crate) fn guarded_batches(
     })
 }
 
+/// Checks every page header of the columns that will be read, so that a
+/// corrupt header cannot make the decoder allocate what it claims.
+fn check_pages(
+    path: &Path,
+    source: &Source,
+    metadata: &parquet::file::metadata::ParquetMetaData,
+    roots: &[usize],
+) -> Result<(), InputError> {
+    let schema = metadata.file_metadata().schema_descr();
+    let file = match source {
+        Source::File => Some(File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?),
+        Source::Bytes(_) => None,
+    };
+    for (g, group) in metadata.row_groups().iter().enumerate() {
+        for (k, column) in group.columns().iter().enumerate() {
+            if !roots.contains(&schema.get_column_root_idx(k)) {
+                continue;
+            }
+            let checked = match source {
+                Source::Bytes(b) => super::page_crc::check_chunk_pages(b, column),
+                Source::File => super::page_crc::check_chunk_pages(file.as_ref().expect("opened for a file source"), column),
+            };
+            checked.map_err(|why| {
+                InputError::column(
+                    path,
+                    schema.column(k).path().parts().first().map_or("?", String::as_str),
+                    format!("corrupt Parquet data in row group {g}: {why}; the file is damaged: re-export or re-copy it"),
+                )
+            })?;
+        }
+    }
+    Ok(())
+}
+
 /// Whether decoding `column` (a root column index) of `row_group` fails, by error or panic.
 fn column_fails<T: ChunkReader + 'static>(builder: ParquetRecordBatchReaderBuilder<T>, row_group: usize, column: usize) -> bool {
     let mask = ProjectionMask::roots(builder.parquet_schema(), [column]);
@@ -302,6 +336,7 @@ impl InventoryReader {
             Layout::Long => 65_536,
         };
         let row_group_rows = builder.metadata().row_groups().iter().map(|g| g.num_rows().max(0) as u64).collect();
+        check_pages(path, &source, builder.metadata(), &keep)?;
         let projected = keep.iter().map(|&i| (i, schema.field(i).name().clone())).collect();
         let reader = match super::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
             Ok(Ok(r)) => r,

@@ -145,6 +145,55 @@ fn writer_properties(metadata: &ParquetMetaData) -> WriterProperties {
     builder.build()
 }
 
+/// Largest page, decompressed, that a reader accepts [bytes]: writers cut
+/// pages at about 1 MiB, so anything near this is a corrupt header (which
+/// would make the decoder allocate what it claims).
+pub const MAX_PAGE_BYTES: i64 = 256 << 20;
+
+/// Checks, before anything is decoded, that the page headers of a column
+/// chunk tile it and claim plausible sizes: each page at most
+/// [`MAX_PAGE_BYTES`] decompressed and no more than the footer's total for
+/// the chunk. Reads only the headers (a small window per page).
+pub fn check_chunk_pages<R: parquet::file::reader::ChunkReader>(
+    reader: &R,
+    column: &ColumnChunkMetaData,
+) -> std::result::Result<(), String> {
+    // A chunk the footer places oddly (some writers record a dictionary
+    // offset of 0) is left to the decoder, which reads it its own way.
+    let Ok((start, len)) = chunk_range(column, reader.len()) else { return Ok(()) };
+    let total_uncompressed = column.uncompressed_size();
+    if total_uncompressed > MAX_PAGE_BYTES.saturating_mul(1 << 12) || total_uncompressed < 0 {
+        return Err(format!("the footer claims {total_uncompressed} bytes decompressed for one column chunk, an implausible size"));
+    }
+    let mut pos = 0usize;
+    while pos < len {
+        // Headers are small (statistics are truncated by writers); widen the window if one is not.
+        let mut window = 4096usize;
+        let header = loop {
+            let n = window.min(len - pos);
+            let bytes = reader.get_bytes(start + pos as u64, n).map_err(|e| format!("cannot read a page header: {e}"))?;
+            match PageHeader::parse(&bytes) {
+                Ok(h) => break h,
+                Err(_) if n < len - pos && window < (1 << 20) => window *= 16,
+                Err(e) => return Err(format!("page header at offset {}: {e}", start + pos as u64)),
+            }
+        };
+        let (u, c) = (i64::from(header.uncompressed_page_size), i64::from(header.compressed_page_size));
+        if u < 0 || c < 0 || u > MAX_PAGE_BYTES || u > total_uncompressed {
+            return Err(format!(
+                "a page at offset {} claims {u} bytes decompressed ({c} stored), beyond {} (the chunk's total is {total_uncompressed})",
+                start + pos as u64,
+                if u > MAX_PAGE_BYTES { format!("the {MAX_PAGE_BYTES}-byte limit on a page") } else { "its column chunk".to_string() }
+            ));
+        }
+        pos = pos
+            .checked_add(header.len + c as usize)
+            .filter(|&end| end <= len)
+            .ok_or_else(|| format!("a page at offset {} runs past the end of its column chunk", start + pos as u64))?;
+    }
+    Ok(())
+}
+
 /// `(start, length)` of a column chunk in a file of `file_len` bytes: from its
 /// dictionary page (else its first data page), as `append_column` expects.
 fn chunk_range(column: &ColumnChunkMetaData, file_len: u64) -> std::result::Result<(u64, usize), String> {
@@ -286,6 +335,8 @@ fn walk_pages(chunk: &[u8]) -> std::result::Result<Vec<PageSpan>, String> {
 struct PageHeader {
     /// Field 1, `PageType` (0 data, 1 index, 2 dictionary, 3 data v2).
     page_type: i32,
+    /// Field 2: bytes of the page once decompressed.
+    uncompressed_page_size: i32,
     /// Field 3: bytes of page data after the header.
     compressed_page_size: i32,
     /// Field 4.
@@ -336,9 +387,9 @@ impl PageHeader {
         }
         let missing = |name: &str, v: Option<i32>| v.ok_or_else(|| format!("required field '{name}' is missing"));
         let page_type = missing("type", page_type)?;
-        missing("uncompressed_page_size", uncompressed)?;
+        let uncompressed_page_size = missing("uncompressed_page_size", uncompressed)?;
         let compressed_page_size = missing("compressed_page_size", compressed)?;
-        Ok(PageHeader { page_type, compressed_page_size, crc, fields, len: r.pos() })
+        Ok(PageHeader { page_type, uncompressed_page_size, compressed_page_size, crc, fields, len: r.pos() })
     }
 
     /// The header re-encoded with field 4 set to `crc`, placed in field-id
