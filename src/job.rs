@@ -85,6 +85,21 @@ enum Computed {
     Failed(String),
 }
 
+/// What a run's rows are written from, owned so that it can go to the writer thread.
+enum Written {
+    Computed { result: RunResult, dx_m: f64, segment_ids: Option<Vec<String>>, with_intervals: bool },
+    NoIntervals { status: String },
+}
+
+/// One run (or one fleet slice of it) for the writer thread.
+struct WriteJob {
+    run_id: String,
+    passthrough: Vec<arrow_array::ArrayRef>,
+    extra: Option<Vec<arrow_array::ArrayRef>>,
+    outcome: Written,
+    fleet: std::ops::Range<usize>,
+}
+
 /// A run ready for the engine: its profile and reporting intervals.
 struct Prepared {
     input: RunInput,
@@ -306,6 +321,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         Reporting::Interval(_) => None,
     };
     let extra_fields = segment_table.map_or(&[][..], |t| &t.extra_fields[..]);
+    let mut finished_sink: Option<ResultSink> = None;
     let mut sink = ResultSink::create(
         &cfg.outdir,
         cfg.overwrite,
@@ -389,57 +405,91 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                 }
             }
         });
-        for group in rx {
-            crate::interrupt::check()?;
-            let mut group = group?;
-            // Run ids are unique across all inventories of a job, not only within one.
-            for item in &mut group {
-                if !seen.insert(item.run_id.clone()) && item.run.is_ok() {
-                    item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
-                }
-            }
-            let runs = group.iter_mut().map(|item| (item.run_id.clone(), std::mem::replace(&mut item.run, Err(String::new())))).collect();
-            let group = &group;
-            compute_group(runs, cfg, &limits, &backend, row_budget, &mut |k, c, slice| {
-                let item = &group[k];
-                let first = slice.start == 0;
-                let outcome = match &c {
-                    Computed::Ok { result, dx, measured_dx, segment_ids } => {
-                        let dx = *dx;
-                        if first {
-                            summary.runs += 1;
-                            // --dx much coarser than measured loses the short wavelengths the vehicles respond to.
-                            if dx > COARSE_DX_FACTOR * measured_dx {
-                                summary.coarse_dx_runs += 1;
-                                summary.coarse_dx_example.get_or_insert((item.run_id.clone(), *measured_dx));
-                            }
-                            summary.intervals += result.intervals.len();
-                            summary.samples += result.samples;
-                            if !dx_seen.contains(&dx) {
-                                dx_seen.push(dx);
-                            }
-                        }
-                        RunOutcome::Computed { result, dx_m: dx, segment_ids: segment_ids.clone(), with_intervals: first }
+        // Rows are encoded and written on their own thread while the next
+        // group computes (a queue of two slices bounds the memory).
+        let (wtx, wrx) = std::sync::mpsc::sync_channel::<WriteJob>(2);
+        let writer = scope.spawn(move || -> anyhow::Result<ResultSink> {
+            for job in wrx {
+                let outcome = match &job.outcome {
+                    Written::Computed { result, dx_m, segment_ids, with_intervals } => {
+                        RunOutcome::Computed { result, dx_m: *dx_m, segment_ids: segment_ids.clone(), with_intervals: *with_intervals }
                     }
-                    Computed::NoIntervals(status) => {
-                        summary.runs += 1;
-                        RunOutcome::NoIntervals { status: status.clone() }
-                    }
-                    Computed::Failed(why) => {
-                        summary.runs += 1;
-                        summary.failed.push((item.run_id.clone(), why.clone()));
-                        RunOutcome::NoIntervals { status: format!("failed: {why}") }
-                    }
+                    Written::NoIntervals { status } => RunOutcome::NoIntervals { status: status.clone() },
                 };
-                let extra = segment_table.and_then(|t| t.extra.get(&item.run_id)).map(Vec::as_slice);
-                sink.write_run(&item.run_id, &item.passthrough, extra, &outcome, &cfg.fleet[slice])
-                    .with_context(|| format!("run '{}'", item.run_id))?;
-                Ok(())
-            })?;
-            progress.update(summary.runs, summary.samples, summary.failed.len());
-        }
+                sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &outcome, &cfg.fleet[job.fleet])
+                    .with_context(|| format!("run '{}'", crate::io::printable(&job.run_id)))?;
+            }
+            Ok(sink)
+        });
+        let computed = (|| -> anyhow::Result<()> {
+            for group in rx {
+                crate::interrupt::check()?;
+                let mut group = group?;
+                // Run ids are unique across all inventories of a job, not only within one.
+                for item in &mut group {
+                    if !seen.insert(item.run_id.clone()) && item.run.is_ok() {
+                        item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
+                    }
+                }
+                let runs =
+                    group.iter_mut().map(|item| (item.run_id.clone(), std::mem::replace(&mut item.run, Err(String::new())))).collect();
+                let group = &group;
+                compute_group(runs, cfg, &limits, &backend, row_budget, &mut |k, c, slice| {
+                    let item = &group[k];
+                    let first = slice.start == 0;
+                    let outcome = match c {
+                        Computed::Ok { result, dx, measured_dx, segment_ids } => {
+                            if first {
+                                summary.runs += 1;
+                                // --dx much coarser than measured loses the short wavelengths the vehicles respond to.
+                                if dx > COARSE_DX_FACTOR * measured_dx {
+                                    summary.coarse_dx_runs += 1;
+                                    summary.coarse_dx_example.get_or_insert((item.run_id.clone(), measured_dx));
+                                }
+                                summary.intervals += result.intervals.len();
+                                summary.samples += result.samples;
+                                if !dx_seen.contains(&dx) {
+                                    dx_seen.push(dx);
+                                }
+                            }
+                            Written::Computed { result, dx_m: dx, segment_ids, with_intervals: first }
+                        }
+                        Computed::NoIntervals(status) => {
+                            summary.runs += 1;
+                            Written::NoIntervals { status }
+                        }
+                        Computed::Failed(why) => {
+                            summary.runs += 1;
+                            summary.failed.push((item.run_id.clone(), why.clone()));
+                            Written::NoIntervals { status: format!("failed: {why}") }
+                        }
+                    };
+                    let job = WriteJob {
+                        run_id: item.run_id.clone(),
+                        passthrough: item.passthrough.clone(),
+                        extra: segment_table.and_then(|t| t.extra.get(&item.run_id)).cloned(),
+                        outcome,
+                        fleet: slice,
+                    };
+                    // A closed queue means the writer stopped on an error, reported below.
+                    wtx.send(job).map_err(|_| anyhow::anyhow!("the result writer stopped"))
+                })?;
+                progress.update(summary.runs, summary.samples, summary.failed.len());
+            }
+            Ok(())
+        })();
+        drop(wtx);
+        let written = writer.join().map_err(|_| anyhow::anyhow!("internal error: the result writer panicked"))?;
+        // The writer's own error explains a stopped queue; else the job's.
+        let written = match (written, computed) {
+            (Err(e), _) => return Err(e),
+            (Ok(_), Err(e)) => return Err(e),
+            (Ok(sink), Ok(())) => sink,
+        };
+        finished_sink = Some(written);
         Ok(())
     })?;
+    let sink = finished_sink.expect("set when the job's scope succeeds");
     progress.clear();
     if let Some(t) = segment_table {
         (summary.unmatched_segments, summary.unmatched_segment_runs) = t.unmatched(&seen);
