@@ -356,7 +356,7 @@ impl ResultSink {
         let tmp_path = staging.path(&format!(".{name}.raw"));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
         let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid level")))
             .set_dictionary_enabled(true)
             .set_max_row_group_row_count(Some(1 << 20))
             .build();

@@ -146,8 +146,9 @@ fn spawn_job(inv: &Path, fleet: &Path, out: &Path, interval: &str) -> std::proce
         .unwrap()
 }
 
+/// Sends a signal with the shell's `kill` builtin (no procps needed).
 fn signal(child: &std::process::Child, sig: &str) {
-    assert!(Command::new("kill").args([sig, &child.id().to_string()]).status().unwrap().success());
+    assert!(Command::new("sh").arg("-c").arg(format!("kill {sig} {}", child.id())).status().unwrap().success());
 }
 
 /// Rows of the current set's intervals file and its interval length, read by pyarrow.
