@@ -10,20 +10,18 @@
 
 use std::cell::Cell;
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Once;
 
-/// Panics [`decode`] has turned into errors in this process.
-static CAUGHT: AtomicU64 = AtomicU64::new(0);
-
-/// How many decoder panics were turned into errors so far (diagnostics, tests).
+/// How many decoder panics [`decode`] turned into errors on this thread so far (diagnostics, tests).
 pub fn panics_caught() -> u64 {
-    CAUGHT.load(Ordering::Relaxed)
+    CAUGHT.with(Cell::get)
 }
 
 thread_local! {
     /// Depth of [`decode`] calls on this thread.
     static GUARDED: Cell<u32> = const { Cell::new(0) };
+    /// Panics turned into errors on this thread.
+    static CAUGHT: Cell<u64> = const { Cell::new(0) };
 }
 
 /// Runs a decoder call; a panic inside it comes back as `Err(message)`.
@@ -38,7 +36,7 @@ pub fn decode<R>(f: impl FnOnce() -> R) -> Result<R, String> {
     let out = catch_unwind(AssertUnwindSafe(f));
     GUARDED.with(|g| g.set(g.get() - 1));
     out.map_err(|payload| {
-        CAUGHT.fetch_add(1, Ordering::Relaxed);
+        CAUGHT.with(|c| c.set(c.get() + 1));
         payload
             .downcast_ref::<String>()
             .cloned()

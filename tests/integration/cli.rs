@@ -959,3 +959,56 @@ fn a_dx_far_coarser_than_measured_warns() {
     let o = trri(&["run", repo_path("datasets/demo-network.parquet").to_str().unwrap(), "--dx", "0.2", "-o", out2.to_str().unwrap()]);
     assert!(o.status.success() && !stderr(&o).contains("warning"), "{}", stderr(&o));
 }
+
+/// Issue 10 (fleet sweeps): a parameter and speed sweep expands to every
+/// combination, each variant named after what varies, with its parameters in
+/// `trri.config` to join back on; bad sweeps are errors naming the key.
+#[test]
+fn fleet_sweeps_expand_to_named_variants_that_join_back_to_their_parameters() {
+    let dir = outdir("sweep");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fleet = dir.join("sweep.toml");
+    std::fs::write(
+        &fleet,
+        "[[vehicle]]\nname = \"truck\"\nk1 = { from = 300, to = 900, steps = 4 }\nk2 = 118\nc = { from = 4, to = 6, steps = 2 }\nmu = 0.146\nms_kg = 4536\n\
+         speeds_kmh = { from = 60, to = 100, steps = 3 }\n\n[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--fleet", fleet.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let code = format!(
+        "import json, pyarrow.parquet as pq\nt = pq.read_table('{0}/responses.parquet')\ncfg = json.loads(t.schema.metadata[b'trri.config'])\n\
+         names = sorted(set(t.column('vehicle').to_pylist()))\nprint(len(names), len(cfg['fleet']))\n\
+         p = {{(e['name'], e['speed_kmh']): e for e in cfg['fleet']}}\ne = p[('truck/k1=500,c=6', 80.0)]\nprint(e['k1'], e['c'], e['k2'])\n\
+         import pyarrow.compute as pc\nprint(pc.sum(pc.equal(t['vehicle'], 'truck/k1=700,c=4')).as_py())",
+        out.display()
+    );
+    let p = python(&["-c", &code]);
+    let text = String::from_utf8_lossy(&p.stdout).into_owned();
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    let lines: Vec<&str> = text.lines().collect();
+    // 4 k1 × 2 c = 8 truck variants and the car: 9 names; 8 × 3 speeds + 1 = 25 entries.
+    assert_eq!(lines[0], "9 25", "{text}");
+    assert_eq!(lines[1], "500.0 6.0 118.0", "{text}");
+    // One variant at 3 speeds: rows = 3 × (its intervals × paths) = 3 × the car's rows.
+    let car_rows: usize = {
+        let q = python(&["-c", &format!("import pyarrow.parquet as pq, pyarrow.compute as pc\nt = pq.read_table('{}/responses.parquet')\nprint(pc.sum(pc.equal(t['vehicle'], 'car')).as_py())", out.display())]);
+        String::from_utf8_lossy(&q.stdout).trim().parse().unwrap()
+    };
+    assert_eq!(lines[2].parse::<usize>().unwrap(), 3 * car_rows, "{text}");
+    for (bad, needle) in [
+        ("k1 = { from = 300, to = 900, steps = 0 }", "steps = 0"),
+        ("k1 = { from = 300, to = 900, steps = 1 }", "steps ≥ 2"),
+        ("k1 = { from = 300, to = 900, step = 3 }", "k1"),
+        ("k1 = { from = 1, to = 2, steps = 100000 }", "100000 fleet entries"),
+        ("k1 = { from = -100, to = 900, steps = 3 }", "k1"),
+    ] {
+        let f = dir.join("bad.toml");
+        std::fs::write(&f, format!("[[vehicle]]\nname = \"t\"\n{bad}\nk2 = 118\nc = 4.7\nmu = 0.146\nspeeds_kmh = [60, 80]\n")).unwrap();
+        let o = trri(&["run", &fx("wide.parquet"), "-o", dir.join("bad-out").to_str().unwrap(), "--fleet", f.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", stderr(&o));
+        assert!(stderr(&o).contains(needle), "{bad}: {}", stderr(&o));
+        assert!(!dir.join("bad-out").exists());
+    }
+}
