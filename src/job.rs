@@ -85,18 +85,12 @@ enum Computed {
     Failed(String),
 }
 
-/// What a run's rows are written from, owned so that it can go to the writer thread.
-enum Written {
-    Computed { result: RunResult, dx_m: f64, segment_ids: Option<Vec<String>>, with_intervals: bool },
-    NoIntervals { status: String },
-}
-
 /// One run (or one fleet slice of it) for the writer thread.
 struct WriteJob {
     run_id: String,
     passthrough: Vec<arrow_array::ArrayRef>,
     extra: Option<Vec<arrow_array::ArrayRef>>,
-    outcome: Written,
+    outcome: RunOutcome,
     fleet: std::ops::Range<usize>,
 }
 
@@ -410,13 +404,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         let (wtx, wrx) = std::sync::mpsc::sync_channel::<WriteJob>(2);
         let writer = scope.spawn(move || -> anyhow::Result<ResultSink> {
             for job in wrx {
-                let outcome = match &job.outcome {
-                    Written::Computed { result, dx_m, segment_ids, with_intervals } => {
-                        RunOutcome::Computed { result, dx_m: *dx_m, segment_ids: segment_ids.clone(), with_intervals: *with_intervals }
-                    }
-                    Written::NoIntervals { status } => RunOutcome::NoIntervals { status: status.clone() },
-                };
-                sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &outcome, &cfg.fleet[job.fleet])
+                sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &job.outcome, &cfg.fleet[job.fleet])
                     .with_context(|| format!("run '{}'", crate::io::printable(&job.run_id)))?;
             }
             Ok(sink)
@@ -452,16 +440,16 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                                     dx_seen.push(dx);
                                 }
                             }
-                            Written::Computed { result, dx_m: dx, segment_ids, with_intervals: first }
+                            RunOutcome::Computed { result, dx_m: dx, segment_ids, with_intervals: first }
                         }
                         Computed::NoIntervals(status) => {
                             summary.runs += 1;
-                            Written::NoIntervals { status }
+                            RunOutcome::NoIntervals { status }
                         }
                         Computed::Failed(why) => {
                             summary.runs += 1;
                             summary.failed.push((item.run_id.clone(), why.clone()));
-                            Written::NoIntervals { status: format!("failed: {why}") }
+                            RunOutcome::NoIntervals { status: format!("failed: {why}") }
                         }
                     };
                     let job = WriteJob {

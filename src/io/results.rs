@@ -111,9 +111,9 @@ pub fn base_tag(base_m: f64) -> String {
 }
 
 /// What a run produced: its results, or why it has none.
-pub enum RunOutcome<'a> {
+pub enum RunOutcome {
     Computed {
-        result: &'a RunResult,
+        result: RunResult,
         dx_m: f64,
         segment_ids: Option<Vec<String>>,
         /// Whether to write the interval rows (false for a later slice of the fleet: responses only).
