@@ -12,7 +12,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use parquet::arrow::ArrowWriter;
 
 use crate::engine::BackendChoice;
-use crate::indices::{Settings, DEFAULT_INTERVAL_M};
+use crate::indices::{FleetMethod, Settings, DEFAULT_INTERVAL_M};
 use crate::io::{erd, inventory, printable, run_id_of, text, RawRun, Stations, UnitFlags};
 use crate::job::{run_job, JobConfig, Reporting};
 use crate::model::{response, Vehicle};
@@ -39,7 +39,7 @@ enum Backend {
 enum Method {
     /// Exact simulation in the time domain.
     Time,
-    /// PSD-based fleet method (not in this version: an error).
+    /// Per interval one slope spectrum; every variant's RMS responses as a weighted sum over frequency bands (fast, RMS metrics only).
     Spectral,
 }
 
@@ -307,9 +307,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 Backend::Auto => BackendChoice::Auto,
                 Backend::Cpu => BackendChoice::Cpu,
             };
-            if let Method::Spectral = method {
-                bail!("--method spectral is not implemented in this version; use --method time (the exact default)");
-            }
             if let Some(n) = threads {
                 if n == 0 {
                     bail!("--threads must be ≥ 1");
@@ -361,7 +358,20 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 Some(p) => crate::fleet::read(p)?,
                 None => crate::fleet::default_fleet(),
             };
-            let settings = Settings { enveloping_base_m, max_gap_m, lead_in_s, chunk: chunk.max(1), ..Settings::default() };
+            let method = match method {
+                Method::Time => FleetMethod::Time,
+                Method::Spectral => FleetMethod::Spectral,
+            };
+            if method == FleetMethod::Spectral {
+                // An undamped suspension has an unbounded resonance: no finite spectral gain.
+                if let Some(e) = fleet_entries.iter().find(|e| e.vehicle.c == 0.0) {
+                    bail!(
+                        "--method spectral: vehicle '{}' has no damping (c = 0), whose resonance a spectrum cannot weigh; use --method time, or give it c > 0",
+                        e.vehicle.name
+                    );
+                }
+            }
+            let settings = Settings { enveloping_base_m, max_gap_m, lead_in_s, chunk: chunk.max(1), method, ..Settings::default() };
             let cfg = JobConfig {
                 inputs: inventories,
                 outdir: output,
@@ -377,6 +387,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 backend,
                 limits: Limits { max_run_samples, max_run_intervals, max_run_rows, memory: None },
             };
+            let cfg_method = cfg.settings.method;
             let s = run_job(&cfg)?;
             for (run, why) in &s.failed {
                 eprintln!("run '{}' failed: {}", printable(run), printable(why));
@@ -400,7 +411,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 );
             }
             eprintln!(
-                "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s), backend {}, peak memory {}; wrote {}",
+                "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s; writing {:.2} s), method {}, backend {}, peak memory {}; wrote {}",
                 s.runs,
                 s.failed.len(),
                 s.intervals,
@@ -408,6 +419,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 s.samples as f64 / 1e6,
                 s.seconds,
                 s.samples as f64 / 1e6 / s.seconds.max(1e-9),
+                s.write_seconds,
+                cfg_method.as_str(),
                 s.backend,
                 s.peak_memory_bytes.map_or("unknown".to_string(), |b| format!("{:.2} GB", b as f64 / 1e9)),
                 s.outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")

@@ -62,6 +62,9 @@ pub struct JobSummary {
     /// Segment-table rows whose run_id is in no inventory, and those run ids.
     pub unmatched_segments: usize,
     pub unmatched_segment_runs: Vec<String>,
+    /// Time spent encoding and writing result rows [s] (on the writer thread,
+    /// overlapping the computation, and closing the files).
+    pub write_seconds: f64,
     /// Peak resident memory of the process [bytes] (Linux; `None` elsewhere).
     pub peak_memory_bytes: Option<u64>,
     /// What ran the simulations, and why it was chosen.
@@ -402,12 +405,15 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         // Rows are encoded and written on their own thread while the next
         // group computes (a queue of two slices bounds the memory).
         let (wtx, wrx) = std::sync::mpsc::sync_channel::<WriteJob>(2);
-        let writer = scope.spawn(move || -> anyhow::Result<ResultSink> {
+        let writer = scope.spawn(move || -> anyhow::Result<(ResultSink, f64)> {
+            let mut busy = 0.0;
             for job in wrx {
+                let t = Instant::now();
                 sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &job.outcome, &cfg.fleet[job.fleet])
                     .with_context(|| format!("run '{}'", crate::io::printable(&job.run_id)))?;
+                busy += t.elapsed().as_secs_f64();
             }
-            Ok(sink)
+            Ok((sink, busy))
         });
         let computed = (|| -> anyhow::Result<()> {
             for group in rx {
@@ -472,7 +478,10 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         let written = match (written, computed) {
             (Err(e), _) => return Err(e),
             (Ok(_), Err(e)) => return Err(e),
-            (Ok(sink), Ok(())) => sink,
+            (Ok((sink, busy)), Ok(())) => {
+                summary.write_seconds = busy;
+                sink
+            }
         };
         finished_sink = Some(written);
         Ok(())
@@ -486,9 +495,11 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         let names: Vec<String> = cfg.inputs.iter().map(|p| p.display().to_string()).collect();
         bail!("{}: the inventory holds no runs: nothing to compute (no output written)", names.join(", "));
     }
-    summary.seconds = start.elapsed().as_secs_f64();
     let config = config_json(cfg, &summary, &dx_seen, &backend);
+    let closing = Instant::now();
     summary.outputs = sink.finish(&config, cfg.overwrite)?;
+    summary.write_seconds += closing.elapsed().as_secs_f64();
+    summary.seconds = start.elapsed().as_secs_f64();
     summary.peak_memory_bytes = peak_memory_bytes();
     Ok(summary)
 }
@@ -537,7 +548,12 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         "backend_reason": summary.backend_reason,
         "kernel_isa": format!("{:?}", crate::kernel::isa::isa()),
         "block_len_steps": backend.block_len(),
-        "method": "time",
+        "method": cfg.settings.method.as_str(),
+        "spectral": (cfg.settings.method == crate::indices::FleetMethod::Spectral).then(|| json!({
+            "node_ratio": crate::spectral::fleet::band_ratio(&cfg.fleet),
+            "lowest_node_cycles_per_m": crate::spectral::fleet::LOWEST_BAND_EDGE,
+            "gaussian_mean_abs_factor": crate::spectral::fleet::GAUSSIAN_MEAN_ABS,
+        })),
         "runs": summary.runs,
         "failed_runs": summary.failed.len(),
     })

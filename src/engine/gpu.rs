@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use super::{LaneSums, Wave, WaveLimits};
 use crate::kernel::layout::{
-    AccumulateLane, BlockSums, DispatchParams, LaneCoeffs, LaneState, SettleLane, CPU_BLOCK, GPU_BLOCK, WORKGROUP_SIZE,
+    AccumulateLane, BlockSums, DispatchParams, LaneCoeffs, LaneState, SettleLane, SpectralParams, CPU_BLOCK, GPU_BLOCK, WORKGROUP_SIZE,
 };
 
 /// Environment variable naming the adapter (a case-insensitive part of its name), like `--adapter`.
@@ -23,6 +23,8 @@ pub const SETTLE_WGSL: &str = concat!(include_str!("../../shaders/lane_step.wgsl
 /// WGSL of pass 2.
 pub const ACCUMULATE_WGSL: &str =
     concat!(include_str!("../../shaders/lane_step.wgsl"), "\n", include_str!("../../shaders/accumulate.wgsl"));
+/// WGSL of the spectral method's response stage (self-contained).
+pub const SPECTRAL_RESPONSE_WGSL: &str = include_str!("../../shaders/spectral_response.wgsl");
 
 /// Most block sums one wave writes (24 B each: 192 MiB), whatever the adapter allows.
 const MAX_WAVE_BLOCKS: u64 = 8 << 20;
@@ -126,6 +128,7 @@ pub struct GpuContext {
     limits: wgpu::Limits,
     settle: wgpu::ComputePipeline,
     accumulate: wgpu::ComputePipeline,
+    spectral_response: wgpu::ComputePipeline,
     /// The first error wgpu reported outside an explicit check.
     error: Arc<Mutex<Option<String>>>,
     /// Steps per pass-2 block.
@@ -177,10 +180,12 @@ impl GpuContext {
         };
         let settle = pipeline("settle", SETTLE_WGSL);
         let accumulate = pipeline("accumulate", ACCUMULATE_WGSL);
+        let spectral_response = pipeline("spectral_response", SPECTRAL_RESPONSE_WGSL);
         // A CPU adapter shares the host's memory: it keeps the CPU backend's blocks.
         let block_len = if info.is_hardware() { GPU_BLOCK } else { CPU_BLOCK };
         let binding_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
-        let ctx = GpuContext { adapter: info, device, queue, limits, settle, accumulate, error, block_len, binding_limit };
+        let ctx =
+            GpuContext { adapter: info, device, queue, limits, settle, accumulate, spectral_response, error, block_len, binding_limit };
         ctx.check("building the compute pipelines")?;
         Ok(ctx)
     }
@@ -270,7 +275,18 @@ impl GpuContext {
     /// copied into a mappable buffer; returns that buffer and a receiver that
     /// fires when it is mapped.
     fn submit(&self, pipeline: &wgpu::ComputePipeline, params: DispatchParams, inputs: &[&wgpu::Buffer], out_bytes: u64) -> Pending {
-        let lanes = params.lane_count as usize;
+        self.submit_with(pipeline, bytemuck::bytes_of(&params), params.lane_count as usize, inputs, out_bytes)
+    }
+
+    /// [`Self::submit`] with any uniform parameters and `lanes` invocations.
+    fn submit_with(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        params: &[u8],
+        lanes: usize,
+        inputs: &[&wgpu::Buffer],
+        out_bytes: u64,
+    ) -> Pending {
         let out_bytes = out_bytes.max(16);
         let out = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("out"),
@@ -286,7 +302,7 @@ impl GpuContext {
         });
         let params = self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("params"),
-            contents: bytemuck::bytes_of(&params),
+            contents: params,
             usage: wgpu::BufferUsages::UNIFORM,
         });
         let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: params.as_entire_binding() }];
@@ -405,6 +421,46 @@ impl GpuContext {
             done(w, sums);
         }
         Ok(())
+    }
+}
+
+impl GpuContext {
+    /// The spectral response stage: `power` (`rows × bands`) times `weights`
+    /// (`bands × cols`), in dispatches of as many rows as the binding limits
+    /// and the dispatch grid allow.
+    pub fn spectral_response(&self, params: &SpectralParams, power: &[f32], weights: &[f32]) -> Result<Vec<f32>, GpuError> {
+        let (rows, bands, cols) = (params.rows as usize, params.bands as usize, params.cols as usize);
+        let too_big = || GpuError::Runtime {
+            adapter: self.adapter.name.clone(),
+            what: format!("the spectral weights ({bands} bands × {cols} columns) exceed one storage binding; use a smaller fleet"),
+        };
+        if (bands * cols * 4) as u64 > self.binding_bytes() {
+            return Err(too_big());
+        }
+        let b = self.binding_bytes() as usize / 4;
+        let per_dispatch =
+            (b / bands.max(1)).min(b / cols.max(1)).min(self.max_dispatch_lanes() / cols.max(1)).min(u32::MAX as usize / cols.max(1));
+        if per_dispatch == 0 {
+            return Err(too_big());
+        }
+        let weight_buf = self.storage("weights", bytemuck::cast_slice(weights));
+        let mut out = Vec::with_capacity(rows * cols);
+        let mut first = 0;
+        while first < rows {
+            let n = per_dispatch.min(rows - first);
+            let power_buf = self.storage("power", bytemuck::cast_slice(&power[first * bands..(first + n) * bands]));
+            let p = SpectralParams { rows: n as u32, ..*params };
+            let pending = self.submit_with(
+                &self.spectral_response,
+                bytemuck::bytes_of(&p),
+                n * cols,
+                &[&power_buf, &weight_buf],
+                (n * cols * 4) as u64,
+            );
+            out.extend(self.collect::<f32>(pending, n * cols, "spectral response")?);
+            first += n;
+        }
+        Ok(out)
     }
 }
 

@@ -3,7 +3,8 @@
 //! `shaders/`, Rust twins in `kernel/`); this module does the host side that
 //! they share: the f64 scan that turns chunk end states into true start
 //! states, cutting pass 2 into waves that fit the backend, and the f64
-//! reduction of block sums into per-slot [`Sums`].
+//! reduction of block sums into per-slot [`Sums`]. The spectral fleet
+//! method's one stage (`spectral_response`) runs on the same backends.
 
 pub mod cpu;
 pub mod gpu;
@@ -15,7 +16,7 @@ pub use plan::{LanePlan, Segment, Variant, DEFAULT_CHUNK, NO_SLOT};
 pub use sums::Sums;
 
 use crate::kernel::isa::Isa;
-use crate::kernel::layout::{LaneState, SettleLane};
+use crate::kernel::layout::{LaneState, SettleLane, SpectralParams};
 use gpu::{GpuContext, GpuError};
 use wave::WaveBuilder;
 pub use wave::{LaneSums, Wave, WaveLimits};
@@ -106,6 +107,18 @@ impl Backend {
                 Ok(())
             }
             Backend::Gpu(g) => g.accumulate(&plan.input, &plan.coeffs, waves, done),
+        }
+    }
+}
+
+impl Backend {
+    /// The spectral method's response variances (`power` rows × bands times
+    /// `weights` bands × cols), on this backend's twin of `spectral_response`.
+    pub fn spectral_response(&self, params: &SpectralParams, power: &[f32], weights: &[f32]) -> Result<Vec<f32>, EngineError> {
+        crate::interrupt::check()?;
+        match self {
+            Backend::Cpu(_) => Ok(crate::kernel::spectral_response::spectral_response(params, power, weights)),
+            Backend::Gpu(g) => Ok(g.spectral_response(params, power, weights)?),
         }
     }
 }

@@ -6,8 +6,12 @@ use super::iso8608;
 use super::rmsva::{self, VaSums};
 use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
 use crate::engine::{self, Backend, EngineError, LanePlan, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
+use crate::kernel::layout::SpectralParams;
 use crate::model::{Discrete, FleetEntry, Vehicle, G};
 use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, RunProfile, SubRun};
+use crate::spectral::fleet::{
+    band_ratio, gaussian_road_stress_factor, FrequencyGrid, NodePower, ResponseWeights, SpectralMetrics, QUANTITIES,
+};
 use rayon::prelude::*;
 
 /// Profile-preparation and engine settings (recorded in `trri.config`).
@@ -28,7 +32,42 @@ pub struct Settings {
     /// Shortest chunk of the chunked integration [samples]; longer chunks are
     /// used when a series has lanes enough without them.
     pub chunk: usize,
+    /// How the fleet's responses are computed (the interval indices always by their own definitions).
+    pub method: FleetMethod,
 }
+
+/// How the fleet's responses are computed (SPEC §6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FleetMethod {
+    /// The §3 simulation per run, vehicle and speed (exact).
+    #[default]
+    Time,
+    /// Per interval one slope spectrum, every variant a weighted sum over bands (RMS metrics).
+    Spectral,
+}
+
+impl FleetMethod {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FleetMethod::Time => "time",
+            FleetMethod::Spectral => "spectral",
+        }
+    }
+}
+
+/// `status` of a response row whose every metric was computed.
+pub const RESPONSE_OK: &str = "ok";
+/// `status` of a response row without numbers: the interval has none (its
+/// status says why), or the path has no measured step in it.
+pub const RESPONSE_NO_DATA: &str = "no_data";
+/// `status` of a spectral response row: a spectrum has no peaks.
+pub const RESPONSE_SPECTRAL: &str = "partial: accel_peak_not_spectral";
+/// `flags` of a time-method response row.
+pub const FLAGS_TIME: &str = "time";
+/// `flags` of a spectral response row: ARS, ARV and the road stress factor
+/// come from the RMS values through Gaussian factors.
+pub const FLAGS_SPECTRAL: &str = "spectral,gaussian_ars_arv_road_stress_factor";
 
 impl Default for Settings {
     fn default() -> Self {
@@ -40,6 +79,7 @@ impl Default for Settings {
             trri_dt_s: super::trri::DT_REF_S,
             rmsva_bases_m: rmsva::DEFAULT_BASES_M.to_vec(),
             chunk: DEFAULT_CHUNK,
+            method: FleetMethod::Time,
         }
     }
 }
@@ -101,6 +141,10 @@ pub struct ResponseRow {
     pub dlc: Option<f64>,
     pub dyn_load_rms_kn: Option<f64>,
     pub road_stress_factor: Option<f64>,
+    /// [`RESPONSE_OK`], [`RESPONSE_NO_DATA`] or [`RESPONSE_SPECTRAL`].
+    pub status: &'static str,
+    /// [`FLAGS_TIME`] or [`FLAGS_SPECTRAL`].
+    pub flags: &'static str,
 }
 
 /// Everything computed for one run.
@@ -392,7 +436,9 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     let mut models: Vec<(Vehicle, Discrete)> = vec![(iri_car.vehicle.clone(), Discrete::new(&iri_car.vehicle, iri_car.speed_m_s(), dx))];
     let mut model_of: Vec<usize> = Vec::new();
     let mut distinct: Vec<&FleetEntry> = vec![&iri_car];
-    for e in fleet {
+    // The spectral method simulates no fleet entry (their responses come from the spectra).
+    let simulated = if settings.method == FleetMethod::Time { fleet } else { &[] };
+    for e in simulated {
         match distinct.iter().position(|d| d.same_model(e)) {
             Some(m) => model_of.push(m),
             None => {
@@ -475,6 +521,7 @@ fn finish_run(
     run: &PlannedRun,
     stats: ProfileStatistics,
     results: &[Vec<Vec<Sums>>],
+    spectra: Option<&RunVariances>,
     fleet: &[FleetEntry],
     settings: &Settings,
 ) -> RunResult {
@@ -575,29 +622,151 @@ fn finish_run(
     // (so that a run's rows for a slice of the fleet are contiguous, and a
     // job that computes a large fleet in slices writes the same order).
     for (e, entry) in fleet.iter().enumerate() {
-        let m = run.model_of[e];
+        let w = (1.0 + entry.vehicle.mu) * G;
         for (slot, iv) in results.intervals.iter().enumerate() {
             let computed = iv.status == "ok" || iv.status.starts_with("partial");
             for (i, (path, _)) in run.paths.iter().enumerate() {
-                let s = sims[i].usable(m, slot).filter(|_| computed);
-                let val = |f: &dyn Fn(&Sums) -> f64| s.map(f);
-                let w = (1.0 + entry.vehicle.mu) * G;
-                results.responses.push(ResponseRow {
-                    interval: slot,
-                    fleet: e,
-                    path: *path,
-                    ars_m_per_km: val(&|s| 1000.0 * s.mean_r()),
-                    arv_m_s: val(&|s| entry.speed_m_s() * s.mean_r()),
-                    accel_rms: val(&|s| s.accel_rms()),
-                    accel_peak: val(&|s| s.a_max),
-                    dlc: val(&|s| s.load_std() / w),
-                    dyn_load_rms_kn: val(&|s| entry.vehicle.ms_kg * s.load_std() / 1000.0),
-                    road_stress_factor: val(&|s| s.mean_q4()),
-                });
+                let row = match spectra {
+                    None => {
+                        let s = sims[i].usable(run.model_of[e], slot).filter(|_| computed);
+                        let val = |f: &dyn Fn(&Sums) -> f64| s.map(f);
+                        ResponseRow {
+                            interval: slot,
+                            fleet: e,
+                            path: *path,
+                            ars_m_per_km: val(&|s| 1000.0 * s.mean_r()),
+                            arv_m_s: val(&|s| entry.speed_m_s() * s.mean_r()),
+                            accel_rms: val(&|s| s.accel_rms()),
+                            accel_peak: val(&|s| s.a_max),
+                            dlc: val(&|s| s.load_std() / w),
+                            dyn_load_rms_kn: val(&|s| entry.vehicle.ms_kg * s.load_std() / 1000.0),
+                            road_stress_factor: val(&|s| s.mean_q4()),
+                            status: if s.is_some() { RESPONSE_OK } else { RESPONSE_NO_DATA },
+                            flags: FLAGS_TIME,
+                        }
+                    }
+                    Some(sp) => {
+                        let m = sp.of(i, slot).filter(|_| computed).map(|var| SpectralMetrics::from_variances(&var[e * QUANTITIES..]));
+                        let val = |f: &dyn Fn(&SpectralMetrics) -> f64| m.as_ref().map(f);
+                        let dlc = val(&|m| m.load_std / w);
+                        ResponseRow {
+                            interval: slot,
+                            fleet: e,
+                            path: *path,
+                            ars_m_per_km: val(&|m| 1000.0 * m.mean_r),
+                            arv_m_s: val(&|m| entry.speed_m_s() * m.mean_r),
+                            accel_rms: val(&|m| m.accel_rms),
+                            accel_peak: None,
+                            dlc,
+                            dyn_load_rms_kn: val(&|m| entry.vehicle.ms_kg * m.load_std / 1000.0),
+                            road_stress_factor: dlc.map(gaussian_road_stress_factor),
+                            status: if m.is_some() { RESPONSE_SPECTRAL } else { RESPONSE_NO_DATA },
+                            flags: FLAGS_SPECTRAL,
+                        }
+                    }
+                };
+                results.responses.push(row);
             }
         }
     }
     results
+}
+
+/// One run's slope spectra: per (path, slot) with measured steps, a row of band powers.
+struct RunSpectra {
+    dx: f64,
+    /// `row_of[path · n_slots + slot]`: the row in `power`, if any.
+    row_of: Vec<Option<usize>>,
+    n_slots: usize,
+    /// `rows × bands`, row-major.
+    power: Vec<f32>,
+}
+
+/// Band powers of a planned run's kernel slope series, per path and slot:
+/// every measured piece of an interval counts by its length (steps
+/// attributed as the time method attributes them, SPEC §3).
+fn run_spectra(run: &PlannedRun, band_ratio: f64, settings: &Settings) -> RunSpectra {
+    let dx = run.dx;
+    let bands = FrequencyGrid::new(dx, band_ratio);
+    let n_slots = run.intervals.len();
+    let loc = Locator::new(&run.intervals);
+    let mut planner = rustfft::FftPlanner::new();
+    let mut out = RunSpectra { dx, row_of: vec![None; run.paths.len() * n_slots], n_slots, power: Vec::new() };
+    for (i, (kind, _)) in run.paths.iter().enumerate() {
+        let p = match kind {
+            PathKind::Left => &run.left,
+            PathKind::Right => &run.right,
+            PathKind::Mean => &run.mean,
+        };
+        let Some(p) = p else { continue };
+        let mut per_slot: Vec<NodePower> = (0..n_slots).map(|_| NodePower::new(&bands, dx)).collect();
+        for r in &p.drop.sub_runs {
+            let y = &p.y[r.start..r.end];
+            let (series, ibase) = kernel_slopes(y, dx, settings.enveloping_base_m, mean_grade(y, dx));
+            let first = run.x0 + (r.start as f64 + ibase as f64 / 2.0) * dx;
+            for (slot, range) in loc.index_ranges(series.len(), first, dx).into_iter().enumerate() {
+                per_slot[slot].add(&series[range], &mut planner);
+            }
+        }
+        for (slot, bp) in per_slot.into_iter().enumerate() {
+            if let Some(power) = bp.finish() {
+                out.row_of[i * n_slots + slot] = Some(out.power.len() / bands.len());
+                out.power.extend(power.iter().map(|&v| v as f32));
+            }
+        }
+    }
+    out
+}
+
+/// One run's response variances (spectral method): per (path, slot) row,
+/// fleet entries × [`QUANTITIES`] values.
+pub struct RunVariances {
+    row_of: Vec<Option<usize>>,
+    n_slots: usize,
+    cols: usize,
+    var: Vec<f32>,
+}
+
+impl RunVariances {
+    fn of(&self, path: usize, slot: usize) -> Option<&[f32]> {
+        self.row_of[path * self.n_slots + slot].map(|r| &self.var[r * self.cols..(r + 1) * self.cols])
+    }
+}
+
+/// The response variances of every run's spectra: one matrix product per
+/// sample interval in the group, on `backend`.
+fn spectral_variances(
+    backend: &Backend,
+    spectra: Vec<RunSpectra>,
+    band_ratio: f64,
+    fleet: &[FleetEntry],
+) -> Result<Vec<RunVariances>, EngineError> {
+    let cols = fleet.len() * QUANTITIES;
+    let mut out: Vec<Option<RunVariances>> = spectra.iter().map(|_| None).collect();
+    let mut dxs: Vec<f64> = spectra.iter().map(|s| s.dx).collect();
+    dxs.sort_by(f64::total_cmp);
+    dxs.dedup();
+    for dx in dxs {
+        let bands = FrequencyGrid::new(dx, band_ratio);
+        let weights = ResponseWeights::cached(&bands, dx, fleet);
+        let members: Vec<usize> = (0..spectra.len()).filter(|&k| spectra[k].dx == dx).collect();
+        let power: Vec<f32> = members.iter().flat_map(|&k| spectra[k].power.iter().copied()).collect();
+        let rows = power.len() / bands.len();
+        let params = SpectralParams { rows: rows as u32, bands: bands.len() as u32, cols: cols as u32, _pad: 0 };
+        let var = backend.spectral_response(&params, &power, &weights.w)?;
+        let mut row = 0;
+        for k in members {
+            let n = spectra[k].power.len() / bands.len();
+            out[k] = Some(RunVariances {
+                row_of: spectra[k].row_of.clone(),
+                n_slots: spectra[k].n_slots,
+                cols,
+                var: var[row * cols..(row + n) * cols].to_vec(),
+            });
+            row += n;
+        }
+    }
+    Ok(out.into_iter().map(|v| v.expect("every run has a sample interval")).collect())
 }
 
 /// One run to analyse: its profile and reporting intervals.
@@ -624,13 +793,26 @@ pub fn analyze_runs(
         run.series = base..base + n;
     }
     plan.fit_chunks(backend.target_lanes());
-    let (sums, stats) = rayon::join(
+    let spectral = settings.method == FleetMethod::Spectral;
+    let ratio = band_ratio(fleet);
+    let (sums, (stats, spectra)) = rayon::join(
         || engine::execute(backend, &plan),
-        || planned.par_iter().map(|run| profile_statistics(run, settings)).collect::<Vec<_>>(),
+        || {
+            rayon::join(
+                || planned.par_iter().map(|run| profile_statistics(run, settings)).collect::<Vec<_>>(),
+                || spectral.then(|| planned.par_iter().map(|run| run_spectra(run, ratio, settings)).collect::<Vec<_>>()),
+            )
+        },
     );
     let sums = sums?;
     drop(plan);
-    Ok(planned.par_iter().zip(stats).map(|(run, st)| finish_run(run, st, &sums, fleet, settings)).collect())
+    let variances = spectra.map(|s| spectral_variances(backend, s, ratio, fleet)).transpose()?;
+    Ok(planned
+        .par_iter()
+        .zip(stats)
+        .enumerate()
+        .map(|(k, (run, st))| finish_run(run, st, &sums, variances.as_ref().map(|v| &v[k]), fleet, settings))
+        .collect())
 }
 
 /// Every index of one run on the CPU backend (see [`analyze_runs`]).

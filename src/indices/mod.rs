@@ -6,5 +6,5 @@ pub mod iso8608;
 pub mod rmsva;
 pub mod trri;
 
-pub use analysis::{analyze_run, analyze_runs, IntervalResult, PathKind, ResponseRow, RunInput, RunResult, Settings};
+pub use analysis::{analyze_run, analyze_runs, FleetMethod, IntervalResult, PathKind, ResponseRow, RunInput, RunResult, Settings};
 pub use intervals::{Interval, DEFAULT_INTERVAL_M};

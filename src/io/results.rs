@@ -21,7 +21,7 @@ use parquet::file::properties::WriterProperties;
 pub const CONFIG_KEY: &str = "trri.config";
 
 /// Version of the result layout, recorded in `trri.config` (`format_version`).
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 use thiserror::Error;
 
 use crate::indices::RunResult;
@@ -132,13 +132,67 @@ enum Val<'a> {
 
 /// Builder of one tail column.
 enum Col {
-    S(StringBuilder),
+    S(DictColumn),
     N(Float64Builder),
+}
+
+/// A string column built as an Arrow dictionary array: rows hold keys, and a
+/// value is hashed only when it is none of the last few seen (rows come in
+/// runs of one run id, vehicle, status). The Parquet writer then hashes each
+/// dictionary value once, not every row (its dictionary cache), and the
+/// file's Arrow schema still says `Utf8`, so readers see plain strings.
+#[derive(Default)]
+struct DictColumn {
+    keys: Vec<Option<i32>>,
+    values: StringBuilder,
+    index: HashMap<String, i32>,
+    /// The last values pushed and their keys, most recent first.
+    recent: Vec<(String, i32)>,
+}
+
+/// Values remembered without hashing.
+const RECENT_VALUES: usize = 4;
+
+impl DictColumn {
+    fn push(&mut self, v: Option<&str>) {
+        let Some(v) = v else {
+            self.keys.push(None);
+            return;
+        };
+        if let Some(i) = self.recent.iter().position(|(r, _)| r == v) {
+            let key = self.recent[i].1;
+            self.recent[..=i].rotate_right(1);
+            self.keys.push(Some(key));
+            return;
+        }
+        let next = self.index.len() as i32;
+        let key = *self.index.entry(v.to_string()).or_insert_with(|| {
+            self.values.append_value(v);
+            next
+        });
+        self.recent.insert(0, (v.to_string(), key));
+        self.recent.truncate(RECENT_VALUES);
+        self.keys.push(Some(key));
+    }
+
+    /// The rows so far as a dictionary array; the column starts afresh.
+    fn finish(&mut self) -> ArrayRef {
+        let keys = arrow_array::Int32Array::from(std::mem::take(&mut self.keys));
+        let values = Arc::new(self.values.finish());
+        self.index.clear();
+        self.recent.clear();
+        Arc::new(arrow_array::DictionaryArray::<arrow_array::types::Int32Type>::try_new(keys, values).expect("keys index the values"))
+    }
+}
+
+/// The type a string column is written with (see [`DictColumn`]).
+fn dictionary_of_utf8() -> DataType {
+    DataType::Dictionary(Box::new(DataType::Int32), Box::new(DataType::Utf8))
 }
 
 /// Column builders of one output file.
 struct Columns {
-    run_id: StringBuilder,
+    run_id: DictColumn,
     passthrough: Vec<Vec<ArrayRef>>,
     segment_id: Option<StringBuilder>,
     /// The segment table's own extra columns (after segment_id).
@@ -151,28 +205,28 @@ struct Columns {
 impl Columns {
     fn new(n_pass: usize, segments: bool, n_extra: usize, tail_types: &[DataType]) -> Self {
         Columns {
-            run_id: StringBuilder::new(),
+            run_id: DictColumn::default(),
             passthrough: vec![Vec::new(); n_pass],
             segment_id: segments.then(StringBuilder::new),
             segment_extra: vec![Vec::new(); n_extra],
             index: UInt32Builder::new(),
             tail: tail_types
                 .iter()
-                .map(|t| if *t == DataType::Utf8 { Col::S(StringBuilder::new()) } else { Col::N(Float64Builder::new()) })
+                .map(|t| if *t == DataType::Utf8 { Col::S(DictColumn::default()) } else { Col::N(Float64Builder::new()) })
                 .collect(),
             rows: 0,
         }
     }
 
     fn push(&mut self, run_id: &str, segment_id: Option<&str>, index: Option<u32>, tail: &[Val]) {
-        self.run_id.append_value(run_id);
+        self.run_id.push(Some(run_id));
         if let Some(s) = self.segment_id.as_mut() {
             s.append_option(segment_id);
         }
         self.index.append_option(index);
         for (b, v) in self.tail.iter_mut().zip(tail) {
             match (b, v) {
-                (Col::S(b), Val::S(v)) => b.append_option(*v),
+                (Col::S(b), Val::S(v)) => b.push(*v),
                 (Col::N(b), Val::N(v)) => b.append_option(*v),
                 _ => unreachable!("tail values follow the schema"),
             }
@@ -188,7 +242,10 @@ struct Part {
     final_path: PathBuf,
     tmp_path: PathBuf,
     writer: Option<ArrowWriter<File>>,
+    /// The schema readers see (embedded at `finish`).
     schema: SchemaRef,
+    /// The same with the result's own string columns as dictionaries (what the batches hold).
+    write_schema: SchemaRef,
     cols: Columns,
     rows_written: u64,
 }
@@ -207,7 +264,7 @@ impl Part {
             parts.clear();
             Ok(joined)
         };
-        let mut arrays: Vec<ArrayRef> = vec![Arc::new(c.run_id.finish())];
+        let mut arrays: Vec<ArrayRef> = vec![c.run_id.finish()];
         for (k, parts) in c.passthrough.iter_mut().enumerate() {
             arrays.push(join(parts, "passthrough", k)?);
         }
@@ -220,13 +277,13 @@ impl Part {
         arrays.push(Arc::new(c.index.finish()));
         for b in c.tail.iter_mut() {
             arrays.push(match b {
-                Col::S(b) => Arc::new(b.finish()),
+                Col::S(b) => b.finish(),
                 Col::N(b) => Arc::new(b.finish()),
             });
         }
         self.rows_written += c.rows as u64;
         c.rows = 0;
-        let batch = RecordBatch::try_new(self.schema.clone(), arrays)
+        let batch = RecordBatch::try_new(self.write_schema.clone(), arrays)
             .map_err(|e| out_err(&self.tmp_path, format!("internal schema mismatch: {e}")))?;
         self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, format!("write failed: {e}")))
     }
@@ -337,6 +394,9 @@ impl ResultSink {
             }
             f.push(field);
         }
+        // How each row was computed, and which of its numbers are missing or approximate.
+        f.push(Field::new("status", DataType::Utf8, false));
+        f.push(Field::new("flags", DataType::Utf8, true));
         let responses = Self::part(&staging, RESPONSES_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
         let segment_extra_types = if segments { segment_extra.iter().map(|f| f.data_type().clone()).collect() } else { Vec::new() };
         Ok(ResultSink { intervals, responses, bases, segment_extra_types, staging })
@@ -361,11 +421,27 @@ impl ResultSink {
             .set_max_row_group_row_count(Some(1 << 20))
             .build();
         let schema = Arc::new(Schema::new(fields));
+        // run_id, the passthrough and the tail's string columns go in as dictionary arrays.
+        let write_fields: Vec<Field> = schema
+            .fields()
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let own_string = (k <= n_pass || k >= head_len) && *f.data_type() == DataType::Utf8;
+                if own_string {
+                    f.as_ref().clone().with_data_type(dictionary_of_utf8())
+                } else {
+                    f.as_ref().clone()
+                }
+            })
+            .collect();
+        let write_schema = Arc::new(Schema::new_with_metadata(write_fields, schema.metadata().clone()));
         // The Arrow schema is embedded at `finish`, with `trri.config` in its
         // metadata (known only then), so that readers that show the schema's
         // metadata (pyarrow, polars, DuckDB) see the configuration.
         let options = parquet::arrow::arrow_writer::ArrowWriterOptions::new().with_properties(props).with_skip_arrow_metadata(true);
-        let writer = ArrowWriter::try_new_with_options(file, schema.clone(), options).map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        let writer =
+            ArrowWriter::try_new_with_options(file, write_schema.clone(), options).map_err(|e| out_err(&tmp_path, e.to_string()))?;
         let tail: Vec<DataType> = schema.fields()[head_len..].iter().map(|f| f.data_type().clone()).collect();
         Ok(Part {
             name,
@@ -373,6 +449,7 @@ impl ResultSink {
             tmp_path,
             writer: Some(writer),
             schema,
+            write_schema,
             cols: Columns::new(n_pass, segments, n_extra, &tail),
             rows_written: 0,
         })
@@ -388,6 +465,14 @@ impl ResultSink {
         fleet: &[FleetEntry],
     ) -> Result<(), OutputError> {
         let repeat = |a: &ArrayRef, n: usize| -> Result<ArrayRef, OutputError> {
+            // A run's one string value, n times: n keys of one dictionary value.
+            if *a.data_type() == DataType::Utf8 {
+                let keys = arrow_array::Int32Array::from(vec![a.is_valid(0).then_some(0); n]);
+                return Ok(Arc::new(
+                    arrow_array::DictionaryArray::<arrow_array::types::Int32Type>::try_new(keys, a.clone())
+                        .map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))?,
+                ));
+            }
             let idx = UInt32Array::from(vec![0u32; n]);
             arrow_select::take::take(a.as_ref(), &idx, None).map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))
         };
@@ -476,6 +561,8 @@ impl ResultSink {
                         ]
                         .map(Val::N),
                     );
+                    tail.push(Val::S(Some(row.status)));
+                    tail.push(Val::S(Some(row.flags)));
                     r.push(run_id, seg(row.interval), Some(row.interval as u32), &tail);
                 }
             }

@@ -110,6 +110,19 @@ pub struct DispatchParams {
     pub _pad1: u32,
 }
 
+/// Per-dispatch constants of the spectral response stage (uniform buffer).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct SpectralParams {
+    /// Interval-path rows (their band powers).
+    pub rows: u32,
+    /// Frequency bands.
+    pub bands: u32,
+    /// Fleet entries × quantities.
+    pub cols: u32,
+    pub _pad: u32,
+}
+
 const _: () = assert!(std::mem::size_of::<LaneCoeffs>() == 96);
 const _: () = assert!(std::mem::size_of::<SettleLane>() == 16);
 const _: () = assert!(std::mem::size_of::<LaneState>() == 16);
@@ -117,6 +130,7 @@ const _: () = assert!(std::mem::size_of::<AccumulateLane>() == 48);
 const _: () = assert!(std::mem::size_of::<LaneSegment>() == 8);
 const _: () = assert!(std::mem::size_of::<BlockSums>() == 24);
 const _: () = assert!(std::mem::size_of::<DispatchParams>() == 16);
+const _: () = assert!(std::mem::size_of::<SpectralParams>() == 16);
 
 impl LaneCoeffs {
     pub fn new(d: &crate::model::Discrete, vehicle: &crate::model::Vehicle) -> Self {

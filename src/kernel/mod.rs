@@ -1,5 +1,5 @@
 //! The vehicle recursion over slope series: the per-step arithmetic, the two
-//! kernel stages (the Rust twins of `shaders/*.wgsl`), the memory layout they
+//! kernel stages and the spectral method's response stage (the Rust twins of `shaders/*.wgsl`), the memory layout they
 //! share with the shaders, and the f64 scalar reference.
 
 pub mod accumulate;
@@ -8,4 +8,5 @@ pub mod lane_step;
 pub mod layout;
 pub mod reference;
 pub mod settle;
+pub mod spectral_response;
 mod transpose;

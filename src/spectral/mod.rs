@@ -1,4 +1,7 @@
-//! Spectral estimation: Welch's averaged periodogram and Simpson weights.
+//! Spectral estimation: Welch's averaged periodogram and Simpson weights;
+//! the spectral fleet method in [`fleet`].
+
+pub mod fleet;
 
 use rustfft::{num_complex::Complex, FftPlanner};
 

@@ -13,11 +13,11 @@ use std::process::Command;
 use std::sync::{Arc, OnceLock};
 
 use libtest_mimic::{Arguments, Failed, Trial};
-use trri::engine::gpu::{GpuContext, ACCUMULATE_WGSL, SETTLE_WGSL};
+use trri::engine::gpu::{GpuContext, ACCUMULATE_WGSL, SETTLE_WGSL, SPECTRAL_RESPONSE_WGSL};
 use trri::engine::Backend;
 use trri::indices::intervals::fixed;
 use trri::indices::RunInput;
-use trri::indices::{analyze_runs, RunResult, Settings};
+use trri::indices::{analyze_runs, FleetMethod, RunResult, Settings};
 use trri::kernel::isa::isa;
 use trri::kernel::layout::{self, LaneCoeffs, LaneState, SettleLane};
 use trri::model::FleetEntry;
@@ -58,6 +58,8 @@ fn main() {
         gpu("gpu_settle_grid_past_65535_workgroups", settle_grid),
         gpu("gpu_parity_whole_trri_run_output", parity_cli),
         gpu("gpu_bench_command_runs_both_backends_and_they_agree", bench_both),
+        gpu("gpu_parity_spectral_method_corpus_fleet_8_vehicles_3_speeds", parity_spectral_corpus),
+        gpu("gpu_spectral_response_stage_matches_its_twin_across_dispatches", spectral_stage),
     ];
     if !has_adapter {
         eprintln!(
@@ -100,6 +102,7 @@ macro_rules! rust_layout {
 fn layout_structs() -> Result<(), Failed> {
     let settle = parse(SETTLE_WGSL);
     let acc = parse(ACCUMULATE_WGSL);
+    let spectral = parse(SPECTRAL_RESPONSE_WGSL);
     let checks: Vec<(&naga::Module, &str, (u32, Vec<(String, u32)>))> = vec![
         (&settle, "LaneCoeffs", rust_layout!(LaneCoeffs, st_minus_i, pr, v, v_mu, inv_static_load, _pad)),
         (&settle, "DispatchParams", rust_layout!(layout::DispatchParams, lane_count, block_len, _pad0, _pad1)),
@@ -114,6 +117,7 @@ fn layout_structs() -> Result<(), Failed> {
         ),
         (&acc, "LaneSegment", rust_layout!(layout::LaneSegment, len, keep)),
         (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, a2, f, f2, q4, a_max)),
+        (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, bands, cols, _pad)),
     ];
     for (m, name, rust) in checks {
         let wgsl = wgsl_struct(m, name);
@@ -121,7 +125,7 @@ fn layout_structs() -> Result<(), Failed> {
         eprintln!("{name}: {} bytes, {} fields at the same offsets", rust.0, rust.1.len());
     }
     // Constants mirrored by hand.
-    for (m, file) in [(&settle, "settle"), (&acc, "accumulate")] {
+    for (m, file) in [(&settle, "settle"), (&acc, "accumulate"), (&spectral, "spectral_response")] {
         for (name, want) in [("WORKGROUP_SIZE", layout::WORKGROUP_SIZE)] {
             let c = m.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).map(|(_, c)| c.init);
             let Some(init) = c else { return Err(format!("{file}: no const {name}").into()) };
@@ -175,13 +179,23 @@ fn layout_bindings() -> Result<(), Failed> {
     ];
     let want_acc = vec![
         (0, "uniform".to_string(), "DispatchParams".to_string()),
-        (1, "storage_r".into(), scalar_f32),
+        (1, "storage_r".into(), scalar_f32.clone()),
         (2, "storage_r".into(), "LaneCoeffs".into()),
         (3, "storage_r".into(), "AccumulateLane".into()),
         (4, "storage_r".into(), "LaneSegment".into()),
         (5, "storage_rw".into(), "BlockSums".into()),
     ];
-    for (src, want, name) in [(SETTLE_WGSL, want_settle, "settle"), (ACCUMULATE_WGSL, want_acc, "accumulate")] {
+    let want_spectral = vec![
+        (0, "uniform".to_string(), "SpectralParams".to_string()),
+        (1, "storage_r".into(), scalar_f32.clone()),
+        (2, "storage_r".into(), scalar_f32.clone()),
+        (3, "storage_rw".into(), scalar_f32.clone()),
+    ];
+    for (src, want, name) in [
+        (SETTLE_WGSL, want_settle, "settle"),
+        (ACCUMULATE_WGSL, want_acc, "accumulate"),
+        (SPECTRAL_RESPONSE_WGSL, want_spectral, "spectral_response"),
+    ] {
         let got = bindings(&parse(src));
         ensure(got == want, || format!("{name}: bindings {got:?}, host binds {want:?}"))?;
     }
@@ -282,7 +296,9 @@ fn compare_results(what: &str, cpu: &[RunResult], gpu: &[RunResult], fleet: &[Fl
             }
         }
         for (k, (a, b)) in c.responses.iter().zip(&g.responses).enumerate() {
-            ensure((a.interval, a.fleet, a.path) == (b.interval, b.fleet, b.path), || format!("{what}: run {r} response {k}: order"))?;
+            ensure((a.interval, a.fleet, a.path, a.status, a.flags) == (b.interval, b.fleet, b.path, b.status, b.flags), || {
+                format!("{what}: run {r} response {k}: order, status or flags")
+            })?;
             for (name, x, y) in [
                 ("ars", a.ars_m_per_km, b.ars_m_per_km),
                 ("arv", a.arv_m_s, b.arv_m_s),
@@ -303,19 +319,24 @@ fn compare_results(what: &str, cpu: &[RunResult], gpu: &[RunResult], fleet: &[Fl
 }
 
 fn run_both(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry]) -> Result<(), Failed> {
-    run_pair(what, profiles, fleet, &gpu_backend())
+    run_pair(what, profiles, fleet, &gpu_backend(), &Settings::default())
 }
 
-fn run_pair(what: &str, profiles: &[(RunProfile, f64)], fleet: &[FleetEntry], gpu_backend: &Backend) -> Result<(), Failed> {
+fn run_pair(
+    what: &str,
+    profiles: &[(RunProfile, f64)],
+    fleet: &[FleetEntry],
+    gpu_backend: &Backend,
+    settings: &Settings,
+) -> Result<(), Failed> {
     let intervals: Vec<_> = profiles.iter().map(|(p, len)| fixed(p.start_station_m, p.end_station_m(), *len, 1 << 20).unwrap()).collect();
     let inputs: Vec<RunInput> =
         profiles.iter().zip(&intervals).map(|((p, _), iv)| RunInput { profile: p.clone(), intervals: iv.clone() }).collect();
-    let settings = Settings::default();
     let t = std::time::Instant::now();
-    let cpu = analyze_runs(&Backend::cpu(), inputs.clone(), fleet, &settings).map_err(|e| e.to_string())?;
+    let cpu = analyze_runs(&Backend::cpu(), inputs.clone(), fleet, settings).map_err(|e| e.to_string())?;
     let t_cpu = t.elapsed();
     let t = std::time::Instant::now();
-    let gpu = analyze_runs(gpu_backend, inputs, fleet, &settings).map_err(|e| e.to_string())?;
+    let gpu = analyze_runs(gpu_backend, inputs, fleet, settings).map_err(|e| e.to_string())?;
     let t_gpu = t.elapsed();
     let rows: usize = cpu.iter().map(|r| r.intervals.len() + r.responses.len()).sum();
     let computed = cpu.iter().flat_map(|r| &r.responses).filter(|r| r.accel_rms.is_some()).count();
@@ -347,8 +368,43 @@ fn parity_corpus() -> Result<(), Failed> {
 
 /// The same corpus with the GPU summing 256-step blocks (a hardware GPU's),
 /// the CPU 64-step ones: only the f32 rounding of the block sums differs.
+fn parity_spectral_corpus() -> Result<(), Failed> {
+    let spectral = Settings { method: FleetMethod::Spectral, ..Settings::default() };
+    run_pair("spectral method, corpus", &corpus()?, &fleet_8x3(), &gpu_backend(), &spectral)
+}
+
+/// The stage alone on random matrices, in dispatches of a few rows (a small binding limit), against the CPU twin.
+fn spectral_stage() -> Result<(), Failed> {
+    use trri::kernel::spectral_response::spectral_response;
+    let (rows, bands, cols) = (1000usize, 67usize, 3 * 40usize);
+    let mut x = 12345u64;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let power: Vec<f32> = (0..rows * bands).map(|_| 1e-5 * next()).collect();
+    let weights: Vec<f32> = (0..bands * cols).map(|_| 1e3 * next()).collect();
+    let params = layout::SpectralParams { rows: rows as u32, bands: bands as u32, cols: cols as u32, _pad: 0 };
+    let cpu = spectral_response(&params, &power, &weights);
+    // 64 KiB per binding: 136 rows of outputs per dispatch, so 8 dispatches.
+    let ctx = open_gpu().with_binding_limit(64 << 10);
+    let gpu = ctx.spectral_response(&params, &power, &weights).map_err(|e| e.to_string())?;
+    ensure(gpu.len() == cpu.len(), || format!("{} vs {} values", gpu.len(), cpu.len()))?;
+    let worst = cpu.iter().zip(&gpu).map(|(a, b)| ((a - b).abs() / a.abs().max(b.abs()).max(1e-30)) as f64).fold(0.0, f64::max);
+    eprintln!("spectral_response: {rows}×{bands} · {bands}×{cols}, worst GPU-CPU relative difference {worst:.2e}");
+    ensure(worst <= REL_TOL, || format!("worst relative difference {worst:.2e} > {REL_TOL:.0e}"))
+}
+
 fn parity_corpus_long_blocks() -> Result<(), Failed> {
-    run_pair("corpus, GPU blocks of 256 steps vs CPU blocks of 64", &corpus()?, &fleet_8x3(), &gpu_backend_long_blocks())
+    run_pair(
+        "corpus, GPU blocks of 256 steps vs CPU blocks of 64",
+        &corpus()?,
+        &fleet_8x3(),
+        &gpu_backend_long_blocks(),
+        &Settings::default(),
+    )
 }
 
 fn corpus() -> Result<Vec<(RunProfile, f64)>, Failed> {
@@ -399,7 +455,7 @@ fn parity_small_waves() -> Result<(), Failed> {
         .collect();
     let small = Backend::Gpu(announce(open_gpu().with_binding_limit(256 << 10)));
     let fleet: Vec<FleetEntry> = fleet_8x3().into_iter().filter(|e| tolerance(&e.vehicle) == REL_TOL).collect();
-    run_pair("6 runs of 6-9 km in waves of at most 64 k slopes (256 KiB bindings)", &runs, &fleet, &small)
+    run_pair("6 runs of 6-9 km in waves of at most 64 k slopes (256 KiB bindings)", &runs, &fleet, &small, &Settings::default())
 }
 
 fn parity_many_runs() -> Result<(), Failed> {

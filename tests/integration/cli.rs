@@ -169,7 +169,6 @@ fn file_level_bad_input_is_a_clear_error_with_no_output() {
         &["no-such-adapter-xyz", "--backend cpu"],
     );
     expect_input_error(&[&fx("wide.parquet"), "--backend", "cpu", "--adapter", "llvmpipe"], &["--adapter", "--backend gpu"]);
-    expect_input_error(&[&fx("wide.parquet"), "--method", "spectral"], &["spectral", "not implemented"]);
     expect_input_error(&[&fx("wide.parquet"), "--interval=-5"], &["--interval", "> 0"]);
     expect_input_error(&[&fx("clashing_column.parquet")], &["clashing_column.parquet", "'status'", "rename"]);
     // The metadata says mm: a contradicting flag is an error, not a silent 1000× override.
@@ -349,6 +348,37 @@ fn transfer_format_follows_the_extension_and_honours_overwrite() {
     assert!(stderr(&o).contains(".csv or .parquet"), "{}", stderr(&o));
     let help = String::from_utf8_lossy(&trri(&["transfer", "--help"]).stdout).into_owned();
     assert!(["golden_car", "trri_truck", "todd_truck", "Example"].iter().all(|w| help.contains(w)), "{help}");
+}
+
+#[test]
+fn spectral_method_records_itself_and_refuses_an_undamped_vehicle() {
+    let out = outdir("spectral");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--interval", "100", "--method", "spectral"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("method spectral"), "{}", stderr(&o));
+    let code = format!(
+        "import duckdb, json, pyarrow.parquet as pq\n\
+         c = json.loads(pq.read_schema('{d}/responses.parquet').metadata[b'trri.config'])\n\
+         print(c['method'], c['settings']['method'], c['spectral']['node_ratio'])\n\
+         print(duckdb.sql(\"select distinct status, flags, accel_peak_m_s2 is null, accel_rms_m_s2 > 0 from '{d}/responses.parquet' order by all\").fetchall())",
+        d = out.display()
+    );
+    let text = String::from_utf8_lossy(&python(&["-c", &code]).stdout).into_owned();
+    assert_eq!(
+        text.trim(),
+        "spectral spectral 1.1\n[('partial: accel_peak_not_spectral', 'spectral,gaussian_ars_arv_road_stress_factor', True, True)]",
+        "{text}"
+    );
+    // c = 0: a resonance with no damping has no finite spectral gain.
+    let dir = outdir("spectral-undamped");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fleet = dir.join("undamped.toml");
+    std::fs::write(&fleet, "[[vehicle]]\nname = \"rigid\"\nk1 = 600.0\nk2 = 60.0\nc = 0.0\nmu = 0.15\n").unwrap();
+    let target = dir.join("out");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", target.to_str().unwrap(), "--fleet", fleet.to_str().unwrap(), "--method", "spectral"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(["'rigid'", "c = 0", "--method time"].iter().all(|w| stderr(&o).contains(w)), "{}", stderr(&o));
+    assert!(!target.exists());
 }
 
 #[test]
@@ -702,7 +732,7 @@ fn info_describes_results_and_fails_on_what_it_cannot_use() {
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = crate::common::ResultTable::read(&dir.join("intervals.parquet")).batch.num_rows();
-    assert!(text.contains("trri results (format_version 2") && text.contains(&format!("{rows} rows")), "{text}");
+    assert!(text.contains("trri results (format_version 3") && text.contains(&format!("{rows} rows")), "{text}");
     assert!(text.contains("status: ok") && text.contains("iri_left_m_per_km") && text.contains("[m/km]"), "{text}");
     assert!(!text.contains("not an inventory"), "{text}");
     // A Parquet file that is neither: exit 2, saying so.

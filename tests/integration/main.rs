@@ -8,3 +8,4 @@ mod kernel;
 mod model;
 mod real_profiles;
 mod robustness;
+mod spectral;

@@ -97,7 +97,8 @@ def main(fixtures, outdir, interval):
     meta = pq.read_metadata(outdir / "intervals.parquet").metadata
     config = json.loads(meta[b"trri.config"])
     assert config["reporting"]["interval_m"] == interval, config["reporting"]
-    assert config["format_version"] == 2, config.get("format_version")
+    assert config["format_version"] == 3, config.get("format_version")
+    assert config["method"] == "time", config.get("method")
     # The configuration is in the Arrow schema's metadata too: what pyarrow's
     # read_schema / read_table and DuckDB's parquet_kv_metadata show.
     for name in ("intervals.parquet", "responses.parquet"):
@@ -136,6 +137,10 @@ def main(fixtures, outdir, interval):
     assert rs.num_rows == n_iv * 3 * n_fleet, (rs.num_rows, n_iv, n_fleet)
     paths = {r[0] for r in con.sql(f"select distinct wheel_path from '{outdir}/responses.parquet'").fetchall()}
     assert paths == {"left", "right", "mean"}, paths
+    # Every response row says how it was computed; strings read back as strings.
+    assert str(rs.schema.field("vehicle").type) == "string" and str(rs.schema.field("run_id").type) == "string"
+    flags = con.sql(f"select distinct status, flags from '{outdir}/responses.parquet'").fetchall()
+    assert flags == [("ok", "time")], flags
     # HRI <= MRI everywhere, in SQL.
     bad = con.sql(f"select count(*) from '{outdir}/intervals.parquet' where hri_m_per_km > mri_m_per_km * (1 + 1e-9)").fetchall()[0][0]
     assert bad == 0

@@ -1,0 +1,452 @@
+//! The spectral fleet method (SPEC §6): per interval and wheel path, the
+//! periodogram of the kernel's own slope series, its power shared between
+//! frequency nodes; per vehicle at a speed, the squared gain of the §3
+//! recursion itself, averaged over each node's share; every response
+//! variance is then one matrix product (interval-paths × nodes · nodes ×
+//! variant-quantities, [`crate::kernel::spectral_response`]).
+//!
+//! The gain is that of the discrete recursion `z_n = ST·z_{n−1} + PR·s_n`,
+//! not of the continuous model, so a profile's sampling and the
+//! piecewise-linear input are the time method's exactly; what differs is
+//! only what a spectrum cannot hold (see the README's "Spectral method").
+
+use rustfft::num_complex::Complex;
+use rustfft::FftPlanner;
+
+use crate::model::{Discrete, FleetEntry};
+
+/// Widest ratio of neighbouring frequency nodes: 10 % steps, narrow enough
+/// that a road's slope spectrum is flat over one, few enough (≈ 64 nodes at
+/// dx = 0.25 m) that the matrix product stays far cheaper than simulating.
+/// A fleet with a sharper resonance gets closer nodes ([`band_ratio`]).
+pub const MAX_BAND_RATIO: f64 = 1.1;
+
+/// Smallest node ratio (≈ 300 nodes at dx = 0.25 m).
+pub const MIN_BAND_RATIO: f64 = 1.02;
+
+/// Points per step between nodes at which gains are averaged.
+const GAIN_POINTS: usize = 16;
+
+/// The lowest node above zero [cycles/m] (200 m wavelength): below it no
+/// vehicle at a road speed responds (every gain vanishes at zero frequency).
+pub const LOWEST_BAND_EDGE: f64 = 0.005;
+
+/// Response quantities per variant, in column order.
+pub const QUANTITIES: usize = 3;
+/// Column of the sprung-mass acceleration `a_s = v·z2` [m/s²].
+pub const Q_ACCEL: usize = 0;
+/// Column of the dynamic tyre load per unit sprung mass `f = v·(z2 + mu·z4)` [m/s²].
+pub const Q_LOAD: usize = 1;
+/// Column of the suspension slope `z3 − z1` (rectified: ARS) [m/m].
+pub const Q_SLOPE: usize = 2;
+
+/// The mean of `|x|` for a zero-mean Gaussian `x` of unit standard deviation: sqrt(2/π).
+pub const GAUSSIAN_MEAN_ABS: f64 = 0.797_884_560_802_865_4;
+
+/// The node ratio for a fleet: 1 + the smallest damping ratio of its body
+/// and wheel modes, within [`MIN_BAND_RATIO`, `MAX_BAND_RATIO`]. A step
+/// between nodes is then no wider than half the sharpest resonance's
+/// half-power width (2ζ). (A resonance narrower than that, ζ ≈ 0.03 of
+/// `todd_truck`, responds to a few periodogram bins whose power scatters:
+/// see the README's "Fleets at scale" for what that does.)
+///
+/// ```
+/// use trri::model::{FleetEntry, Vehicle};
+/// use trri::spectral::fleet::band_ratio;
+/// let truck = FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 80.0 };
+/// assert_eq!(band_ratio(&[truck.clone()]), 1.1);
+/// let todd = FleetEntry { vehicle: Vehicle::preset("todd_truck").unwrap(), speed_kmh: 80.0 };
+/// assert!((band_ratio(&[truck, todd]) - 1.0295).abs() < 1e-3);
+/// ```
+pub fn band_ratio(fleet: &[FleetEntry]) -> f64 {
+    let zeta = fleet
+        .iter()
+        .map(|e| {
+            let v = &e.vehicle;
+            // Body on the series spring k1·k2/(k1 + k2); wheel on k1 + k2 with mass ratio mu.
+            let body = v.c / (2.0 * (v.k1 * v.k2 / (v.k1 + v.k2)).sqrt());
+            let wheel = v.c / (2.0 * v.mu * ((v.k1 + v.k2) / v.mu).sqrt());
+            body.min(wheel)
+        })
+        .fold(f64::INFINITY, f64::min);
+    (1.0 + zeta).clamp(MIN_BAND_RATIO, MAX_BAND_RATIO)
+}
+
+/// Frequency nodes of a profile sampled at `dx`, from 0 to the Nyquist
+/// frequency 1/(2·dx): 0, [`LOWEST_BAND_EDGE`], then geometric steps of
+/// `ratio`, and Nyquist. A spectrum is carried as its power shared between
+/// the two nodes around each frequency (linear "hat" functions), so a gain
+/// that varies smoothly between nodes is weighed at each bin's own
+/// frequency, to second order.
+///
+/// ```
+/// use trri::spectral::fleet::FrequencyGrid;
+/// let g = FrequencyGrid::new(0.25, 1.1);
+/// assert_eq!(g.nodes()[0], 0.0);
+/// assert_eq!(*g.nodes().last().unwrap(), 2.0); // Nyquist at 0.25 m
+/// assert_eq!(g.locate(0.0025), (0, 0.5));
+/// let (j, t) = g.locate(2.0);
+/// assert_eq!((j, t), (g.len() - 2, 1.0));
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrequencyGrid {
+    nodes: Vec<f64>,
+    ratio: f64,
+}
+
+impl FrequencyGrid {
+    pub fn new(dx: f64, ratio: f64) -> Self {
+        assert!(ratio > 1.0, "FrequencyGrid: the ratio of nodes must exceed 1");
+        let nyquist = 0.5 / dx;
+        let mut nodes = vec![0.0];
+        let mut e = LOWEST_BAND_EDGE;
+        // The last step ends at Nyquist; one shorter than a fifth of a step joins its neighbour.
+        while e < nyquist / ratio.powf(0.2) {
+            nodes.push(e);
+            e *= ratio;
+        }
+        nodes.push(nyquist);
+        FrequencyGrid { nodes, ratio }
+    }
+
+    /// The nodes [cycles/m].
+    pub fn nodes(&self) -> &[f64] {
+        &self.nodes
+    }
+
+    /// Number of nodes.
+    pub fn len(&self) -> usize {
+        self.nodes.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.nodes.is_empty()
+    }
+
+    /// Per node, the mean of `f` weighted by the node's hat function: a
+    /// flat spectrum's power at node j times this mean is its exact share of
+    /// `∫ f·G dn`, so that no resonance between nodes is lost, and a smooth
+    /// `f` is weighed at each frequency to second order.
+    pub fn node_means<const Q: usize>(&self, f: impl Fn(f64) -> [f64; Q]) -> Vec<[f64; Q]> {
+        let mut num = vec![[0.0; Q]; self.len()];
+        let mut den = vec![0.0; self.len()];
+        for j in 0..self.len() - 1 {
+            let (a, b) = (self.nodes[j], self.nodes[j + 1]);
+            for i in 0..GAIN_POINTS {
+                let t = (i as f64 + 0.5) / GAIN_POINTS as f64;
+                let (n, dn) = (a + t * (b - a), (b - a) / GAIN_POINTS as f64);
+                let v = f(n);
+                for (node, share) in [(j, 1.0 - t), (j + 1, t)] {
+                    den[node] += share * dn;
+                    for q in 0..Q {
+                        num[node][q] += share * dn * v[q];
+                    }
+                }
+            }
+        }
+        num.iter().zip(&den).map(|(n, &d)| n.map(|x| x / d)).collect()
+    }
+
+    /// The step `[nodes[j], nodes[j+1]]` holding `n` [cycles/m] (clamped to
+    /// the grid) and the share `t` of its power that goes to node `j + 1`.
+    pub fn locate(&self, n: f64) -> (usize, f64) {
+        let last = self.nodes.len() - 2;
+        if n <= LOWEST_BAND_EDGE {
+            return (0, (n / LOWEST_BAND_EDGE).clamp(0.0, 1.0));
+        }
+        let guess = 1 + ((n / LOWEST_BAND_EDGE).ln() / self.ratio.ln()).floor() as usize;
+        let mut j = guess.min(last);
+        // The closed form can be one off at a node (rounding): settle on the nodes.
+        while j > 1 && n < self.nodes[j] {
+            j -= 1;
+        }
+        while j < last && n > self.nodes[j + 1] {
+            j += 1;
+        }
+        self.share(j, n)
+    }
+
+    /// [`Self::locate`] for increasing frequencies: the search starts at step `from`.
+    pub fn locate_from(&self, n: f64, from: usize) -> (usize, f64) {
+        let last = self.nodes.len() - 2;
+        let mut j = from.min(last);
+        while j < last && n > self.nodes[j + 1] {
+            j += 1;
+        }
+        if n < self.nodes[j] {
+            return self.locate(n);
+        }
+        self.share(j, n)
+    }
+
+    fn share(&self, j: usize, n: f64) -> (usize, f64) {
+        let (a, b) = (self.nodes[j], self.nodes[j + 1]);
+        (j, ((n - a) / (b - a)).clamp(0.0, 1.0))
+    }
+}
+
+/// Node powers of slope pieces, weighted by their length: `add` each
+/// measured piece of one interval and path, then [`NodePower::finish`].
+pub struct NodePower<'a> {
+    grid: &'a FrequencyGrid,
+    dx: f64,
+    power: Vec<f64>,
+    samples: usize,
+}
+
+impl<'a> NodePower<'a> {
+    pub fn new(grid: &'a FrequencyGrid, dx: f64) -> Self {
+        NodePower { grid, dx, power: vec![0.0; grid.len()], samples: 0 }
+    }
+
+    /// Adds one contiguous piece of the slope series: its periodogram (mean
+    /// removed, no window: by Parseval the bins sum to the piece's variance)
+    /// shared between the grid's nodes.
+    pub fn add(&mut self, slopes: &[f32], planner: &mut FftPlanner<f64>) {
+        let n = slopes.len();
+        if n < 2 {
+            return;
+        }
+        let mean = slopes.iter().map(|&s| s as f64).sum::<f64>() / n as f64;
+        let mut buf: Vec<Complex<f64>> = slopes.iter().map(|&s| Complex::new(s as f64 - mean, 0.0)).collect();
+        planner.plan_fft_forward(n).process(&mut buf);
+        let nn = (n * n) as f64;
+        let mut step = 0;
+        // One-sided: bins 1..n/2 carry both signs of frequency, except Nyquist (n even).
+        for (k, c) in buf.iter().enumerate().take(n / 2 + 1).skip(1) {
+            let two_sided = if 2 * k == n { 1.0 } else { 2.0 };
+            let p = two_sided * c.norm_sqr() / nn;
+            let freq = k as f64 / (n as f64 * self.dx);
+            // Length-weighted: a piece counts by its samples.
+            let (j, t) = self.grid.locate_from(freq, step);
+            step = j;
+            self.power[j] += (1.0 - t) * p * n as f64;
+            self.power[j + 1] += t * p * n as f64;
+        }
+        self.samples += n;
+    }
+
+    /// Samples added so far.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// Mean-square slope per node [(m/m)²], or `None` when nothing was added.
+    pub fn finish(self) -> Option<Vec<f64>> {
+        let n = self.samples as f64;
+        (self.samples > 0).then(|| self.power.into_iter().map(|p| p / n).collect())
+    }
+}
+
+/// Steady-state response of the discrete recursion to a unit slope
+/// sinusoid `s_n = e^{jθn}`: `Z = (I − ST·e^{−jθ})⁻¹·PR`.
+fn discrete_state_gain(d: &Discrete, theta: f64) -> [Complex<f64>; 4] {
+    let e = Complex::from_polar(1.0, -theta);
+    let mut m = [[Complex::new(0.0, 0.0); 5]; 4];
+    for i in 0..4 {
+        for j in 0..4 {
+            m[i][j] = Complex::new(if i == j { 1.0 } else { 0.0 }, 0.0) - e * d.st[i][j];
+        }
+        m[i][4] = Complex::new(d.pr[i], 0.0);
+    }
+    // Gaussian elimination with partial pivoting on the augmented 4×5 matrix.
+    for col in 0..4 {
+        let p = (col..4).max_by(|&a, &b| m[a][col].norm_sqr().total_cmp(&m[b][col].norm_sqr())).expect("rows left");
+        m.swap(col, p);
+        let pivot = m[col][col];
+        for row in col + 1..4 {
+            let f = m[row][col] / pivot;
+            for k in col..5 {
+                let v = m[col][k];
+                m[row][k] -= f * v;
+            }
+        }
+    }
+    let mut z = [Complex::new(0.0, 0.0); 4];
+    for i in (0..4).rev() {
+        let mut acc = m[i][4];
+        for k in i + 1..4 {
+            acc -= m[i][k] * z[k];
+        }
+        z[i] = acc / m[i][i];
+    }
+    z
+}
+
+/// Squared gains |a_s|², |f|², |z3 − z1|² per unit slope amplitude at `theta` [rad/sample].
+pub fn squared_gains(d: &Discrete, mu: f64, theta: f64) -> [f64; QUANTITIES] {
+    let z = discrete_state_gain(d, theta);
+    let mut g = [0.0; QUANTITIES];
+    g[Q_ACCEL] = (z[1] * d.v).norm_sqr();
+    g[Q_LOAD] = ((z[1] + z[3] * mu) * d.v).norm_sqr();
+    g[Q_SLOPE] = (z[2] - z[0]).norm_sqr();
+    g
+}
+
+/// The weight matrix of one fleet at one sample interval: per frequency
+/// node (rows), per fleet entry and quantity (columns `entry·QUANTITIES + q`),
+/// the squared gain at the node, in f32 for the kernels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResponseWeights {
+    /// Frequency nodes (rows).
+    pub bands: usize,
+    pub cols: usize,
+    pub w: Vec<f32>,
+}
+
+impl ResponseWeights {
+    pub fn new(grid: &FrequencyGrid, dx: f64, fleet: &[FleetEntry]) -> Self {
+        use rayon::prelude::*;
+        let per_entry: Vec<Vec<[f64; QUANTITIES]>> = fleet
+            .par_iter()
+            .map(|e| {
+                let d = Discrete::new(&e.vehicle, e.speed_m_s(), dx);
+                grid.node_means(|n| squared_gains(&d, e.vehicle.mu, 2.0 * std::f64::consts::PI * n * dx))
+            })
+            .collect();
+        let bands = grid;
+        let cols = fleet.len() * QUANTITIES;
+        let mut w = vec![0.0f32; bands.len() * cols];
+        for (e, gains) in per_entry.iter().enumerate() {
+            for (b, g) in gains.iter().enumerate() {
+                for q in 0..QUANTITIES {
+                    w[b * cols + e * QUANTITIES + q] = g[q] as f32;
+                }
+            }
+        }
+        ResponseWeights { bands: bands.len(), cols, w }
+    }
+}
+
+/// Weight matrices kept for reuse: a job's groups share one sample interval and fleet.
+const CACHED_WEIGHTS: usize = 8;
+
+type WeightsKey = (u64, u64, Vec<[u64; 5]>);
+
+impl ResponseWeights {
+    /// [`ResponseWeights::new`], computed once per sample interval and fleet in this process.
+    pub fn cached(grid: &FrequencyGrid, dx: f64, fleet: &[FleetEntry]) -> std::sync::Arc<Self> {
+        use std::sync::{Arc, Mutex};
+        static CACHE: Mutex<Vec<(WeightsKey, Arc<ResponseWeights>)>> = Mutex::new(Vec::new());
+        let key: WeightsKey = (
+            dx.to_bits(),
+            grid.ratio.to_bits(),
+            fleet
+                .iter()
+                .map(|e| {
+                    let v = &e.vehicle;
+                    [v.k1.to_bits(), v.k2.to_bits(), v.c.to_bits(), v.mu.to_bits(), e.speed_kmh.to_bits()]
+                })
+                .collect(),
+        );
+        if let Some((_, w)) = CACHE.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|(k, _)| *k == key) {
+            return w.clone();
+        }
+        let w = Arc::new(ResponseWeights::new(grid, dx, fleet));
+        let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
+        if cache.len() >= CACHED_WEIGHTS {
+            cache.remove(0);
+        }
+        cache.push((key, w.clone()));
+        w
+    }
+}
+
+/// RMS metrics of one variant from its response variances, as a Gaussian
+/// process gives them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpectralMetrics {
+    pub accel_rms: f64,
+    /// Standard deviation of the dynamic tyre load per unit sprung mass [m/s²].
+    pub load_std: f64,
+    /// Mean rectified suspension slope through the Gaussian factor sqrt(2/π) [m/m].
+    pub mean_r: f64,
+}
+
+impl SpectralMetrics {
+    pub fn from_variances(var: &[f32]) -> Self {
+        let sd = |q: usize| (var[q].max(0.0) as f64).sqrt();
+        SpectralMetrics { accel_rms: sd(Q_ACCEL), load_std: sd(Q_LOAD), mean_r: GAUSSIAN_MEAN_ABS * sd(Q_SLOPE) }
+    }
+}
+
+/// Road stress factor of a Gaussian load: E[(1 + x)⁴] for x of standard deviation `dlc`.
+///
+/// ```
+/// assert_eq!(trri::spectral::fleet::gaussian_road_stress_factor(0.0), 1.0);
+/// assert!((trri::spectral::fleet::gaussian_road_stress_factor(0.1) - 1.0603).abs() < 1e-12);
+/// ```
+pub fn gaussian_road_stress_factor(dlc: f64) -> f64 {
+    1.0 + 6.0 * dlc * dlc + 3.0 * dlc.powi(4)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{response, Vehicle};
+
+    #[test]
+    fn discrete_gain_tends_to_the_continuous_model_at_fine_sampling() {
+        // Per unit slope, |a_s| = |H_a(f)|/(2πn): the continuous transfer function of model::response.
+        let v = Vehicle::preset("quarter_truck").unwrap();
+        let speed = 80.0 / 3.6;
+        let dx = 0.001;
+        let d = Discrete::new(&v, speed, dx);
+        for n in [0.02, 0.1, 0.5, 1.0] {
+            let g = squared_gains(&d, v.mu, 2.0 * std::f64::consts::PI * n * dx);
+            let h = response::at(&v, n * speed);
+            let per_slope = |c: response::Complex| c.abs() / (2.0 * std::f64::consts::PI * n);
+            let expect_a = per_slope(h.accel);
+            let expect_f = per_slope(h.tyre_load);
+            let expect_r = h.stroke_rate.abs() / speed / (2.0 * std::f64::consts::PI * n);
+            for (got, want) in [(g[Q_ACCEL].sqrt(), expect_a), (g[Q_LOAD].sqrt(), expect_f), (g[Q_SLOPE].sqrt(), expect_r)] {
+                assert!((got / want - 1.0).abs() < 2e-3, "n = {n}: {got} vs {want}");
+            }
+        }
+    }
+
+    #[test]
+    fn node_powers_sum_to_the_variance_of_each_piece() {
+        let grid = FrequencyGrid::new(0.25, 1.1);
+        let mut rng = crate::synth::Rng::new(3);
+        let a: Vec<f32> = (0..401).map(|_| rng.normal() as f32).collect();
+        let b: Vec<f32> = (0..160).map(|_| 3.0 * rng.normal() as f32).collect();
+        let var = |x: &[f32]| {
+            let m = x.iter().map(|&v| v as f64).sum::<f64>() / x.len() as f64;
+            x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / x.len() as f64
+        };
+        let mut planner = FftPlanner::new();
+        let mut p = NodePower::new(&grid, 0.25);
+        p.add(&a, &mut planner);
+        p.add(&b, &mut planner);
+        let total: f64 = p.finish().unwrap().iter().sum();
+        let expect = (var(&a) * 401.0 + var(&b) * 160.0) / 561.0;
+        assert!((total / expect - 1.0).abs() < 1e-9, "{total} vs {expect}");
+    }
+
+    #[test]
+    fn every_frequency_lies_between_two_nodes() {
+        for dx in [0.01, 0.0254, 0.25, 1.0, 9.0] {
+            let g = FrequencyGrid::new(dx, 1.05);
+            assert!(g.nodes().windows(2).all(|w| w[1] > w[0]), "dx {dx}");
+            for k in 1..=2000 {
+                let n = k as f64 / 2000.0 * 0.5 / dx;
+                let (j, t) = g.locate(n);
+                assert!(n >= g.nodes()[j] * (1.0 - 1e-12) && n <= g.nodes()[j + 1] * (1.0 + 1e-12), "dx {dx} n {n} step {j}");
+                assert!((0.0..=1.0).contains(&t));
+            }
+        }
+    }
+
+    #[test]
+    fn node_weights_interpolate_a_power_law_gain_to_second_order() {
+        // A gain ∝ n², as the sprung acceleration per unit slope below resonance.
+        let g = FrequencyGrid::new(0.25, 1.1);
+        let exact = |n: f64| n * n;
+        for n in [0.013, 0.07, 0.31, 1.7] {
+            let (j, t) = g.locate(n);
+            let interp = (1.0 - t) * exact(g.nodes()[j]) + t * exact(g.nodes()[j + 1]);
+            assert!((interp / exact(n) - 1.0).abs() < 0.005, "n {n}: {interp} vs {}", exact(n));
+        }
+    }
+}
