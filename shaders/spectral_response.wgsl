@@ -1,14 +1,14 @@
 // Twin of src/kernel/spectral_response.rs: the spectral fleet method's
 // response variances, one invocation per (row, column):
-//   variances[row·cols + col] = Σ_b power[row·bands + b] · weights[b·cols + col],
-// summed in f32 in band order from zero. A row is one interval and wheel
-// path (its band powers); a column one fleet entry and quantity.
+//   variances[row·cols + col] = Σ_b power[row·nodes + b] · weights[b·cols + col],
+// summed in f32 in node order from zero. A row is one interval and wheel
+// path (its node powers); a column one fleet entry and quantity.
 
 const WORKGROUP_SIZE: u32 = 64u;
 
 struct SpectralParams {
     rows: u32,
-    bands: u32,
+    nodes: u32,
     cols: u32,
     _pad: u32,
 }
@@ -27,8 +27,8 @@ fn spectral_response(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgrou
     let row = i / params.cols;
     let col = i % params.cols;
     var acc = 0.0;
-    for (var b = 0u; b < params.bands; b = b + 1u) {
-        acc = acc + power[row * params.bands + b] * weights[b * params.cols + col];
+    for (var b = 0u; b < params.nodes; b = b + 1u) {
+        acc = acc + power[row * params.nodes + b] * weights[b * params.cols + col];
     }
     variances[i] = acc;
 }

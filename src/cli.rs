@@ -39,7 +39,7 @@ enum Backend {
 enum Method {
     /// Exact simulation in the time domain.
     Time,
-    /// Per interval one slope spectrum; every variant's RMS responses as a weighted sum over frequency bands (fast, RMS metrics only).
+    /// Per interval one slope spectrum; every variant's RMS responses as a weighted sum over frequency nodes (fast, RMS metrics only).
     Spectral,
 }
 
@@ -362,15 +362,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 Method::Time => FleetMethod::Time,
                 Method::Spectral => FleetMethod::Spectral,
             };
-            if method == FleetMethod::Spectral {
-                // An undamped suspension has an unbounded resonance: no finite spectral gain.
-                if let Some(e) = fleet_entries.iter().find(|e| e.vehicle.c == 0.0) {
-                    bail!(
-                        "--method spectral: vehicle '{}' has no damping (c = 0), whose resonance a spectrum cannot weigh; use --method time, or give it c > 0",
-                        e.vehicle.name
-                    );
-                }
-            }
             let settings = Settings { enveloping_base_m, max_gap_m, lead_in_s, chunk: chunk.max(1), method, ..Settings::default() };
             let cfg = JobConfig {
                 inputs: inventories,

@@ -280,6 +280,15 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     if cfg.inputs.is_empty() {
         bail!("no inventory given");
     }
+    if cfg.settings.method == crate::indices::FleetMethod::Spectral {
+        // An undamped suspension has an unbounded resonance: no finite spectral gain.
+        if let Some(e) = cfg.fleet.iter().find(|e| e.vehicle.c == 0.0) {
+            bail!(
+                "--method spectral: vehicle '{}' has no damping (c = 0), whose resonance a spectrum cannot weigh; use --method time, or give it c > 0",
+                crate::io::printable(&e.vehicle.name)
+            );
+        }
+    }
     // Every inventory is opened (and checked) before anything is written.
     let mut readers = Vec::new();
     for p in &cfg.inputs {
@@ -550,8 +559,8 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         "block_len_steps": backend.block_len(),
         "method": cfg.settings.method.as_str(),
         "spectral": (cfg.settings.method == crate::indices::FleetMethod::Spectral).then(|| json!({
-            "node_ratio": crate::spectral::fleet::band_ratio(&cfg.fleet),
-            "lowest_node_cycles_per_m": crate::spectral::fleet::LOWEST_BAND_EDGE,
+            "node_ratio": crate::spectral::fleet::node_ratio(&cfg.fleet),
+            "lowest_node_cycles_per_m": crate::spectral::fleet::LOWEST_NODE,
             "gaussian_mean_abs_factor": crate::spectral::fleet::GAUSSIAN_MEAN_ABS,
         })),
         "runs": summary.runs,

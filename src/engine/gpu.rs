@@ -425,21 +425,21 @@ impl GpuContext {
 }
 
 impl GpuContext {
-    /// The spectral response stage: `power` (`rows × bands`) times `weights`
-    /// (`bands × cols`), in dispatches of as many rows as the binding limits
+    /// The spectral response stage: `power` (`rows × nodes`) times `weights`
+    /// (`nodes × cols`), in dispatches of as many rows as the binding limits
     /// and the dispatch grid allow.
     pub fn spectral_response(&self, params: &SpectralParams, power: &[f32], weights: &[f32]) -> Result<Vec<f32>, GpuError> {
-        let (rows, bands, cols) = (params.rows as usize, params.bands as usize, params.cols as usize);
+        let (rows, nodes, cols) = (params.rows as usize, params.nodes as usize, params.cols as usize);
         let too_big = || GpuError::Runtime {
             adapter: self.adapter.name.clone(),
-            what: format!("the spectral weights ({bands} bands × {cols} columns) exceed one storage binding; use a smaller fleet"),
+            what: format!("the spectral weights ({nodes} nodes × {cols} columns) exceed one storage binding; use a smaller fleet"),
         };
-        if (bands * cols * 4) as u64 > self.binding_bytes() {
+        if (nodes * cols * 4) as u64 > self.binding_bytes() {
             return Err(too_big());
         }
         let b = self.binding_bytes() as usize / 4;
         let per_dispatch =
-            (b / bands.max(1)).min(b / cols.max(1)).min(self.max_dispatch_lanes() / cols.max(1)).min(u32::MAX as usize / cols.max(1));
+            (b / nodes.max(1)).min(b / cols.max(1)).min(self.max_dispatch_lanes() / cols.max(1)).min(u32::MAX as usize / cols.max(1));
         if per_dispatch == 0 {
             return Err(too_big());
         }
@@ -448,7 +448,7 @@ impl GpuContext {
         let mut first = 0;
         while first < rows {
             let n = per_dispatch.min(rows - first);
-            let power_buf = self.storage("power", bytemuck::cast_slice(&power[first * bands..(first + n) * bands]));
+            let power_buf = self.storage("power", bytemuck::cast_slice(&power[first * nodes..(first + n) * nodes]));
             let p = SpectralParams { rows: n as u32, ..*params };
             let pending = self.submit_with(
                 &self.spectral_response,

@@ -112,8 +112,8 @@ impl Backend {
 }
 
 impl Backend {
-    /// The spectral method's response variances (`power` rows × bands times
-    /// `weights` bands × cols), on this backend's twin of `spectral_response`.
+    /// The spectral method's response variances (`power` rows × nodes times
+    /// `weights` nodes × cols), on this backend's twin of `spectral_response`.
     pub fn spectral_response(&self, params: &SpectralParams, power: &[f32], weights: &[f32]) -> Result<Vec<f32>, EngineError> {
         crate::interrupt::check()?;
         match self {

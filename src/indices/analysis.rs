@@ -10,7 +10,7 @@ use crate::kernel::layout::SpectralParams;
 use crate::model::{Discrete, FleetEntry, Vehicle, G};
 use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, RunProfile, SubRun};
 use crate::spectral::fleet::{
-    band_ratio, gaussian_road_stress_factor, FrequencyGrid, NodePower, ResponseWeights, SpectralMetrics, QUANTITIES,
+    gaussian_road_stress_factor, node_ratio, FrequencyGrid, NodePower, ResponseWeights, SpectralMetrics, QUANTITIES,
 };
 use rayon::prelude::*;
 
@@ -43,7 +43,7 @@ pub enum FleetMethod {
     /// The §3 simulation per run, vehicle and speed (exact).
     #[default]
     Time,
-    /// Per interval one slope spectrum, every variant a weighted sum over bands (RMS metrics).
+    /// Per interval one slope spectrum, every variant a weighted sum over frequency nodes (RMS metrics).
     Spectral,
 }
 
@@ -646,7 +646,10 @@ fn finish_run(
                         }
                     }
                     Some(sp) => {
-                        let m = sp.of(i, slot).filter(|_| computed).map(|var| SpectralMetrics::from_variances(&var[e * QUANTITIES..]));
+                        let m = sp
+                            .of(i, slot)
+                            .filter(|_| computed)
+                            .map(|var| SpectralMetrics::from_variances(&var[e * QUANTITIES..(e + 1) * QUANTITIES]));
                         let val = |f: &dyn Fn(&SpectralMetrics) -> f64| m.as_ref().map(f);
                         let dlc = val(&|m| m.load_std / w);
                         ResponseRow {
@@ -672,22 +675,22 @@ fn finish_run(
     results
 }
 
-/// One run's slope spectra: per (path, slot) with measured steps, a row of band powers.
+/// One run's slope spectra: per (path, slot) with measured steps, a row of node powers.
 struct RunSpectra {
     dx: f64,
     /// `row_of[path · n_slots + slot]`: the row in `power`, if any.
     row_of: Vec<Option<usize>>,
     n_slots: usize,
-    /// `rows × bands`, row-major.
+    /// `rows × nodes`, row-major.
     power: Vec<f32>,
 }
 
-/// Band powers of a planned run's kernel slope series, per path and slot:
+/// Node powers of a planned run's kernel slope series, per path and slot:
 /// every measured piece of an interval counts by its length (steps
 /// attributed as the time method attributes them, SPEC §3).
-fn run_spectra(run: &PlannedRun, band_ratio: f64, settings: &Settings) -> RunSpectra {
+fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings) -> RunSpectra {
     let dx = run.dx;
-    let bands = FrequencyGrid::new(dx, band_ratio);
+    let grid = FrequencyGrid::new(dx, node_ratio);
     let n_slots = run.intervals.len();
     let loc = Locator::new(&run.intervals);
     let mut planner = rustfft::FftPlanner::new();
@@ -699,7 +702,7 @@ fn run_spectra(run: &PlannedRun, band_ratio: f64, settings: &Settings) -> RunSpe
             PathKind::Mean => &run.mean,
         };
         let Some(p) = p else { continue };
-        let mut per_slot: Vec<NodePower> = (0..n_slots).map(|_| NodePower::new(&bands, dx)).collect();
+        let mut per_slot: Vec<NodePower> = (0..n_slots).map(|_| NodePower::new(&grid, dx)).collect();
         for r in &p.drop.sub_runs {
             let y = &p.y[r.start..r.end];
             let (series, ibase) = kernel_slopes(y, dx, settings.enveloping_base_m, mean_grade(y, dx));
@@ -710,7 +713,7 @@ fn run_spectra(run: &PlannedRun, band_ratio: f64, settings: &Settings) -> RunSpe
         }
         for (slot, bp) in per_slot.into_iter().enumerate() {
             if let Some(power) = bp.finish() {
-                out.row_of[i * n_slots + slot] = Some(out.power.len() / bands.len());
+                out.row_of[i * n_slots + slot] = Some(out.power.len() / grid.len());
                 out.power.extend(power.iter().map(|&v| v as f32));
             }
         }
@@ -738,31 +741,32 @@ impl RunVariances {
 fn spectral_variances(
     backend: &Backend,
     spectra: Vec<RunSpectra>,
-    band_ratio: f64,
+    node_ratio: f64,
     fleet: &[FleetEntry],
 ) -> Result<Vec<RunVariances>, EngineError> {
     let cols = fleet.len() * QUANTITIES;
     let mut out: Vec<Option<RunVariances>> = spectra.iter().map(|_| None).collect();
-    let mut dxs: Vec<f64> = spectra.iter().map(|s| s.dx).collect();
+    let mut spectra: Vec<Option<RunSpectra>> = spectra.into_iter().map(Some).collect();
+    let mut dxs: Vec<f64> = spectra.iter().flatten().map(|s| s.dx).collect();
     dxs.sort_by(f64::total_cmp);
     dxs.dedup();
     for dx in dxs {
-        let bands = FrequencyGrid::new(dx, band_ratio);
-        let weights = ResponseWeights::cached(&bands, dx, fleet);
-        let members: Vec<usize> = (0..spectra.len()).filter(|&k| spectra[k].dx == dx).collect();
-        let power: Vec<f32> = members.iter().flat_map(|&k| spectra[k].power.iter().copied()).collect();
-        let rows = power.len() / bands.len();
-        let params = SpectralParams { rows: rows as u32, bands: bands.len() as u32, cols: cols as u32, _pad: 0 };
+        let grid = FrequencyGrid::new(dx, node_ratio);
+        let weights = ResponseWeights::cached(&grid, dx, fleet);
+        let mut members: Vec<(usize, RunSpectra)> = Vec::new();
+        for (k, slot) in spectra.iter_mut().enumerate() {
+            if slot.as_ref().is_some_and(|s| s.dx == dx) {
+                members.push((k, slot.take().expect("checked")));
+            }
+        }
+        let power: Vec<f32> = members.iter().flat_map(|(_, s)| s.power.iter().copied()).collect();
+        let rows = power.len() / grid.len();
+        let params = SpectralParams { rows: rows as u32, nodes: grid.len() as u32, cols: cols as u32, _pad: 0 };
         let var = backend.spectral_response(&params, &power, &weights.w)?;
         let mut row = 0;
-        for k in members {
-            let n = spectra[k].power.len() / bands.len();
-            out[k] = Some(RunVariances {
-                row_of: spectra[k].row_of.clone(),
-                n_slots: spectra[k].n_slots,
-                cols,
-                var: var[row * cols..(row + n) * cols].to_vec(),
-            });
+        for (k, s) in members {
+            let n = s.power.len() / grid.len();
+            out[k] = Some(RunVariances { row_of: s.row_of, n_slots: s.n_slots, cols, var: var[row * cols..(row + n) * cols].to_vec() });
             row += n;
         }
     }
@@ -794,7 +798,7 @@ pub fn analyze_runs(
     }
     plan.fit_chunks(backend.target_lanes());
     let spectral = settings.method == FleetMethod::Spectral;
-    let ratio = band_ratio(fleet);
+    let ratio = node_ratio(fleet);
     let (sums, (stats, spectra)) = rayon::join(
         || engine::execute(backend, &plan),
         || {

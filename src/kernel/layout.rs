@@ -114,10 +114,10 @@ pub struct DispatchParams {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Pod, Zeroable)]
 pub struct SpectralParams {
-    /// Interval-path rows (their band powers).
+    /// Interval-path rows (their node powers).
     pub rows: u32,
-    /// Frequency bands.
-    pub bands: u32,
+    /// Frequency nodes.
+    pub nodes: u32,
     /// Fleet entries × quantities.
     pub cols: u32,
     pub _pad: u32,

@@ -18,18 +18,18 @@ use crate::model::{Discrete, FleetEntry};
 /// Widest ratio of neighbouring frequency nodes: 10 % steps, narrow enough
 /// that a road's slope spectrum is flat over one, few enough (≈ 64 nodes at
 /// dx = 0.25 m) that the matrix product stays far cheaper than simulating.
-/// A fleet with a sharper resonance gets closer nodes ([`band_ratio`]).
-pub const MAX_BAND_RATIO: f64 = 1.1;
+/// A fleet with a sharper resonance gets closer nodes ([`node_ratio`]).
+pub const MAX_NODE_RATIO: f64 = 1.1;
 
 /// Smallest node ratio (≈ 300 nodes at dx = 0.25 m).
-pub const MIN_BAND_RATIO: f64 = 1.02;
+pub const MIN_NODE_RATIO: f64 = 1.02;
 
 /// Points per step between nodes at which gains are averaged.
 const GAIN_POINTS: usize = 16;
 
 /// The lowest node above zero [cycles/m] (200 m wavelength): below it no
 /// vehicle at a road speed responds (every gain vanishes at zero frequency).
-pub const LOWEST_BAND_EDGE: f64 = 0.005;
+pub const LOWEST_NODE: f64 = 0.005;
 
 /// Response quantities per variant, in column order.
 pub const QUANTITIES: usize = 3;
@@ -44,7 +44,7 @@ pub const Q_SLOPE: usize = 2;
 pub const GAUSSIAN_MEAN_ABS: f64 = 0.797_884_560_802_865_4;
 
 /// The node ratio for a fleet: 1 + the smallest damping ratio of its body
-/// and wheel modes, within [`MIN_BAND_RATIO`, `MAX_BAND_RATIO`]. A step
+/// and wheel modes, within [`MIN_NODE_RATIO`, `MAX_NODE_RATIO`]. A step
 /// between nodes is then no wider than half the sharpest resonance's
 /// half-power width (2ζ). (A resonance narrower than that, ζ ≈ 0.03 of
 /// `todd_truck`, responds to a few periodogram bins whose power scatters:
@@ -52,13 +52,13 @@ pub const GAUSSIAN_MEAN_ABS: f64 = 0.797_884_560_802_865_4;
 ///
 /// ```
 /// use trri::model::{FleetEntry, Vehicle};
-/// use trri::spectral::fleet::band_ratio;
+/// use trri::spectral::fleet::node_ratio;
 /// let truck = FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 80.0 };
-/// assert_eq!(band_ratio(&[truck.clone()]), 1.1);
+/// assert_eq!(node_ratio(&[truck.clone()]), 1.1);
 /// let todd = FleetEntry { vehicle: Vehicle::preset("todd_truck").unwrap(), speed_kmh: 80.0 };
-/// assert!((band_ratio(&[truck, todd]) - 1.0295).abs() < 1e-3);
+/// assert!((node_ratio(&[truck, todd]) - 1.0295).abs() < 1e-3);
 /// ```
-pub fn band_ratio(fleet: &[FleetEntry]) -> f64 {
+pub fn node_ratio(fleet: &[FleetEntry]) -> f64 {
     let zeta = fleet
         .iter()
         .map(|e| {
@@ -69,11 +69,11 @@ pub fn band_ratio(fleet: &[FleetEntry]) -> f64 {
             body.min(wheel)
         })
         .fold(f64::INFINITY, f64::min);
-    (1.0 + zeta).clamp(MIN_BAND_RATIO, MAX_BAND_RATIO)
+    (1.0 + zeta).clamp(MIN_NODE_RATIO, MAX_NODE_RATIO)
 }
 
 /// Frequency nodes of a profile sampled at `dx`, from 0 to the Nyquist
-/// frequency 1/(2·dx): 0, [`LOWEST_BAND_EDGE`], then geometric steps of
+/// frequency 1/(2·dx): 0, [`LOWEST_NODE`], then geometric steps of
 /// `ratio`, and Nyquist. A spectrum is carried as its power shared between
 /// the two nodes around each frequency (linear "hat" functions), so a gain
 /// that varies smoothly between nodes is weighed at each bin's own
@@ -99,7 +99,7 @@ impl FrequencyGrid {
         assert!(ratio > 1.0, "FrequencyGrid: the ratio of nodes must exceed 1");
         let nyquist = 0.5 / dx;
         let mut nodes = vec![0.0];
-        let mut e = LOWEST_BAND_EDGE;
+        let mut e = LOWEST_NODE;
         // The last step ends at Nyquist; one shorter than a fifth of a step joins its neighbour.
         while e < nyquist / ratio.powf(0.2) {
             nodes.push(e);
@@ -151,10 +151,10 @@ impl FrequencyGrid {
     /// the grid) and the share `t` of its power that goes to node `j + 1`.
     pub fn locate(&self, n: f64) -> (usize, f64) {
         let last = self.nodes.len() - 2;
-        if n <= LOWEST_BAND_EDGE {
-            return (0, (n / LOWEST_BAND_EDGE).clamp(0.0, 1.0));
+        if n <= LOWEST_NODE {
+            return (0, (n / LOWEST_NODE).clamp(0.0, 1.0));
         }
-        let guess = 1 + ((n / LOWEST_BAND_EDGE).ln() / self.ratio.ln()).floor() as usize;
+        let guess = 1 + ((n / LOWEST_NODE).ln() / self.ratio.ln()).floor() as usize;
         let mut j = guess.min(last);
         // The closed form can be one off at a node (rounding): settle on the nodes.
         while j > 1 && n < self.nodes[j] {
@@ -289,7 +289,7 @@ pub fn squared_gains(d: &Discrete, mu: f64, theta: f64) -> [f64; QUANTITIES] {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ResponseWeights {
     /// Frequency nodes (rows).
-    pub bands: usize,
+    pub nodes: usize,
     pub cols: usize,
     pub w: Vec<f32>,
 }
@@ -304,9 +304,8 @@ impl ResponseWeights {
                 grid.node_means(|n| squared_gains(&d, e.vehicle.mu, 2.0 * std::f64::consts::PI * n * dx))
             })
             .collect();
-        let bands = grid;
         let cols = fleet.len() * QUANTITIES;
-        let mut w = vec![0.0f32; bands.len() * cols];
+        let mut w = vec![0.0f32; grid.len() * cols];
         for (e, gains) in per_entry.iter().enumerate() {
             for (b, g) in gains.iter().enumerate() {
                 for q in 0..QUANTITIES {
@@ -314,7 +313,7 @@ impl ResponseWeights {
                 }
             }
         }
-        ResponseWeights { bands: bands.len(), cols, w }
+        ResponseWeights { nodes: grid.len(), cols, w }
     }
 }
 

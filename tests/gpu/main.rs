@@ -117,7 +117,7 @@ fn layout_structs() -> Result<(), Failed> {
         ),
         (&acc, "LaneSegment", rust_layout!(layout::LaneSegment, len, keep)),
         (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, a2, f, f2, q4, a_max)),
-        (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, bands, cols, _pad)),
+        (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, nodes, cols, _pad)),
     ];
     for (m, name, rust) in checks {
         let wgsl = wgsl_struct(m, name);
@@ -376,7 +376,7 @@ fn parity_spectral_corpus() -> Result<(), Failed> {
 /// The stage alone on random matrices, in dispatches of a few rows (a small binding limit), against the CPU twin.
 fn spectral_stage() -> Result<(), Failed> {
     use trri::kernel::spectral_response::spectral_response;
-    let (rows, bands, cols) = (1000usize, 67usize, 3 * 40usize);
+    let (rows, nodes, cols) = (1000usize, 67usize, 3 * 40usize);
     let mut x = 12345u64;
     let mut next = || {
         x ^= x << 13;
@@ -384,16 +384,16 @@ fn spectral_stage() -> Result<(), Failed> {
         x ^= x << 17;
         (x >> 40) as f32 / (1u64 << 24) as f32
     };
-    let power: Vec<f32> = (0..rows * bands).map(|_| 1e-5 * next()).collect();
-    let weights: Vec<f32> = (0..bands * cols).map(|_| 1e3 * next()).collect();
-    let params = layout::SpectralParams { rows: rows as u32, bands: bands as u32, cols: cols as u32, _pad: 0 };
+    let power: Vec<f32> = (0..rows * nodes).map(|_| 1e-5 * next()).collect();
+    let weights: Vec<f32> = (0..nodes * cols).map(|_| 1e3 * next()).collect();
+    let params = layout::SpectralParams { rows: rows as u32, nodes: nodes as u32, cols: cols as u32, _pad: 0 };
     let cpu = spectral_response(&params, &power, &weights);
     // 64 KiB per binding: 136 rows of outputs per dispatch, so 8 dispatches.
     let ctx = open_gpu().with_binding_limit(64 << 10);
     let gpu = ctx.spectral_response(&params, &power, &weights).map_err(|e| e.to_string())?;
     ensure(gpu.len() == cpu.len(), || format!("{} vs {} values", gpu.len(), cpu.len()))?;
     let worst = cpu.iter().zip(&gpu).map(|(a, b)| ((a - b).abs() / a.abs().max(b.abs()).max(1e-30)) as f64).fold(0.0, f64::max);
-    eprintln!("spectral_response: {rows}×{bands} · {bands}×{cols}, worst GPU-CPU relative difference {worst:.2e}");
+    eprintln!("spectral_response: {rows}×{nodes} · {nodes}×{cols}, worst GPU-CPU relative difference {worst:.2e}");
     ensure(worst <= REL_TOL, || format!("worst relative difference {worst:.2e} > {REL_TOL:.0e}"))
 }
 
