@@ -11,6 +11,7 @@ use arrow_schema::{DataType, Field, Schema};
 use clap::{Parser, Subcommand, ValueEnum};
 use parquet::arrow::ArrowWriter;
 
+use crate::analysis::commands as analysis;
 use crate::engine::BackendChoice;
 use crate::indices::{FleetMethod, Settings, DEFAULT_INTERVAL_M};
 use crate::io::{erd, inventory, printable, run_id_of, text, RawRun, Stations, UnitFlags};
@@ -169,27 +170,30 @@ enum Command {
         #[arg(long)]
         station_unit: Option<LengthUnit>,
     },
-    /// Rank intervals or groups by an index (not in this version).
-    #[command(hide = true)]
-    Rank {
-        outdir: PathBuf,
-        #[arg(long)]
-        by: String,
-        #[arg(long)]
-        top: Option<usize>,
-        #[arg(long)]
-        group_by: Option<String>,
-        #[arg(short, long)]
-        output: Option<PathBuf>,
-    },
-    /// Compare two result directories (not in this version).
-    #[command(hide = true)]
-    Compare {
-        a: PathBuf,
-        b: PathBuf,
-        #[arg(short, long)]
-        output: Option<PathBuf>,
-    },
+    /// Rank intervals and groups by an index, worst first, with condition-band lengths.
+    ///
+    /// Example: trri rank out/ --by mri_m_per_km --group-by route --top 10
+    Rank(analysis::RankArgs),
+    /// Compare two seasons: intervals matched by station overlap, biggest deteriorations first.
+    ///
+    /// Example: trri compare out-2025/ out-2026/ --by mri_m_per_km --group-by route
+    Compare(analysis::CompareArgs),
+    /// Where the truck's index (TRRI) and the car's (IRI) rank intervals most differently, and how well they correlate.
+    ///
+    /// Example: trri truck-vs-car out/ --group-by route
+    TruckVsCar(analysis::TruckCarArgs),
+    /// Per vehicle, speed and wheel path: the network distribution of RMS acceleration, DLC and road stress factor.
+    ///
+    /// Example: trri fleet out/ --by road_stress_factor --top 5
+    Fleet(analysis::FleetArgs),
+    /// One self-contained HTML page: network summary, band lengths per group, worst intervals, truck vs car, fleet, plots.
+    ///
+    /// Example: trri report out/ -o report.html --compare out-2025/
+    Report(analysis::ReportArgs),
+    /// Draw a chart of the results as SVG or PNG.
+    ///
+    /// Example: trri plot out/ --chart strip --by mri_m_per_km -o strip.svg
+    Plot(analysis::PlotArgs),
     /// Write a vehicle's analytic transfer functions over 0.1–50 Hz.
     ///
     /// Example: trri transfer --vehicle trri_truck --speed 80 -o trri_truck.csv
@@ -209,6 +213,9 @@ enum Command {
         /// Replace an existing file.
         #[arg(long)]
         overwrite: bool,
+        /// Also draw the gains against frequency (log-log, like the report's figures 13–16) to FILE (.svg or .png).
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
     /// Time the backends on a generated fleet workload (no input files needed), in lane-steps per second.
     ///
@@ -434,11 +441,15 @@ pub fn run() -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Info { file, elev_unit, station_unit } => info(&file, UnitFlags { elev: elev_unit, station: station_unit }),
-        Command::Rank { .. } => {
-            bail!("`trri rank` is not implemented in this version; query OUTDIR/intervals.parquet with polars or DuckDB meanwhile")
+        Command::Rank(a) => analysis::run_rank(&a),
+        Command::Compare(a) => analysis::run_compare(&a),
+        Command::TruckVsCar(a) => analysis::run_truck_car(&a),
+        Command::Fleet(a) => analysis::run_fleet(&a),
+        Command::Report(a) => analysis::run_report(&a),
+        Command::Plot(a) => analysis::run_plot(&a),
+        Command::Transfer { vehicle, fleet, speed, output, overwrite, plot } => {
+            transfer(&vehicle, fleet.as_deref(), speed, &output, overwrite, plot.as_deref())
         }
-        Command::Compare { .. } => bail!("`trri compare` is not implemented in this version"),
-        Command::Transfer { vehicle, fleet, speed, output, overwrite } => transfer(&vehicle, fleet.as_deref(), speed, &output, overwrite),
         Command::Bench { backend, adapter, lane_km, dx, vehicles, speeds, repeat, list } => {
             if list {
                 let all = crate::engine::gpu::adapters();
@@ -685,7 +696,8 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
         );
         for f in &v.manifest.files {
             let p = v.dir.join(&f.name);
-            let config = crate::io::describe::result_config(&p)?.unwrap_or_default();
+            let config = crate::io::describe::result_config(&p)?
+                .ok_or_else(|| anyhow::anyhow!("{}: has no trri.config, though its manifest lists it: the set is damaged", p.display()))?;
             out!("{}", crate::io::describe::describe_results(&p, &config)?);
         }
         return Ok(ExitCode::SUCCESS);
@@ -750,12 +762,24 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn transfer(name: &str, fleet: Option<&Path>, speed: Option<f64>, output: &Path, overwrite: bool) -> anyhow::Result<ExitCode> {
+fn transfer(
+    name: &str,
+    fleet: Option<&Path>,
+    speed: Option<f64>,
+    output: &Path,
+    overwrite: bool,
+    plot: Option<&Path>,
+) -> anyhow::Result<ExitCode> {
     let csv = match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
         Some("csv") => true,
         Some("parquet") => false,
         _ => bail!("-o {}: the format follows the extension: .csv or .parquet", output.display()),
     };
+    if let Some(p) = plot {
+        if !matches!(p.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref(), Some("svg" | "png")) {
+            bail!("--plot {}: the plot format follows the extension: .svg or .png", p.display());
+        }
+    }
     if output.exists() && !overwrite {
         bail!("{}: exists already; pass --overwrite to replace it", output.display());
     }
@@ -802,5 +826,9 @@ fn transfer(name: &str, fleet: Option<&Path>, speed: Option<f64>, output: &Path,
         write_parquet(output, schema, &batch)?;
     }
     eprintln!("trri transfer: {name}, 0.1–50 Hz → {}", output.display());
+    if let Some(p) = plot {
+        crate::analysis::plot::write(&crate::analysis::charts::transfer(&v, &freqs), p)?;
+        eprintln!("trri transfer: plot → {}", p.display());
+    }
     Ok(ExitCode::SUCCESS)
 }

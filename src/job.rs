@@ -515,58 +515,62 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
 
 /// The job's configuration, recorded in both result files.
 fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: &Backend) -> String {
-    use serde_json::json;
-    let fleet: Vec<_> = cfg
+    use crate::io::config::*;
+    let fleet = cfg
         .fleet
         .iter()
         .map(|e| {
             let v = &e.vehicle;
-            json!({"name": v.name, "k1": v.k1, "k2": v.k2, "c": v.c, "mu": v.mu, "ms_kg": v.ms_kg, "speed_kmh": e.speed_kmh})
+            FleetRecord { name: v.name.clone(), k1: v.k1, k2: v.k2, c: v.c, mu: v.mu, ms_kg: v.ms_kg, speed_kmh: e.speed_kmh }
         })
         .collect();
-    let bases: Vec<_> = dx_seen
+    let rmsva_bases_used = dx_seen
         .iter()
-        .map(|&dx| {
-            let used: Vec<f64> =
-                cfg.settings.rmsva_bases_m.iter().map(|&b| crate::indices::rmsva::base_samples(b, dx) as f64 * dx).collect();
-            json!({"dx_m": dx, "bases_m": used})
+        .map(|&dx| BasesRecord {
+            dx_m: dx,
+            bases_m: cfg.settings.rmsva_bases_m.iter().map(|&b| crate::indices::rmsva::base_samples(b, dx) as f64 * dx).collect(),
         })
         .collect();
-    json!({
-        "format_version": crate::io::results::FORMAT_VERSION,
-        "engine": "trri",
-        "version": env!("CARGO_PKG_VERSION"),
-        "inputs": cfg.inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-        "reporting": match &cfg.reporting {
-            Reporting::Interval(m) => json!({"interval_m": m}),
-            Reporting::Segments { path, .. } => json!({"segments": path.display().to_string()}),
+    ResultConfig {
+        format_version: FORMAT_VERSION,
+        engine: "trri".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        inputs: cfg.inputs.iter().map(|p| p.display().to_string()).collect(),
+        reporting: match &cfg.reporting {
+            Reporting::Interval(m) => ReportingRecord { interval_m: Some(*m), segments: None },
+            Reporting::Segments { path, .. } => ReportingRecord { interval_m: None, segments: Some(path.display().to_string()) },
         },
-        "fleet_file": cfg.fleet_file.as_ref().map(|p| p.display().to_string()),
-        "fleet": fleet,
-        "iri": {"vehicle": "golden_car", "speed_kmh": 80.0},
-        "trri": {"vehicle": "trri_truck", "dx_ref_m": crate::indices::trri::DX_REF_M, "dt_ref_s": cfg.settings.trri_dt_s, "nfft": crate::indices::trri::NFFT},
-        "settings": cfg.settings,
-        "limits": cfg.limits,
-        "elev_unit_override": cfg.elev_unit.map(|u| u.to_string()),
-        "dx_override_m": cfg.dx,
-        "dx_m_used": dx_seen,
-        "rmsva_bases_used": bases,
-        "backend": backend.kind(),
-        "backend_detail": backend.describe(),
-        "backend_requested": format!("{:?}", cfg.backend),
-        "backend_reason": summary.backend_reason,
-        "kernel_isa": format!("{:?}", crate::kernel::isa::isa()),
-        "block_len_steps": backend.block_len(),
-        "method": cfg.settings.method.as_str(),
-        "spectral": (cfg.settings.method == crate::indices::FleetMethod::Spectral).then(|| json!({
-            "node_ratio": crate::spectral::fleet::node_ratio(&cfg.fleet),
-            "lowest_node_cycles_per_m": crate::spectral::fleet::LOWEST_NODE,
-            "gaussian_mean_abs_factor": crate::spectral::fleet::GAUSSIAN_MEAN_ABS,
-        })),
-        "runs": summary.runs,
-        "failed_runs": summary.failed.len(),
-    })
-    .to_string()
+        fleet_file: cfg.fleet_file.as_ref().map(|p| p.display().to_string()),
+        fleet,
+        iri: IriRecord { vehicle: "golden_car".into(), speed_kmh: 80.0 },
+        trri: TrriRecord {
+            vehicle: "trri_truck".into(),
+            dx_ref_m: crate::indices::trri::DX_REF_M,
+            dt_ref_s: cfg.settings.trri_dt_s,
+            nfft: crate::indices::trri::NFFT,
+        },
+        settings: cfg.settings.clone(),
+        limits: cfg.limits,
+        elev_unit_override: cfg.elev_unit.map(|u| u.to_string()),
+        dx_override_m: cfg.dx,
+        dx_m_used: dx_seen.to_vec(),
+        rmsva_bases_used,
+        backend: backend.kind().into(),
+        backend_detail: backend.describe(),
+        backend_requested: format!("{:?}", cfg.backend),
+        backend_reason: Some(summary.backend_reason.clone()),
+        kernel_isa: format!("{:?}", crate::kernel::isa::isa()),
+        block_len_steps: backend.block_len() as usize,
+        method: cfg.settings.method,
+        spectral: (cfg.settings.method == crate::indices::FleetMethod::Spectral).then(|| SpectralRecord {
+            node_ratio: crate::spectral::fleet::node_ratio(&cfg.fleet),
+            lowest_node_cycles_per_m: crate::spectral::fleet::LOWEST_NODE,
+            gaussian_mean_abs_factor: crate::spectral::fleet::GAUSSIAN_MEAN_ABS,
+        }),
+        runs: summary.runs,
+        failed_runs: summary.failed.len(),
+    }
+    .to_json()
 }
 
 /// The process' peak resident memory so far (`VmHWM` in /proc/self/status).

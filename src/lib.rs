@@ -1,6 +1,7 @@
 //! TRRI engine: Truck Response to Roughness Index, IRI and ride/load indices
 //! for measured road profiles (see SPEC.md and README.md).
 
+pub mod analysis;
 pub mod bench;
 pub mod cli;
 pub mod engine;

@@ -6,6 +6,7 @@ use super::iso8608;
 use super::rmsva::{self, VaSums};
 use super::trri::{resample_to_ref, Resampling, TrriWeights, DX_REF_M, NFFT};
 use crate::engine::{self, Backend, EngineError, LanePlan, Sums, Variant, DEFAULT_CHUNK, NO_SLOT};
+use crate::io::schema::{IntervalStatus, MissingIndex, ResponseStatus};
 use crate::kernel::layout::SpectralParams;
 use crate::model::{Discrete, FleetEntry, Vehicle, G};
 use crate::profile::{bridge_dropouts, kernel_slopes, lead_in_slope, Dropouts, RunProfile, SubRun};
@@ -15,7 +16,7 @@ use crate::spectral::fleet::{
 use rayon::prelude::*;
 
 /// Profile-preparation and engine settings (recorded in `trri.config`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Settings {
     /// Tyre-enveloping base [m]; 0 = off.
     pub enveloping_base_m: f64,
@@ -37,7 +38,7 @@ pub struct Settings {
 }
 
 /// How the fleet's responses are computed (SPEC §6).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum FleetMethod {
     /// The §3 simulation per run, vehicle and speed (exact).
@@ -56,13 +57,6 @@ impl FleetMethod {
     }
 }
 
-/// `status` of a response row whose every metric was computed.
-pub const RESPONSE_OK: &str = "ok";
-/// `status` of a response row without numbers: the interval has none (its
-/// status says why), or the path has no measured step in it.
-pub const RESPONSE_NO_DATA: &str = "no_data";
-/// `status` of a spectral response row: a spectrum has no peaks.
-pub const RESPONSE_SPECTRAL: &str = "partial: accel_peak_not_spectral";
 /// `flags` of a time-method response row.
 pub const FLAGS_TIME: &str = "time";
 /// `flags` of a spectral response row: ARS, ARV and the road stress factor
@@ -109,7 +103,7 @@ pub struct IntervalResult {
     pub from_m: f64,
     pub to_m: f64,
     pub valid_fraction: f64,
-    pub status: String,
+    pub status: IntervalStatus,
     /// Comma-separated notes: `single_path` (one usable wheel path), `lead_in_short` (a sub-run in the
     /// interval is shorter than a vehicle's lead-in: initialised from the slope over all of it),
     /// `trri_interpolated` (input coarser than 6 in).
@@ -141,8 +135,7 @@ pub struct ResponseRow {
     pub dlc: Option<f64>,
     pub dyn_load_rms_kn: Option<f64>,
     pub road_stress_factor: Option<f64>,
-    /// [`RESPONSE_OK`], [`RESPONSE_NO_DATA`] or [`RESPONSE_SPECTRAL`].
-    pub status: &'static str,
+    pub status: ResponseStatus,
     /// [`FLAGS_TIME`] or [`FLAGS_SPECTRAL`].
     pub flags: &'static str,
 }
@@ -563,12 +556,12 @@ fn finish_run(
         r.rmsva = vec![[None; 2]; bases.len()];
         r.mava = vec![[None; 2]; bases.len()];
         if iv.to_m <= x0 || iv.from_m > run.end_station_m {
-            r.status = "outside_run".into();
+            r.status = IntervalStatus::OutsideRun;
             results.intervals.push(r);
             continue;
         }
         if valid < min_valid {
-            r.status = "insufficient_data".into();
+            r.status = IntervalStatus::InsufficientData;
             results.intervals.push(r);
             continue;
         }
@@ -590,10 +583,10 @@ fn finish_run(
             flags.push("trri_interpolated");
         }
         if r.trri.is_none() {
-            missing.push("trri_short");
+            missing.push(MissingIndex::TrriShort);
         }
         if r.trri_td.is_none() {
-            missing.push("trri_td_short");
+            missing.push(MissingIndex::TrriTdShort);
         }
         for b in 0..bases.len() {
             for side in 0..2 {
@@ -607,13 +600,13 @@ fn finish_run(
             r.iso_class = Some(iso8608::class(g));
         }
         if (0..bases.len()).any(|b| (0..2).any(|side| lr[side].is_some() && r.rmsva[b][side].is_none())) {
-            missing.push("rmsva_short");
+            missing.push(MissingIndex::RmsvaShort);
         }
         if r.iso_gd_n0.is_none() {
-            missing.push("iso8608_short");
+            missing.push(MissingIndex::Iso8608Short);
         }
         // "ok", or which indices are null and why.
-        r.status = if missing.is_empty() { "ok".into() } else { format!("partial: {}", missing.join(",")) };
+        r.status = if missing.is_empty() { IntervalStatus::Ok } else { IntervalStatus::Partial(missing) };
         r.flags = flags.join(",");
         results.intervals.push(r);
     }
@@ -624,7 +617,7 @@ fn finish_run(
     for (e, entry) in fleet.iter().enumerate() {
         let w = (1.0 + entry.vehicle.mu) * G;
         for (slot, iv) in results.intervals.iter().enumerate() {
-            let computed = iv.status == "ok" || iv.status.starts_with("partial");
+            let computed = iv.status.is_computed();
             for (i, (path, _)) in run.paths.iter().enumerate() {
                 let row = match spectra {
                     None => {
@@ -641,7 +634,7 @@ fn finish_run(
                             dlc: val(&|s| s.load_std() / w),
                             dyn_load_rms_kn: val(&|s| entry.vehicle.ms_kg * s.load_std() / 1000.0),
                             road_stress_factor: val(&|s| s.mean_q4()),
-                            status: if s.is_some() { RESPONSE_OK } else { RESPONSE_NO_DATA },
+                            status: if s.is_some() { ResponseStatus::Ok } else { ResponseStatus::NoData },
                             flags: FLAGS_TIME,
                         }
                     }
@@ -663,7 +656,7 @@ fn finish_run(
                             dlc,
                             dyn_load_rms_kn: val(&|m| entry.vehicle.ms_kg * m.load_std / 1000.0),
                             road_stress_factor: dlc.map(gaussian_road_stress_factor),
-                            status: if m.is_some() { RESPONSE_SPECTRAL } else { RESPONSE_NO_DATA },
+                            status: if m.is_some() { ResponseStatus::AccelPeakNotSpectral } else { ResponseStatus::NoData },
                             flags: FLAGS_SPECTRAL,
                         }
                     }

@@ -7,18 +7,18 @@ use std::path::Path;
 
 use arrow_array::{Array, Float64Array, StringArray};
 
+use super::config::ResultConfig;
 use super::results::CONFIG_KEY;
 use super::InputError;
 
-/// The job configuration of a result file (`trri.config`), if it is one.
-pub fn result_config(path: &Path) -> Result<Option<serde_json::Value>, InputError> {
+/// The job configuration of a result file (`trri.config`), if it is one,
+/// checked against the format version this build reads.
+pub fn result_config(path: &Path) -> Result<Option<ResultConfig>, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
     let builder = super::inventory::builder_of(path, file)?;
     let kv = builder.metadata().file_metadata().key_value_metadata();
     let Some(text) = kv.and_then(|kv| kv.iter().find(|e| e.key == CONFIG_KEY)).and_then(|e| e.value.clone()) else { return Ok(None) };
-    serde_json::from_str(&text)
-        .map(Some)
-        .map_err(|e| InputError::file(path, format!("{CONFIG_KEY} is not valid JSON ({e}): the file is damaged")))
+    ResultConfig::from_json(&text).map(Some).map_err(|e| InputError::file(path, e.to_string()))
 }
 
 #[derive(Default)]
@@ -30,7 +30,7 @@ struct Range {
 }
 
 /// A short description of a result file written by `trri run`.
-pub fn describe_results(path: &Path, config: &serde_json::Value) -> Result<String, InputError> {
+pub fn describe_results(path: &Path, config: &ResultConfig) -> Result<String, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
     let builder = super::inventory::builder_of(path, file)?;
     let schema = builder.schema().clone();
@@ -68,32 +68,32 @@ pub fn describe_results(path: &Path, config: &serde_json::Value) -> Result<Strin
             }
         }
     }
-    let get = |k: &str| config.get(k).map(|v| v.to_string()).unwrap_or_else(|| "?".into());
     let mut out = format!(
         "{}: trri results (format_version {}, trri {}), {rows} rows, {} runs\n",
         path.display(),
-        get("format_version"),
-        config.get("version").and_then(|v| v.as_str()).unwrap_or("?"),
+        config.format_version,
+        config.version,
         runs.len()
     );
     if !status.is_empty() {
         let s: Vec<String> = status.iter().map(|(k, n)| format!("{k} {n}")).collect();
         out += &format!("  status: {}\n", s.join(", "));
     }
-    let fleet = config.get("fleet").and_then(|f| f.as_array()).map_or(0, Vec::len);
     out += &format!(
-        "  configuration: reporting {}, fleet of {fleet} vehicle-speeds, backend {}, method {}\n",
-        get("reporting"),
-        config.get("backend_detail").or(config.get("backend")).and_then(|v| v.as_str()).unwrap_or("?"),
-        config.get("method").and_then(|v| v.as_str()).unwrap_or("?"),
+        "  configuration: {}, fleet of {} vehicle-speeds, backend {}, method {}\n",
+        config.reporting_phrase(),
+        config.fleet.len(),
+        config.backend_detail,
+        config.settings.method.as_str(),
     );
     for (k, r) in &ranges {
         let f = schema.field(*k);
         let unit = f.metadata().get("unit").map_or(String::new(), |u| format!(" [{u}]"));
+        let about = super::schema::lookup(f.name()).map_or(String::new(), |c| format!("  {}", c.description));
         if r.values > 0 {
-            out += &format!("  {:<26} {:>14.6} … {:<14.6}{unit}  ({} values, {} null)\n", f.name(), r.min, r.max, r.values, r.nulls);
+            out += &format!("  {:<26} {:>14.6} … {:<14.6}{unit}  ({} values, {} null){about}\n", f.name(), r.min, r.max, r.values, r.nulls);
         } else {
-            out += &format!("  {:<26} all {} null{unit}\n", f.name(), r.nulls);
+            out += &format!("  {:<26} all {} null{unit}{about}\n", f.name(), r.nulls);
         }
     }
     Ok(out)

@@ -2,6 +2,7 @@
 //! inventories (wide and long layouts) and result files.
 
 pub mod arrays;
+pub mod config;
 pub mod describe;
 pub mod erd;
 pub mod guard;
@@ -10,6 +11,7 @@ pub mod page_crc;
 pub mod pro;
 pub mod publish;
 pub mod results;
+pub mod schema;
 pub mod segments;
 pub mod text;
 

@@ -20,10 +20,10 @@ use parquet::file::properties::WriterProperties;
 /// Key of the job configuration (JSON) in the Parquet footer and in the Arrow schema's metadata.
 pub const CONFIG_KEY: &str = "trri.config";
 
-/// Version of the result layout, recorded in `trri.config` (`format_version`).
-pub const FORMAT_VERSION: u32 = 3;
+pub use super::config::FORMAT_VERSION;
 use thiserror::Error;
 
+use super::schema;
 use crate::indices::RunResult;
 use crate::model::FleetEntry;
 
@@ -44,33 +44,21 @@ fn out_err(path: &Path, msg: impl Into<String>) -> OutputError {
     OutputError::Path { path: path.to_path_buf(), msg: msg.into() }
 }
 
-fn with_unit(name: &str, t: DataType, unit: Option<&str>) -> Field {
-    let f = Field::new(name, t, true);
-    match unit {
-        Some(u) => f.with_metadata(HashMap::from([("unit".to_string(), u.to_string())])),
-        None => f,
+/// The Arrow field of a column of the table: its `unit` and `description` in the field's metadata.
+fn field_of(c: &schema::ResultColumn) -> Field {
+    let t = match c.ty {
+        schema::ColumnType::Utf8 => DataType::Utf8,
+        schema::ColumnType::Float64 => DataType::Float64,
+        schema::ColumnType::UInt32 => DataType::UInt32,
+    };
+    let mut meta = HashMap::from([("description".to_string(), c.description.to_string())]);
+    if let Some(u) = c.unit {
+        meta.insert("unit".to_string(), u.to_string());
     }
+    // Every row has these (the writers never leave them null).
+    let nullable = !matches!(c.name, "run_id" | "status" | "vehicle" | "wheel_path");
+    Field::new(c.name, t, nullable).with_metadata(meta)
 }
-
-/// Names of the columns the result files write themselves.
-const OWN_COLUMNS: [&str; 16] = [
-    "run_id",
-    "segment_id",
-    "interval_index",
-    "from_m",
-    "to_m",
-    "dx_m",
-    "valid_fraction",
-    "status",
-    "flags",
-    "vehicle",
-    "speed_kmh",
-    "wheel_path",
-    "iso8608_class",
-    "iso8608_gd_n0_m3",
-    "trri_m_s2",
-    "trri_td_m_s2",
-];
 
 /// Passthrough fields as written: a name that clashes with a result column is
 /// an error (Arrow tools reject duplicate names); numeric fields keep their
@@ -82,7 +70,7 @@ pub fn passthrough_fields(path: &Path, fields: &[FieldRef]) -> Result<Vec<FieldR
         .iter()
         .map(|f| {
             let name = f.name().as_str();
-            if OWN_COLUMNS.contains(&name) || OWN_PREFIXES.iter().any(|p| name.starts_with(p)) {
+            if schema::lookup(name).is_some() || OWN_PREFIXES.iter().any(|p| name.starts_with(p)) {
                 return Err(crate::io::InputError::column(
                     path,
                     name,
@@ -313,7 +301,7 @@ impl ResultSink {
     ) -> Result<Self, OutputError> {
         for f in segment_extra {
             let name = f.name().as_str();
-            if OWN_COLUMNS.contains(&name) || passthrough.iter().any(|p| p.name() == name) {
+            if schema::lookup(name).is_some() || passthrough.iter().any(|p| p.name() == name) {
                 return Err(out_err(
                     outdir,
                     format!("the segment table's column '{name}' clashes with a result or inventory column of that name; rename it in the segment table"),
@@ -326,65 +314,38 @@ impl ResultSink {
             eprintln!("note: {}: removed {} leftovers of interrupted jobs", outdir.display(), staging.stale_removed);
         }
         let head = |fields: &mut Vec<Field>| {
-            fields.push(Field::new("run_id", DataType::Utf8, false));
+            fields.push(field_of(&schema::RUN_ID));
             fields.extend(passthrough.iter().map(|f| f.as_ref().clone()));
+            let [segment_id, index_and_stations @ ..] = &schema::ID_COLUMNS;
             if segments {
-                fields.push(Field::new("segment_id", DataType::Utf8, true));
+                fields.push(field_of(segment_id));
                 fields.extend(segment_extra.iter().map(|f| f.as_ref().clone()));
             }
-            fields.push(with_unit("interval_index", DataType::UInt32, Some("1")));
-            fields.push(with_unit("from_m", DataType::Float64, Some("m")));
-            fields.push(with_unit("to_m", DataType::Float64, Some("m")));
+            fields.extend(index_and_stations.iter().map(field_of));
         };
         let n_extra = if segments { segment_extra.len() } else { 0 };
         let head_len = 2 + passthrough.len() + usize::from(segments) + n_extra;
         // intervals.parquet
         let mut f = Vec::new();
         head(&mut f);
-        f.push(with_unit("dx_m", DataType::Float64, Some("m")));
-        f.push(with_unit("valid_fraction", DataType::Float64, Some("1")));
-        f.push(Field::new("status", DataType::Utf8, false));
-        f.push(Field::new("flags", DataType::Utf8, true));
-        let mut inum: Vec<(String, &str)> = vec![
-            ("iri_left_m_per_km".into(), "m/km"),
-            ("iri_right_m_per_km".into(), "m/km"),
-            ("mri_m_per_km".into(), "m/km"),
-            ("hri_m_per_km".into(), "m/km"),
-            ("trri_m_s2".into(), "m/s2"),
-            ("trri_td_m_s2".into(), "m/s2"),
-        ];
+        f.extend(schema::INTERVAL_COLUMNS.iter().map(field_of));
         for stat in ["rmsva", "mava"] {
+            let family = schema::lookup(&schema::va_column_name(stat, "x", "left")).expect("the family is in the table");
             for tag in &bases {
                 for side in ["left", "right"] {
-                    inum.push((format!("{stat}_{tag}_{side}_per_m"), "1/m"));
+                    f.push(field_of(&family).with_name(schema::va_column_name(stat, tag, side)));
                 }
             }
         }
-        inum.push(("iso8608_gd_n0_m3".into(), "m3"));
-        for (name, unit) in &inum {
-            f.push(with_unit(name, DataType::Float64, Some(unit)));
-        }
-        f.push(Field::new("iso8608_class", DataType::Utf8, true));
+        f.extend(schema::INTERVAL_TAIL_COLUMNS.iter().map(field_of));
         let intervals = Self::part(&staging, INTERVALS_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
 
         // responses.parquet
         let mut f = Vec::new();
         head(&mut f);
-        f.push(Field::new("vehicle", DataType::Utf8, false));
-        f.push(with_unit("speed_kmh", DataType::Float64, Some("km/h")));
-        f.push(Field::new("wheel_path", DataType::Utf8, false));
-        let rnum = [
-            ("ars_m_per_km", "m/km"),
-            ("arv_m_s", "m/s"),
-            ("accel_rms_m_s2", "m/s2"),
-            ("accel_peak_m_s2", "m/s2"),
-            ("dlc", "1"),
-            ("dyn_load_rms_kn", "kN"),
-            ("road_stress_factor", "1"),
-        ];
-        for (name, unit) in rnum {
-            let mut field = with_unit(name, DataType::Float64, Some(unit));
-            if name == "dyn_load_rms_kn" {
+        for c in &schema::RESPONSE_COLUMNS {
+            let mut field = field_of(c);
+            if c.name == "dyn_load_rms_kn" {
                 // Which sprung mass turned each vehicle's load per unit mass into kN.
                 let masses: serde_json::Map<String, serde_json::Value> =
                     fleet.iter().map(|e| (e.vehicle.name.clone(), serde_json::json!(e.vehicle.ms_kg))).collect();
@@ -394,9 +355,6 @@ impl ResultSink {
             }
             f.push(field);
         }
-        // How each row was computed, and which of its numbers are missing or approximate.
-        f.push(Field::new("status", DataType::Utf8, false));
-        f.push(Field::new("flags", DataType::Utf8, true));
         let responses = Self::part(&staging, RESPONSES_FILE, f, head_len, passthrough.len(), segments, n_extra)?;
         let segment_extra_types = if segments { segment_extra.iter().map(|f| f.data_type().clone()).collect() } else { Vec::new() };
         Ok(ResultSink { intervals, responses, bases, segment_extra_types, staging })
@@ -508,12 +466,13 @@ impl ResultSink {
                     }
                 }
                 for (i, iv) in result.intervals.iter().enumerate().filter(|_| *with_intervals) {
+                    let status = iv.status.to_string();
                     let mut tail = vec![
                         Val::N(Some(iv.from_m)),
                         Val::N(Some(iv.to_m)),
                         Val::N(Some(*dx_m)),
                         Val::N(Some(iv.valid_fraction)),
-                        Val::S(Some(&iv.status)),
+                        Val::S(Some(&status)),
                         Val::S((!iv.flags.is_empty()).then_some(iv.flags.as_str())),
                     ];
                     tail.extend([iv.iri_left, iv.iri_right, iv.mri, iv.hri, iv.trri, iv.trri_td].map(Val::N));
@@ -561,7 +520,7 @@ impl ResultSink {
                         ]
                         .map(Val::N),
                     );
-                    tail.push(Val::S(Some(row.status)));
+                    tail.push(Val::S(Some(row.status.as_str())));
                     tail.push(Val::S(Some(row.flags)));
                     r.push(run_id, seg(row.interval), Some(row.interval as u32), &tail);
                 }

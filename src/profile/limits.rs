@@ -18,7 +18,7 @@ pub const MAX_STATION_M: f64 = 1e8;
 const TRRI_DX_M: f64 = crate::indices::trri::DX_REF_M;
 
 /// Per-run size limits (defaults from one place: [`Limits::default`]).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Limits {
     /// Samples of one run on its computation grid (and of its 6-in TRRI series).
     pub max_run_samples: u64,

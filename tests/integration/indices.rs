@@ -143,7 +143,7 @@ fn flat_and_constant_grade_profiles_give_zero_roughness() {
         let fleet = [FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 60.0 }];
         let res = analyze_run(&run_profile(dx, y.clone(), Some(y)), &iv, &fleet, &Settings::default());
         for i in &res.intervals {
-            assert_eq!(i.status, "ok");
+            assert_eq!(i.status.to_string(), "ok");
             for (what, v) in [
                 ("IRI", i.iri_left),
                 ("HRI", i.hri),

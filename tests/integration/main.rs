@@ -1,5 +1,6 @@
 //! Integration tests: one target, a module per concern.
 
+mod analysis;
 mod cli;
 mod common;
 mod fuzz_corpus;

@@ -189,7 +189,7 @@ fn a_hole_in_irregular_stations_is_a_dropout_not_a_bridge() {
     let p = run.into_profile(Some(dx), 1.0, &trri::profile::Limits::default()).unwrap();
     let iv = fixed(0.0, p.end_station_m(), 100.0, 1 << 20).unwrap();
     let r = analyze_run(&p, &iv, &[], &Settings::default());
-    let status: Vec<&str> = r.intervals.iter().map(|i| i.status.as_str()).collect();
+    let status: Vec<String> = r.intervals.iter().map(|i| i.status.to_string()).collect();
     assert_eq!(status[0], "ok");
     assert_eq!(status[2], "insufficient_data", "200–300 m holds the hole: {status:?}");
     assert!((r.intervals[2].valid_fraction - 0.5).abs() < 0.01, "{}", r.intervals[2].valid_fraction);

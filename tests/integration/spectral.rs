@@ -65,8 +65,8 @@ fn spectral_rms_metrics_are_within_5_percent_of_the_time_method_on_classes_a_to_
             // What a spectrum cannot give is null, and says so.
             assert_eq!(s.accel_peak, None);
             assert!(t.accel_peak.is_some());
-            assert_eq!((t.status, t.flags), ("ok", "time"));
-            assert_eq!((s.status, s.flags), ("partial: accel_peak_not_spectral", "spectral,gaussian_ars_arv_road_stress_factor"));
+            assert_eq!((t.status.as_str(), t.flags), ("ok", "time"));
+            assert_eq!((s.status.as_str(), s.flags), ("partial: accel_peak_not_spectral", "spectral,gaussian_ars_arv_road_stress_factor"));
             for (metric, d) in rms_diffs(t, s) {
                 let at = format!(
                     "class {class}, {} at {} km/h, {} path, interval {}: {metric}",

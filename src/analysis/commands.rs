@@ -1,0 +1,354 @@
+//! The analysis subcommands' arguments (clap) and what each prints and writes.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, ValueEnum};
+
+use super::bands;
+use super::compare::{compare, CompareOptions, DEFAULT_MIN_OVERLAP};
+use super::fleet_view::{fleet_view, FleetOptions};
+use super::plot;
+use super::rank::{rank, RankOptions};
+use super::report::{report, ReportOptions};
+use super::table::Table;
+use super::truck_car::{truck_vs_car, TruckCarOptions, TruckSide};
+use super::units::DisplayUnits;
+use super::{charts, ResultSet};
+
+/// Rows shown by default.
+pub const DEFAULT_TOP: usize = 20;
+
+/// Options every analysis command shares.
+#[derive(Args, Debug, Clone)]
+pub struct Display {
+    /// Units of what is printed and plotted (the Parquet results stay SI).
+    #[arg(long, value_enum, default_value = "si")]
+    pub units: DisplayUnits,
+    /// Rows to show in each list.
+    #[arg(long, default_value_t = DEFAULT_TOP)]
+    pub top: usize,
+    /// Write the main table to FILE as well: .csv (units in the header) or .parquet (units in field metadata).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct RankArgs {
+    /// A result directory of `trri run`.
+    pub outdir: PathBuf,
+    /// The index to rank by, worst (highest) first: a column of intervals.parquet such as mri_m_per_km or trri_m_s2.
+    #[arg(long)]
+    pub by: String,
+    /// Also rank groups by this column (a passthrough id such as route): length-weighted mean, percentiles, band lengths.
+    #[arg(long)]
+    pub group_by: Option<String>,
+    /// Condition bands table (TOML; default: FHWA IRI bands and ISO 8608 classes, see src/analysis/bands.toml).
+    #[arg(long)]
+    pub bands: Option<PathBuf>,
+    /// Draw the network's histogram of the index with its bands to FILE (.svg or .png).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: Display,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct CompareArgs {
+    /// The earlier season's result directory.
+    pub a: PathBuf,
+    /// The later season's result directory.
+    pub b: PathBuf,
+    /// The index to compare.
+    #[arg(long, default_value = "mri_m_per_km")]
+    pub by: String,
+    /// Also compare groups by this column (length-weighted means).
+    #[arg(long)]
+    pub group_by: Option<String>,
+    /// Share of an interval that the other season's intervals must cover for the two to be compared.
+    #[arg(long, default_value_t = DEFAULT_MIN_OVERLAP)]
+    pub min_overlap: f64,
+    /// Draw both seasons along the run with the biggest deterioration to FILE (.svg or .png).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: Display,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct TruckCarArgs {
+    /// A result directory of `trri run`.
+    pub outdir: PathBuf,
+    /// The truck's index (a column of intervals.parquet).
+    #[arg(long, default_value = "trri_m_s2", conflicts_with = "truck_vehicle")]
+    pub truck: String,
+    /// Use a fleet vehicle's simulated response instead (responses.parquet), e.g. trri_truck or quarter_truck.
+    #[arg(long)]
+    pub truck_vehicle: Option<String>,
+    /// The vehicle's speed [km/h] (needed when it ran at several).
+    #[arg(long, requires = "truck_vehicle")]
+    pub truck_speed: Option<f64>,
+    /// The vehicle's response metric.
+    #[arg(long, default_value = "accel_rms_m_s2", requires = "truck_vehicle")]
+    pub truck_metric: String,
+    /// The vehicle's wheel path (left, right or mean).
+    #[arg(long, default_value = "mean", requires = "truck_vehicle")]
+    pub truck_path: String,
+    /// The car's index.
+    #[arg(long, default_value = "mri_m_per_km")]
+    pub car: String,
+    /// Correlations per group of this column too.
+    #[arg(long)]
+    pub group_by: Option<String>,
+    /// Draw the truck's index against the car's, one point per interval, to FILE (.svg or .png).
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    #[command(flatten)]
+    pub display: Display,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct FleetArgs {
+    /// A result directory of `trri run`.
+    pub outdir: PathBuf,
+    /// The metric of responses.parquet the sensitive sections are ranked by.
+    #[arg(long, default_value = "road_stress_factor")]
+    pub by: String,
+    #[command(flatten)]
+    pub display: Display,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct ReportArgs {
+    /// A result directory of `trri run`.
+    pub outdir: PathBuf,
+    /// The page to write (.html).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// An earlier season's result directory: adds the season-over-season comparison.
+    #[arg(long)]
+    pub compare: Option<PathBuf>,
+    /// Column for band lengths per group (default: route, when the results have it).
+    #[arg(long)]
+    pub group_by: Option<String>,
+    /// Condition bands table (TOML).
+    #[arg(long)]
+    pub bands: Option<PathBuf>,
+    /// Units of what is shown.
+    #[arg(long, value_enum, default_value = "si")]
+    pub units: DisplayUnits,
+    /// Rows in each list.
+    #[arg(long, default_value_t = DEFAULT_TOP)]
+    pub top: usize,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ChartKind {
+    /// Road length per bin of --by, with its condition bands.
+    Histogram,
+    /// trri_m_s2 against mri_m_per_km (or --by against mri), one point per interval.
+    Scatter,
+    /// --by along one run (--run; default the worst), both wheel paths where the index has them.
+    Strip,
+    /// --by along a run in two seasons (--against A: the earlier season).
+    Change,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct PlotArgs {
+    /// A result directory of `trri run` (the later season for --chart change).
+    pub outdir: PathBuf,
+    /// Which chart.
+    #[arg(long, value_enum)]
+    pub chart: ChartKind,
+    /// The index drawn.
+    #[arg(long, default_value = "mri_m_per_km")]
+    pub by: String,
+    /// The run of a strip or change chart (default: the one with the highest/most deteriorated value).
+    #[arg(long)]
+    pub run: Option<String>,
+    /// The earlier season, for --chart change.
+    #[arg(long)]
+    pub against: Option<PathBuf>,
+    /// Condition bands table (TOML), for --chart histogram.
+    #[arg(long)]
+    pub bands: Option<PathBuf>,
+    /// The file to write: .svg or .png.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Units of the axes.
+    #[arg(long, value_enum, default_value = "si")]
+    pub units: DisplayUnits,
+}
+
+/// Writes to stdout, a closed pipe ending the command quietly (see `main`).
+fn print(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.write_all(b"\n")?;
+    Ok(())
+}
+
+fn show(t: &Table, units: DisplayUnits) -> anyhow::Result<()> {
+    print(&t.in_units(units).to_text())
+}
+
+fn notes(notes: &[String]) {
+    for n in notes {
+        eprintln!("note: {n}");
+    }
+}
+
+/// FILE with `-suffix` before its extension (out.csv → out-groups.csv).
+fn sibling(path: &Path, suffix: &str) -> PathBuf {
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("out");
+    let ext = path.extension().and_then(|s| s.to_str()).unwrap_or("");
+    path.with_file_name(format!("{stem}-{suffix}.{ext}"))
+}
+
+fn save(t: &Table, path: &Path, units: DisplayUnits) -> anyhow::Result<()> {
+    t.in_units(units).write(path)?;
+    eprintln!("wrote {} ({} rows)", path.display(), t.rows());
+    Ok(())
+}
+
+fn save_plot(chart: &plot::Chart, path: &Path) -> anyhow::Result<()> {
+    plot::write(chart, path)?;
+    eprintln!("wrote {}", path.display());
+    Ok(())
+}
+
+pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
+    let set = ResultSet::open(&a.outdir)?;
+    let table = bands::load(a.bands.as_ref())?;
+    let u = a.display.units;
+    let opts = RankOptions { by: a.by.clone(), top: a.display.top, group_by: a.group_by.clone(), group_top: a.display.top };
+    let r = rank(&set, &opts, &table)?;
+    notes(&r.notes);
+    show(&r.network, u)?;
+    if let Some(g) = &r.worst_groups {
+        show(g, u)?;
+    }
+    show(&r.worst_intervals, u)?;
+    if let Some(path) = &a.display.output {
+        save(&r.worst_intervals, path, u)?;
+        if let Some(g) = &r.worst_groups {
+            save(g, &sibling(path, "groups"), u)?;
+        }
+    }
+    if let Some(path) = &a.plot {
+        save_plot(&charts::histogram(&set, &a.by, table.for_column(&a.by), u)?, path)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run_compare(a: &CompareArgs) -> anyhow::Result<ExitCode> {
+    let (sa, sb) = (ResultSet::open(&a.a)?, ResultSet::open(&a.b)?);
+    let u = a.display.units;
+    let opts = CompareOptions { by: a.by.clone(), top: a.display.top, group_by: a.group_by.clone(), min_overlap: a.min_overlap };
+    let c = compare(&sa, &sb, &opts)?;
+    notes(&c.notes);
+    show(&c.summary, u)?;
+    if let Some(g) = &c.groups {
+        show(g, u)?;
+    }
+    show(&c.deteriorations, u)?;
+    show(&c.only_one_season, u)?;
+    if let Some(path) = &a.display.output {
+        save(&c.deteriorations, path, u)?;
+        if let Some(g) = &c.groups {
+            save(g, &sibling(path, "groups"), u)?;
+        }
+    }
+    if let Some(path) = &a.plot {
+        save_plot(&charts::change(&c, &a.by, None, u)?, path)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run_truck_car(a: &TruckCarArgs) -> anyhow::Result<ExitCode> {
+    if a.plot.is_some() && a.truck_vehicle.is_some() {
+        anyhow::bail!("--plot draws an interval index against another: use it without --truck-vehicle");
+    }
+    let set = ResultSet::open(&a.outdir)?;
+    let u = a.display.units;
+    let truck = match &a.truck_vehicle {
+        None => TruckSide::Index(a.truck.clone()),
+        Some(name) => TruckSide::Vehicle {
+            name: name.clone(),
+            speed_kmh: a.truck_speed,
+            metric: a.truck_metric.clone(),
+            wheel_path: a.truck_path.clone(),
+        },
+    };
+    let opts = TruckCarOptions { truck, car: a.car.clone(), top: a.display.top, group_by: a.group_by.clone() };
+    let t = truck_vs_car(&set, &opts)?;
+    show(&t.correlation, u)?;
+    if let Some(g) = &t.group_correlation {
+        show(g, u)?;
+    }
+    show(&t.disagreements, u)?;
+    if let Some(path) = &a.display.output {
+        save(&t.disagreements, path, u)?;
+    }
+    if let Some(path) = &a.plot {
+        save_plot(&charts::scatter(&set, &a.car, &a.truck, u)?, path)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run_fleet(a: &FleetArgs) -> anyhow::Result<ExitCode> {
+    let set = ResultSet::open(&a.outdir)?;
+    let u = a.display.units;
+    let f = fleet_view(&set, &FleetOptions { by: a.by.clone(), top: a.display.top })?;
+    show(&f.distributions, u)?;
+    show(&f.sensitive, u)?;
+    if let Some(path) = &a.display.output {
+        save(&f.distributions, path, u)?;
+        save(&f.sensitive, &sibling(path, "sections"), u)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run_report(a: &ReportArgs) -> anyhow::Result<ExitCode> {
+    let set = ResultSet::open(&a.outdir)?;
+    let table = bands::load(a.bands.as_ref())?;
+    let opts = ReportOptions { top: a.top, group_by: a.group_by.clone(), units: a.units, previous: a.compare.clone() };
+    let html = report(&set, &opts, &table)?;
+    super::report::write(&html, &a.output)?;
+    eprintln!("trri report: {} → {} ({} KB, self-contained)", a.outdir.display(), a.output.display(), html.len() / 1024);
+    Ok(ExitCode::SUCCESS)
+}
+
+pub fn run_plot(a: &PlotArgs) -> anyhow::Result<ExitCode> {
+    let set = ResultSet::open(&a.outdir)?;
+    let u = a.units;
+    let chart = match a.chart {
+        ChartKind::Histogram => {
+            let table = bands::load(a.bands.as_ref())?;
+            charts::histogram(&set, &a.by, table.for_column(&a.by), u)?
+        }
+        ChartKind::Scatter => {
+            let truck = if a.by == "mri_m_per_km" { "trri_m_s2" } else { a.by.as_str() };
+            charts::scatter(&set, "mri_m_per_km", truck, u)?
+        }
+        ChartKind::Strip => {
+            let run = match &a.run {
+                Some(r) => r.clone(),
+                None => charts::worst_run(&set, &a.by)?
+                    .ok_or_else(|| anyhow::anyhow!("{}: no interval has a value of {}", set.dir.display(), a.by))?,
+            };
+            charts::strip(&set, &run, &a.by, u)?
+        }
+        ChartKind::Change => {
+            let Some(prev) = &a.against else { anyhow::bail!("--chart change needs --against A (the earlier season's result directory)") };
+            let earlier = ResultSet::open(prev)?;
+            let opts = CompareOptions { by: a.by.clone(), top: DEFAULT_TOP, group_by: None, min_overlap: DEFAULT_MIN_OVERLAP };
+            let c = compare(&earlier, &set, &opts)?;
+            charts::change(&c, &a.by, a.run.as_deref(), u)?
+        }
+    };
+    save_plot(&chart, &a.output)?;
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,193 @@
+//! Charts as SVG (inline in the report) and PNG, drawn with plotters. The
+//! font is embedded so that PNGs render on a headless machine.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::AnalysisError;
+
+const FONT: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
+const SIZE: (u32, u32) = (900, 480);
+
+fn register_font() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            unreachable!("the embedded DejaVu Sans is a valid font");
+        }
+    });
+}
+
+/// One line of a strip chart: a value per interval of stations.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Steps {
+    pub label: String,
+    /// (from, to, value) per interval, in display units.
+    pub intervals: Vec<(f64, f64, f64)>,
+}
+
+/// What to draw. Values come in display units; labels name them.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Chart {
+    /// Road length per bin of an index, with the condition bands' limits.
+    Histogram { title: String, x_label: String, y_label: String, values: Vec<(f64, f64)>, limits: Vec<(f64, String)>, bins: usize },
+    /// One point per interval.
+    Scatter { title: String, x_label: String, y_label: String, points: Vec<(f64, f64)> },
+    /// An index along the route: stations on x, one step line per series (wheel paths, seasons).
+    Strip { title: String, x_label: String, y_label: String, series: Vec<Steps> },
+    /// Gains against frequency, both axes logarithmic.
+    Transfer { title: String, x_label: String, y_label: String, series: Vec<(String, Vec<(f64, f64)>)> },
+}
+
+const PALETTE: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
+
+fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = if hi > lo { 0.05 * (hi - lo) } else { lo.abs().max(1.0) * 0.1 };
+    (lo - pad, hi + pad)
+}
+
+fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<(), String> {
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| format!("{e:?}");
+    root.fill(&WHITE).map_err(e)?;
+    match chart {
+        Chart::Histogram { title, x_label, y_label, values, limits, bins } => {
+            let (lo, hi) = span(values.iter().map(|v| v.0).chain(limits.iter().map(|l| l.0)));
+            let bins = (*bins).max(1);
+            let w = (hi - lo) / bins as f64;
+            let mut heights = vec![0.0; bins];
+            for &(v, weight) in values {
+                let k = (((v - lo) / w) as usize).min(bins - 1);
+                heights[k] += weight;
+            }
+            let top = heights.iter().cloned().fold(0.0, f64::max).max(1e-9) * 1.1;
+            let mut c = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d(lo..hi, 0.0..top)
+                .map_err(e)?;
+            c.configure_mesh().x_desc(x_label).y_desc(y_label).disable_x_mesh().draw().map_err(e)?;
+            c.draw_series(heights.iter().enumerate().filter(|(_, h)| **h > 0.0).map(|(k, h)| {
+                let x0 = lo + k as f64 * w;
+                Rectangle::new([(x0, 0.0), (x0 + w, *h)], PALETTE[0].mix(0.7).filled())
+            }))
+            .map_err(e)?;
+            for (k, (x, name)) in limits.iter().enumerate() {
+                c.draw_series(LineSeries::new([(*x, 0.0), (*x, top)], PALETTE[1].stroke_width(2))).map_err(e)?;
+                // Staggered, so that labels of close limits do not overlap.
+                let y = top * (0.97 - 0.06 * (k % 3) as f64);
+                c.draw_series(std::iter::once(Text::new(name.clone(), (*x, y), ("sans-serif", 14)))).map_err(e)?;
+            }
+        }
+        Chart::Scatter { title, x_label, y_label, points } => {
+            let (x0, x1) = span(points.iter().map(|p| p.0));
+            let (y0, y1) = span(points.iter().map(|p| p.1));
+            let mut c = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d(x0..x1, y0..y1)
+                .map_err(e)?;
+            c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+            c.draw_series(points.iter().map(|&p| Circle::new(p, 3, PALETTE[0].mix(0.6).filled()))).map_err(e)?;
+        }
+        Chart::Strip { title, x_label, y_label, series } => {
+            let all = || series.iter().flat_map(|s| s.intervals.iter());
+            let (x0, x1) = span(all().flat_map(|i| [i.0, i.1]));
+            let (y0, y1) = span(all().map(|i| i.2));
+            let mut c = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d(x0..x1, y0.min(0.0)..y1)
+                .map_err(e)?;
+            c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+            for (k, s) in series.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                // Two points per interval: its value held from its start to its end.
+                let pts: Vec<(f64, f64)> = s.intervals.iter().flat_map(|&(a, b, v)| [(a, v), (b, v)]).collect();
+                c.draw_series(LineSeries::new(pts, color.stroke_width(2)))
+                    .map_err(e)?
+                    .label(s.label.clone())
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(e)?;
+        }
+        Chart::Transfer { title, x_label, y_label, series } => {
+            let pos = |v: f64| v.is_finite() && v > 0.0;
+            let xs = series.iter().flat_map(|s| s.1.iter().map(|p| p.0)).filter(|v| pos(*v));
+            let (x0, x1) = xs.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+            let ys = series.iter().flat_map(|s| s.1.iter().map(|p| p.1)).filter(|v| pos(*v));
+            let (y0, y1) = ys.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+            if !(x0.is_finite() && y0.is_finite()) {
+                return Err("no positive values to plot on logarithmic axes".into());
+            }
+            let mut c = ChartBuilder::on(&root)
+                .caption(title, ("sans-serif", 20))
+                .margin(12)
+                .x_label_area_size(44)
+                .y_label_area_size(64)
+                .build_cartesian_2d((x0..x1).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())
+                .map_err(e)?;
+            c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+            for (k, (label, pts)) in series.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                c.draw_series(LineSeries::new(pts.iter().copied().filter(|p| pos(p.0) && pos(p.1)), color.stroke_width(2)))
+                    .map_err(e)?
+                    .label(label.clone())
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .draw()
+                .map_err(e)?;
+        }
+    }
+    root.present().map_err(e)
+}
+
+/// The chart as an SVG document.
+pub fn to_svg(chart: &Chart) -> Result<String, AnalysisError> {
+    register_font();
+    let mut svg = String::new();
+    draw(SVGBackend::with_string(&mut svg, SIZE).into_drawing_area(), chart)
+        .map_err(|msg| AnalysisError::Usage(format!("cannot draw the chart: {msg}")))?;
+    Ok(svg)
+}
+
+/// Writes the chart to FILE: .svg or .png by the extension (a temporary name first).
+pub fn write(chart: &Chart, path: &Path) -> Result<(), AnalysisError> {
+    let fail = |msg: String| AnalysisError::Output { path: path.to_path_buf(), msg };
+    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+    let tmp = path.with_file_name(format!(
+        ".{}.tmp.{}",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("plot"),
+        ext.as_deref().unwrap_or("")
+    ));
+    match ext.as_deref() {
+        Some("svg") => std::fs::write(&tmp, to_svg(chart)?).map_err(|e| fail(format!("cannot write: {e}")))?,
+        Some("png") => {
+            register_font();
+            draw(BitMapBackend::new(&tmp, SIZE).into_drawing_area(), chart).map_err(|m| fail(format!("cannot draw: {m}")))?;
+        }
+        _ => return Err(fail("the plot format follows the extension: .svg or .png".into())),
+    }
+    std::fs::rename(&tmp, path).map_err(|e| fail(format!("cannot write: {e}")))
+}

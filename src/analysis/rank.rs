@@ -1,0 +1,193 @@
+//! `trri rank`: the worst intervals by an index, and the worst groups
+//! (length-weighted mean, percentiles, length in each condition band).
+
+use polars::prelude::*;
+
+use super::bands::{BandTable, IndexBands};
+use super::table::{Table, TableColumn};
+use super::{collect, index_column, int_column, numbers, rank_column, station_columns, texts, AnalysisError, ResultSet};
+
+/// What to rank.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RankOptions {
+    /// An index column of `intervals.parquet`.
+    pub by: String,
+    pub top: usize,
+    /// A column of `intervals.parquet` (a passthrough id such as `route`).
+    pub group_by: Option<String>,
+    /// Groups to list (the report lists them all).
+    pub group_top: usize,
+}
+
+/// The tables `rank` prints.
+#[derive(Debug, Clone)]
+pub struct Ranking {
+    /// The whole network in one row.
+    pub network: Table,
+    pub worst_intervals: Table,
+    pub worst_groups: Option<Table>,
+    /// What the reader should know (unranked rows, missing bands).
+    pub notes: Vec<String>,
+}
+
+/// Sort by the index, worst (highest) first; ties in station order.
+fn worst_first(by: &str) -> (Vec<Expr>, SortMultipleOptions) {
+    (
+        vec![col(by), col("run_id"), col("from_m")],
+        SortMultipleOptions::default().with_order_descending_multi([true, false, false]).with_nulls_last(true).with_maintain_order(true),
+    )
+}
+
+/// Length, length-weighted mean, percentiles, maximum and band lengths of `by`.
+pub fn summary_aggregates(by: &str, bands: Option<&IndexBands>) -> Vec<Expr> {
+    let v = || col(by);
+    let mut aggs = vec![
+        col("length_m").sum().alias("length_m"),
+        v().count().alias("intervals"),
+        ((v() * col("length_m")).sum() / col("length_m").sum()).alias("mean"),
+        v().quantile(lit(0.5), QuantileMethod::Linear).alias("p50"),
+        v().quantile(lit(0.9), QuantileMethod::Linear).alias("p90"),
+        v().quantile(lit(0.95), QuantileMethod::Linear).alias("p95"),
+        v().max().alias("max"),
+    ];
+    if let Some(b) = bands {
+        let mut lower: Option<f64> = None;
+        for band in &b.bands {
+            let mut cond = lit(true);
+            if let Some(lo) = lower {
+                cond = cond.and(v().gt_eq(lit(lo)));
+            }
+            if let Some(hi) = band.below {
+                cond = cond.and(v().lt(lit(hi)));
+            }
+            aggs.push(when(cond).then(col("length_m")).otherwise(lit(0.0)).sum().alias(band_column(&band.name)));
+            lower = band.below;
+        }
+    }
+    aggs
+}
+
+/// Name of the column of a band's length.
+pub fn band_column(band: &str) -> String {
+    format!("{band}_length")
+}
+
+/// The summary columns of a collected aggregate frame, as table columns.
+fn summary_columns(df: &DataFrame, by: &str, bands: Option<&IndexBands>, set: &ResultSet) -> Result<Vec<TableColumn>, AnalysisError> {
+    let p = &set.intervals;
+    let unit = ResultSet::unit_of(by);
+    let mut cols = vec![
+        TableColumn::road_length("length", numbers(df, "length_m", p)?),
+        int_column(df, "intervals", p)?,
+        TableColumn::number("mean", unit, 3, numbers(df, "mean", p)?),
+        TableColumn::number("p50", unit, 3, numbers(df, "p50", p)?),
+        TableColumn::number("p90", unit, 3, numbers(df, "p90", p)?),
+        TableColumn::number("p95", unit, 3, numbers(df, "p95", p)?),
+        TableColumn::number("max", unit, 3, numbers(df, "max", p)?),
+    ];
+    if let Some(b) = bands {
+        for band in &b.bands {
+            let name = band_column(&band.name);
+            cols.push(TableColumn::road_length(&name, numbers(df, &name, p)?));
+        }
+    }
+    Ok(cols)
+}
+
+/// Ranks a result set.
+pub fn rank(set: &ResultSet, opts: &RankOptions, table: &BandTable) -> Result<Ranking, AnalysisError> {
+    set.interval_index(&opts.by)?;
+    if let Some(g) = &opts.group_by {
+        set.interval_column(g)?;
+    }
+    let by = opts.by.as_str();
+    let p = &set.intervals;
+    let bands = table.for_column(by);
+    let valued = set.computed_intervals()?.filter(col(by).is_not_null());
+    let mut notes = Vec::new();
+
+    // Rows that cannot be ranked are counted, never dropped silently.
+    let all = collect(ResultSet::scan(p)?.select([len().alias("rows")]), p)?;
+    let ranked = collect(valued.clone().select([len().alias("rows")]), p)?;
+    let (all, ranked) = (numbers(&all, "rows", p)?[0].unwrap_or(0.0), numbers(&ranked, "rows", p)?[0].unwrap_or(0.0));
+    if all > ranked {
+        notes.push(format!(
+            "{} of {} interval rows have no {by} (status other than ok, or the index null: see `trri info {}`) and are not ranked",
+            all - ranked,
+            all,
+            set.dir.display()
+        ));
+    }
+    match bands {
+        Some(b) => notes.push(format!("bands of {by}: {} (from {}: {})", describe_bands(b, by), table.origin, b.source)),
+        None => notes.push(format!("no condition bands for {by} in the {} bands table: add them with --bands FILE", table.origin)),
+    }
+
+    let network_df = collect(valued.clone().select(summary_aggregates(by, bands)), p)?;
+    let mut network_cols = vec![TableColumn::text("network", vec![Some(format!("{} runs", set.config.runs))])];
+    network_cols.extend(summary_columns(&network_df, by, bands, set)?);
+    let network = Table::new(format!("Network: {by}"), network_cols);
+
+    let mut select = vec![col("run_id")];
+    if let Some(g) = &opts.group_by {
+        select.push(col(g.as_str()));
+    }
+    select.extend([col("interval_index"), col("from_m"), col("to_m"), col(by)]);
+    let (sort_by, sort_opts) = worst_first(by);
+    let df = collect(valued.clone().select(select).sort_by_exprs(sort_by, sort_opts).limit(opts.top as IdxSize), p)?;
+    let mut cols = vec![rank_column(df.height()), TableColumn::text("run_id", texts(&df, "run_id", p)?)];
+    if let Some(g) = &opts.group_by {
+        cols.push(TableColumn::text(g, texts(&df, g, p)?));
+    }
+    cols.push(int_column(&df, "interval_index", p)?);
+    cols.extend(station_columns(&df, p)?);
+    let values = index_column(&df, by, by, p)?;
+    if let Some(b) = bands {
+        let band: Vec<Option<String>> = values.numbers().unwrap_or(&[]).iter().map(|v| v.map(|v| b.band_of(v).to_string())).collect();
+        cols.push(values);
+        cols.push(TableColumn::text("band", band));
+    } else {
+        cols.push(values);
+    }
+    let worst_intervals = Table::new(format!("Worst {} intervals by {by}", df.height()), cols);
+
+    let worst_groups = match &opts.group_by {
+        None => None,
+        Some(g) => {
+            let df = collect(
+                valued
+                    .group_by([col(g.as_str())])
+                    .agg(summary_aggregates(by, bands))
+                    .sort_by_exprs(
+                        vec![col("mean"), col(g.as_str())],
+                        SortMultipleOptions::default().with_order_descending_multi([true, false]).with_nulls_last(true),
+                    )
+                    .limit(opts.group_top as IdxSize),
+                p,
+            )?;
+            let mut cols = vec![rank_column(df.height()), TableColumn::text(g, texts(&df, g, p)?)];
+            cols.extend(summary_columns(&df, by, bands, set)?);
+            Some(Table::new(format!("Worst {} groups by {g}: length-weighted mean {by}", df.height()), cols))
+        }
+    };
+    Ok(Ranking { network, worst_intervals, worst_groups, notes })
+}
+
+/// "good < 1.499 ≤ fair < 2.683 ≤ poor [m/km]".
+pub fn describe_bands(b: &IndexBands, column: &str) -> String {
+    let mut s = String::new();
+    for band in &b.bands {
+        s += &band.name;
+        if let Some(x) = band.below {
+            s += &format!(" < {} ≤ ", trim_number(x));
+        }
+    }
+    format!("{s} [{}]", ResultSet::unit_of(column))
+}
+
+/// A limit without float noise (4 significant digits).
+pub fn trim_number(x: f64) -> String {
+    let s = format!("{x:.4e}");
+    let v: f64 = s.parse().unwrap_or(x);
+    format!("{v}")
+}

@@ -1,0 +1,190 @@
+//! Truck against car: where the TRRI ranks an interval far from where the IRI
+//! does (the question the TRRI report was written to answer), and how well
+//! the indices agree over the network and per group.
+
+use polars::prelude::*;
+
+use super::table::{Table, TableColumn};
+use super::{collect, index_column, int_column, numbers, rank_column, station_columns, texts, AnalysisError, ResultSet};
+
+/// What stands for the truck: an index of `intervals.parquet` (the TRRI),
+/// or a fleet vehicle's response from `responses.parquet`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TruckSide {
+    Index(String),
+    /// A vehicle of the job's fleet at a speed (the only one it was run at when `None`), on a wheel path.
+    Vehicle {
+        name: String,
+        speed_kmh: Option<f64>,
+        metric: String,
+        wheel_path: String,
+    },
+}
+
+impl TruckSide {
+    /// The column the truck's values are in.
+    pub fn column(&self) -> &str {
+        match self {
+            TruckSide::Index(c) => c,
+            TruckSide::Vehicle { metric, .. } => metric,
+        }
+    }
+}
+
+/// Which indices stand for the truck and the car.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TruckCarOptions {
+    pub truck: TruckSide,
+    pub car: String,
+    pub top: usize,
+    pub group_by: Option<String>,
+}
+
+impl Default for TruckCarOptions {
+    fn default() -> Self {
+        TruckCarOptions { truck: TruckSide::Index("trri_m_s2".into()), car: "mri_m_per_km".into(), top: 20, group_by: None }
+    }
+}
+
+/// Interval rows with both the car's index and the truck's value (and the truck's label).
+fn both_sides(set: &ResultSet, opts: &TruckCarOptions) -> Result<(LazyFrame, String), AnalysisError> {
+    let car = opts.car.as_str();
+    let intervals = set.computed_intervals()?.filter(col(car).is_not_null());
+    match &opts.truck {
+        TruckSide::Index(truck) => {
+            set.interval_index(truck)?;
+            Ok((intervals.filter(col(truck.as_str()).is_not_null()), truck.clone()))
+        }
+        TruckSide::Vehicle { name, speed_kmh, metric, wheel_path } => {
+            set.response_index(metric)?;
+            let speeds: Vec<f64> = set.config.fleet.iter().filter(|f| &f.name == name).map(|f| f.speed_kmh).collect();
+            let fleet: Vec<String> = set.config.fleet.iter().map(|f| format!("{} at {} km/h", f.name, f.speed_kmh)).collect();
+            let usage = |msg: String| AnalysisError::Column { path: set.responses.clone(), column: "vehicle".into(), msg };
+            let speed = match (speed_kmh, speeds.as_slice()) {
+                (_, []) => return Err(usage(format!("no vehicle '{name}' in this job's fleet ({})", fleet.join(", ")))),
+                (None, [one]) => *one,
+                (None, _) => return Err(usage(format!("'{name}' ran at several speeds ({speeds:?} km/h): choose one with --truck-speed"))),
+                (Some(s), _) if speeds.contains(s) => *s,
+                (Some(s), _) => return Err(usage(format!("'{name}' did not run at {s} km/h (it ran at {speeds:?})"))),
+            };
+            let truck = set
+                .responses_with_values()?
+                .filter(
+                    col("vehicle")
+                        .eq(lit(name.as_str()))
+                        .and(col("speed_kmh").eq(lit(speed)))
+                        .and(col("wheel_path").eq(lit(wheel_path.as_str()))),
+                )
+                .filter(col(metric.as_str()).is_not_null())
+                .select([col("run_id"), col("interval_index"), col(metric.as_str())]);
+            let keys = [col("run_id"), col("interval_index")];
+            let joined = intervals.join(truck, keys.clone(), keys, JoinArgs::new(JoinType::Inner));
+            Ok((joined, format!("{name} at {speed} km/h, {wheel_path} path: {metric}")))
+        }
+    }
+}
+
+/// The tables `truck-vs-car` prints.
+#[derive(Debug, Clone)]
+pub struct TruckCar {
+    pub disagreements: Table,
+    pub correlation: Table,
+    pub group_correlation: Option<Table>,
+}
+
+fn correlations(truck: &str, car: &str) -> [Expr; 3] {
+    [
+        len().alias("intervals"),
+        pearson_corr(col(car), col(truck)).alias("pearson"),
+        spearman_rank_corr(col(car), col(truck), false).alias("spearman"),
+    ]
+}
+
+/// Ranks every interval with both indices by each (1 = worst); lists the
+/// intervals whose two ranks differ most.
+pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar, AnalysisError> {
+    set.interval_index(&opts.car)?;
+    if let Some(g) = &opts.group_by {
+        set.interval_column(g)?;
+    }
+    let (both, label) = both_sides(set, opts)?;
+    let (truck, car, p) = (opts.truck.column(), opts.car.as_str(), &set.intervals);
+    let worst = RankOptions { method: RankMethod::Min, descending: true };
+    let mut select = vec![col("run_id")];
+    if let Some(g) = &opts.group_by {
+        select.push(col(g.as_str()));
+    }
+    select.extend([col("interval_index"), col("from_m"), col("to_m"), col(car), col(truck)]);
+    let ranked = both
+        .clone()
+        .select(select)
+        .with_columns([
+            col(car).rank(worst, None).cast(DataType::Float64).alias("car_rank"),
+            col(truck).rank(worst, None).cast(DataType::Float64).alias("truck_rank"),
+            len().cast(DataType::Float64).alias("n"),
+        ])
+        // Positive: the truck ranks the interval worse than the car does.
+        .with_column((col("car_rank") - col("truck_rank")).alias("rank_shift"))
+        .sort_by_exprs(
+            vec![col("rank_shift").abs(), col("run_id"), col("from_m")],
+            SortMultipleOptions::default().with_order_descending_multi([true, false, false]).with_maintain_order(true),
+        )
+        .limit(opts.top as IdxSize);
+    let df = collect(ranked, p)?;
+    let n = numbers(&df, "n", p)?.first().copied().flatten().unwrap_or(0.0);
+    let mut cols = vec![rank_column(df.height()), TableColumn::text("run_id", texts(&df, "run_id", p)?)];
+    if let Some(g) = &opts.group_by {
+        cols.push(TableColumn::text(g, texts(&df, g, p)?));
+    }
+    cols.push(int_column(&df, "interval_index", p)?);
+    cols.extend(station_columns(&df, p)?);
+    cols.push(index_column(&df, car, car, p)?);
+    cols.push(int_column(&df, "car_rank", p)?);
+    cols.push(index_column(&df, truck, truck, p)?);
+    cols.push(int_column(&df, "truck_rank", p)?);
+    let shift = numbers(&df, "rank_shift", p)?;
+    cols.push(TableColumn::number("rank shift %", "1", 1, shift.iter().map(|s| s.map(|s| 100.0 * s / n.max(1.0))).collect()));
+    cols.push(TableColumn::text(
+        "the truck sees it",
+        shift
+            .iter()
+            .map(|s| {
+                s.map(|s| {
+                    if s > 0.0 {
+                        "worse".to_string()
+                    } else if s < 0.0 {
+                        "better".into()
+                    } else {
+                        "alike".into()
+                    }
+                })
+            })
+            .collect(),
+    ));
+    let disagreements = Table::new(
+        format!("Intervals where the truck ({label}) and the car ({car}) disagree most (rank 1 = worst of {n} intervals; shift = car rank − truck rank)"),
+        cols,
+    );
+
+    let corr_cols = |df: &DataFrame| -> Result<Vec<TableColumn>, AnalysisError> {
+        Ok(vec![
+            int_column(df, "intervals", p)?,
+            TableColumn::number("pearson", "1", 3, numbers(df, "pearson", p)?),
+            TableColumn::number("spearman", "1", 3, numbers(df, "spearman", p)?),
+        ])
+    };
+    let df = collect(both.clone().select(correlations(truck, car)), p)?;
+    let mut cols = vec![TableColumn::text("over", vec![Some("network".into())])];
+    cols.extend(corr_cols(&df)?);
+    let correlation = Table::new(format!("Correlation of the truck ({label}) with {car} over the intervals"), cols);
+    let group_correlation = match &opts.group_by {
+        None => None,
+        Some(g) => {
+            let df = collect(both.group_by([col(g.as_str())]).agg(correlations(truck, car)).sort([g.as_str()], Default::default()), p)?;
+            let mut cols = vec![TableColumn::text(g, texts(&df, g, p)?)];
+            cols.extend(corr_cols(&df)?);
+            Some(Table::new(format!("Correlation of the truck ({label}) with {car} per {g}"), cols))
+        }
+    };
+    Ok(TruckCar { disagreements, correlation, group_correlation })
+}

@@ -1,0 +1,131 @@
+//! `trri.config`: the job's configuration as a typed record, written as JSON
+//! in both result files' metadata and read back (with its `format_version`
+//! checked) by `info` and the analysis commands.
+
+use serde::{Deserialize, Serialize};
+
+use crate::indices::{FleetMethod, Settings};
+use crate::profile::Limits;
+
+/// Version of the result layout (`format_version`); readers refuse other versions.
+pub const FORMAT_VERSION: u32 = 3;
+
+/// One fleet entry: a vehicle at a speed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FleetRecord {
+    pub name: String,
+    pub k1: f64,
+    pub k2: f64,
+    pub c: f64,
+    pub mu: f64,
+    pub ms_kg: f64,
+    pub speed_kmh: f64,
+}
+
+/// Fixed intervals from each run's start, or a segment table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReportingRecord {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments: Option<String>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IriRecord {
+    pub vehicle: String,
+    pub speed_kmh: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrriRecord {
+    pub vehicle: String,
+    pub dx_ref_m: f64,
+    pub dt_ref_s: f64,
+    pub nfft: usize,
+}
+
+/// The RMSVA/MAVA bases as rounded to whole samples at one sample interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BasesRecord {
+    pub dx_m: f64,
+    pub bases_m: Vec<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpectralRecord {
+    pub node_ratio: f64,
+    pub lowest_node_cycles_per_m: f64,
+    pub gaussian_mean_abs_factor: f64,
+}
+
+/// The job's configuration as recorded in `trri.config`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResultConfig {
+    pub format_version: u32,
+    pub engine: String,
+    pub version: String,
+    pub inputs: Vec<String>,
+    pub reporting: ReportingRecord,
+    pub fleet_file: Option<String>,
+    pub fleet: Vec<FleetRecord>,
+    pub iri: IriRecord,
+    pub trri: TrriRecord,
+    pub settings: Settings,
+    pub limits: Limits,
+    pub elev_unit_override: Option<String>,
+    pub dx_override_m: Option<f64>,
+    pub dx_m_used: Vec<f64>,
+    pub rmsva_bases_used: Vec<BasesRecord>,
+    pub backend: String,
+    pub backend_detail: String,
+    pub backend_requested: String,
+    pub backend_reason: Option<String>,
+    pub kernel_isa: String,
+    pub block_len_steps: usize,
+    pub method: FleetMethod,
+    pub spectral: Option<SpectralRecord>,
+    pub runs: usize,
+    pub failed_runs: usize,
+}
+
+/// Why a `trri.config` cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("trri.config is not JSON ({0}): the file is damaged")]
+    NotJson(#[source] serde_json::Error),
+    #[error("trri.config has no format_version: not written by trri run")]
+    NoVersion,
+    #[error(
+        "written with result format_version {found}, this trri reads format_version {FORMAT_VERSION}: {}",
+        if *found > u64::from(FORMAT_VERSION) { "use a newer trri" } else { "rerun `trri run` with this version to upgrade the results" }
+    )]
+    Version { found: u64 },
+    #[error("trri.config does not match format_version {FORMAT_VERSION} ({0}): the file is damaged or not written by trri")]
+    Shape(#[source] serde_json::Error),
+}
+
+impl ResultConfig {
+    /// Reads a recorded configuration, checking its format version first.
+    pub fn from_json(text: &str) -> Result<Self, ConfigError> {
+        let value: serde_json::Value = serde_json::from_str(text).map_err(ConfigError::NotJson)?;
+        let found = value.get("format_version").and_then(|v| v.as_u64()).ok_or(ConfigError::NoVersion)?;
+        if found != u64::from(FORMAT_VERSION) {
+            return Err(ConfigError::Version { found });
+        }
+        serde_json::from_value(value).map_err(ConfigError::Shape)
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("a config record serializes")
+    }
+
+    /// The reporting as a phrase: "160.9344 m intervals" or "segments of FILE".
+    pub fn reporting_phrase(&self) -> String {
+        match (&self.reporting.interval_m, &self.reporting.segments) {
+            (Some(m), _) => format!("{m} m intervals"),
+            (None, Some(s)) => format!("segments of {s}"),
+            (None, None) => "unknown reporting".into(),
+        }
+    }
+}

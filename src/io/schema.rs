@@ -1,0 +1,277 @@
+//! The one table of result columns (name, type, unit, description) that the
+//! writers ([`super::results`]), `trri info` and the analysis commands share,
+//! and the typed `status` of a result row.
+
+use std::fmt;
+
+/// Arrow type of a result column as readers see it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColumnType {
+    Utf8,
+    Float64,
+    UInt32,
+}
+
+/// Which file a column is in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResultFile {
+    Both,
+    Intervals,
+    Responses,
+}
+
+/// One result column.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResultColumn {
+    pub name: &'static str,
+    pub ty: ColumnType,
+    /// SI unit (the `unit` field metadata); `None` for strings.
+    pub unit: Option<&'static str>,
+    pub file: ResultFile,
+    /// Whether a higher value means a rougher road or a harder ride (what `rank` sorts by).
+    pub index: bool,
+    pub description: &'static str,
+}
+
+const fn col(name: &'static str, ty: ColumnType, unit: Option<&'static str>, file: ResultFile, description: &'static str) -> ResultColumn {
+    ResultColumn { name, ty, unit, file, index: false, description }
+}
+
+const fn index(name: &'static str, unit: &'static str, file: ResultFile, description: &'static str) -> ResultColumn {
+    ResultColumn { name, ty: ColumnType::Float64, unit: Some(unit), file, index: true, description }
+}
+
+use ColumnType::{Float64, UInt32, Utf8};
+use ResultFile::{Both, Intervals, Responses};
+
+/// The identifying columns that start both files, after the inventory's passthrough columns.
+pub const ID_COLUMNS: [ResultColumn; 4] = [
+    col("segment_id", Utf8, None, Both, "segment of the segment table (with --segments)"),
+    col("interval_index", UInt32, Some("1"), Both, "interval number from the run's start, in station order"),
+    col("from_m", Float64, Some("m"), Both, "interval start station"),
+    col("to_m", Float64, Some("m"), Both, "interval end station"),
+];
+
+/// `run_id`, the first column of both files.
+pub const RUN_ID: ResultColumn = col("run_id", Utf8, None, Both, "the inventory's run");
+
+/// `intervals.parquet` after the ids, before the RMSVA/MAVA family.
+pub const INTERVAL_COLUMNS: [ResultColumn; 10] = [
+    col("dx_m", Float64, Some("m"), Intervals, "sample interval used"),
+    col("valid_fraction", Float64, Some("1"), Intervals, "measured share of the interval's samples"),
+    col("status", Utf8, None, Intervals, "ok, partial: <null indices>, outside_run, insufficient_data, failed: <why>"),
+    col("flags", Utf8, None, Intervals, "notes: single_path, lead_in_short, trri_interpolated"),
+    index("iri_left_m_per_km", "m/km", Intervals, "International Roughness Index, left wheel path"),
+    index("iri_right_m_per_km", "m/km", Intervals, "International Roughness Index, right wheel path"),
+    index("mri_m_per_km", "m/km", Intervals, "Mean Roughness Index: mean of left and right IRI"),
+    index("hri_m_per_km", "m/km", Intervals, "Half-car Roughness Index: IRI of the point-wise mean profile"),
+    index("trri_m_s2", "m/s2", Intervals, "Truck Response to Roughness Index: RMS sprung-mass acceleration of the TRRI truck (spectral)"),
+    index("trri_td_m_s2", "m/s2", Intervals, "TRRI by time-domain simulation of the same truck"),
+];
+
+/// `intervals.parquet` after the RMSVA/MAVA family.
+pub const INTERVAL_TAIL_COLUMNS: [ResultColumn; 2] = [
+    index("iso8608_gd_n0_m3", "m3", Intervals, "ISO 8608 displacement PSD at 0.1 cycles/m"),
+    col("iso8608_class", Utf8, None, Intervals, "ISO 8608 road class A–H"),
+];
+
+/// `responses.parquet` after the ids.
+pub const RESPONSE_COLUMNS: [ResultColumn; 12] = [
+    col("vehicle", Utf8, None, Responses, "fleet vehicle (variant) name"),
+    col("speed_kmh", Float64, Some("km/h"), Responses, "vehicle speed"),
+    col("wheel_path", Utf8, None, Responses, "left, right or mean (point-wise mean profile)"),
+    index("ars_m_per_km", "m/km", Responses, "average rectified slope of the suspension"),
+    index("arv_m_s", "m/s", Responses, "average rectified velocity of the suspension"),
+    index("accel_rms_m_s2", "m/s2", Responses, "RMS sprung-mass acceleration"),
+    index("accel_peak_m_s2", "m/s2", Responses, "peak absolute sprung-mass acceleration (time method only)"),
+    index("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load"),
+    index("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load"),
+    index("road_stress_factor", "1", Responses, "mean (load/static)^4 (fourth-power road stress)"),
+    col("status", Utf8, None, Responses, "ok, no_data, partial: accel_peak_not_spectral"),
+    col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor"),
+];
+
+/// Name of an RMSVA/MAVA column: `stat` is `rmsva` or `mava`, `tag` the base's tag.
+pub fn va_column_name(stat: &str, tag: &str, side: &str) -> String {
+    format!("{stat}_{tag}_{side}_per_m")
+}
+
+/// Unit of the RMSVA/MAVA family.
+pub const VA_UNIT: &str = "1/m";
+
+/// What the table says of a column name (RMSVA/MAVA columns by their pattern).
+pub fn lookup(name: &str) -> Option<ResultColumn> {
+    let fixed = std::iter::once(&RUN_ID)
+        .chain(&ID_COLUMNS)
+        .chain(&INTERVAL_COLUMNS)
+        .chain(&INTERVAL_TAIL_COLUMNS)
+        .chain(&RESPONSE_COLUMNS)
+        .find(|c| c.name == name)
+        .copied();
+    if fixed.is_some() {
+        return fixed;
+    }
+    let is_va = (name.starts_with("rmsva_") || name.starts_with("mava_")) && name.ends_with("_per_m");
+    is_va.then(|| {
+        let description = if name.starts_with("rmsva_") {
+            "RMS vertical acceleration of the profile over the base (Hudson)"
+        } else {
+            "mean absolute vertical acceleration of the profile over the base (Hudson)"
+        };
+        index("rmsva_family", VA_UNIT, Intervals, description)
+    })
+}
+
+/// Index columns of `intervals.parquet` that the analysis commands rank by (fixed ones).
+pub fn interval_indices() -> impl Iterator<Item = &'static ResultColumn> {
+    INTERVAL_COLUMNS.iter().chain(&INTERVAL_TAIL_COLUMNS).filter(|c| c.index)
+}
+
+/// Why an interval's computed row has null indices (`partial: …`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum MissingIndex {
+    TrriShort,
+    TrriTdShort,
+    RmsvaShort,
+    Iso8608Short,
+    /// A reason this version does not know (a file of a later version).
+    Other(String),
+}
+
+impl MissingIndex {
+    pub fn as_str(&self) -> &str {
+        match self {
+            MissingIndex::TrriShort => "trri_short",
+            MissingIndex::TrriTdShort => "trri_td_short",
+            MissingIndex::RmsvaShort => "rmsva_short",
+            MissingIndex::Iso8608Short => "iso8608_short",
+            MissingIndex::Other(s) => s,
+        }
+    }
+    fn parse(s: &str) -> Self {
+        match s {
+            "trri_short" => MissingIndex::TrriShort,
+            "trri_td_short" => MissingIndex::TrriTdShort,
+            "rmsva_short" => MissingIndex::RmsvaShort,
+            "iso8608_short" => MissingIndex::Iso8608Short,
+            other => MissingIndex::Other(other.to_string()),
+        }
+    }
+}
+
+/// `status` of an interval row.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub enum IntervalStatus {
+    #[default]
+    Ok,
+    /// Computed, with these indices null.
+    Partial(Vec<MissingIndex>),
+    /// The interval lies outside the measured run.
+    OutsideRun,
+    /// Less of it was measured than the job's minimum valid fraction.
+    InsufficientData,
+    /// The whole run could not be computed (one row, null indices).
+    Failed(String),
+    /// Another kind of row without numbers (`no_segments`, …), kept as written.
+    Other(String),
+}
+
+impl IntervalStatus {
+    /// Whether the row carries computed indices (`ok` or `partial`).
+    pub fn is_computed(&self) -> bool {
+        matches!(self, IntervalStatus::Ok | IntervalStatus::Partial(_))
+    }
+
+    /// The status of a row as written in a file.
+    pub fn parse(s: &str) -> Self {
+        if s == "ok" {
+            IntervalStatus::Ok
+        } else if let Some(list) = s.strip_prefix("partial: ") {
+            IntervalStatus::Partial(list.split(',').map(MissingIndex::parse).collect())
+        } else if let Some(why) = s.strip_prefix("failed: ") {
+            IntervalStatus::Failed(why.to_string())
+        } else if s == "outside_run" {
+            IntervalStatus::OutsideRun
+        } else if s == "insufficient_data" {
+            IntervalStatus::InsufficientData
+        } else {
+            IntervalStatus::Other(s.to_string())
+        }
+    }
+}
+
+impl fmt::Display for IntervalStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            IntervalStatus::Ok => f.write_str("ok"),
+            IntervalStatus::Partial(list) => {
+                let names: Vec<&str> = list.iter().map(MissingIndex::as_str).collect();
+                write!(f, "partial: {}", names.join(","))
+            }
+            IntervalStatus::OutsideRun => f.write_str("outside_run"),
+            IntervalStatus::InsufficientData => f.write_str("insufficient_data"),
+            IntervalStatus::Failed(why) => write!(f, "failed: {why}"),
+            IntervalStatus::Other(s) => f.write_str(s),
+        }
+    }
+}
+
+/// `status` of a response row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResponseStatus {
+    /// Every metric computed.
+    Ok,
+    /// No numbers: the interval has none (its status says why), or the path has no measured step in it.
+    NoData,
+    /// Spectral method: a spectrum gives no peaks.
+    AccelPeakNotSpectral,
+}
+
+impl ResponseStatus {
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            ResponseStatus::Ok => "ok",
+            ResponseStatus::NoData => "no_data",
+            ResponseStatus::AccelPeakNotSpectral => "partial: accel_peak_not_spectral",
+        }
+    }
+    pub fn parse(s: &str) -> Option<Self> {
+        [ResponseStatus::Ok, ResponseStatus::NoData, ResponseStatus::AccelPeakNotSpectral].into_iter().find(|r| r.as_str() == s)
+    }
+    /// Whether the row has numbers.
+    pub fn has_values(self) -> bool {
+        self != ResponseStatus::NoData
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn statuses_read_back_as_written() {
+        for s in [
+            IntervalStatus::Ok,
+            IntervalStatus::Partial(vec![MissingIndex::TrriShort, MissingIndex::RmsvaShort]),
+            IntervalStatus::OutsideRun,
+            IntervalStatus::InsufficientData,
+            IntervalStatus::Failed("left_elev: no samples".into()),
+            IntervalStatus::Other("no_segments".into()),
+        ] {
+            assert_eq!(IntervalStatus::parse(&s.to_string()), s);
+        }
+        for r in [ResponseStatus::Ok, ResponseStatus::NoData, ResponseStatus::AccelPeakNotSpectral] {
+            assert_eq!(ResponseStatus::parse(r.as_str()), Some(r));
+        }
+    }
+
+    #[test]
+    fn every_index_has_a_unit_and_the_family_is_found_by_pattern() {
+        for c in interval_indices().chain(RESPONSE_COLUMNS.iter().filter(|c| c.index)) {
+            assert!(c.unit.is_some(), "{}", c.name);
+        }
+        assert_eq!(lookup("rmsva_4ft_left_per_m").and_then(|c| c.unit), Some(VA_UNIT));
+        assert_eq!(lookup("mri_m_per_km").and_then(|c| c.unit), Some("m/km"));
+        assert!(lookup("route").is_none());
+    }
+}
