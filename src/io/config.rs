@@ -129,3 +129,20 @@ impl ResultConfig {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn other_format_versions_are_refused_with_what_to_do() {
+        let e = ResultConfig::from_json(r#"{"format_version": 2}"#).unwrap_err().to_string();
+        assert!(e.contains("format_version 2") && e.contains("rerun `trri run`"), "{e}");
+        let e = ResultConfig::from_json(r#"{"format_version": 4}"#).unwrap_err().to_string();
+        assert!(e.contains("use a newer trri"), "{e}");
+        let e = ResultConfig::from_json(r#"{"engine": "trri"}"#).unwrap_err().to_string();
+        assert!(e.contains("no format_version"), "{e}");
+        let e = ResultConfig::from_json(&format!(r#"{{"format_version": {FORMAT_VERSION}}}"#)).unwrap_err().to_string();
+        assert!(e.contains("does not match"), "{e}");
+    }
+}

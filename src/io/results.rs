@@ -373,11 +373,19 @@ impl ResultSink {
         let final_path = staging.path(name);
         let tmp_path = staging.path(&format!(".{name}.raw"));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
-        let props = WriterProperties::builder()
+        let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid level")))
             .set_dictionary_enabled(true)
-            .set_max_row_group_row_count(Some(1 << 20))
-            .build();
+            .set_max_row_group_row_count(Some(1 << 20));
+        // The indices are nearly all distinct: a dictionary would be built,
+        // hashed and abandoned for every page of them. Ids, stations, speeds
+        // and strings repeat, and keep theirs.
+        for f in &fields {
+            if schema::lookup(f.name()).is_some_and(|c| c.index) {
+                props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
+            }
+        }
+        let props = props.build();
         let schema = Arc::new(Schema::new(fields));
         // run_id, the passthrough and the tail's string columns go in as dictionary arrays.
         let write_fields: Vec<Field> = schema
