@@ -24,6 +24,7 @@ struct DispatchParams {
 
 struct BlockSums {
     r: f32,
+    r2: f32,
     a2: f32,
     f: f32,
     f2: f32,
@@ -55,7 +56,7 @@ fn advance(c: LaneCoeffs, z: array<f32, 4>, s: f32) -> array<f32, 4> {
 }
 
 fn zero_block() -> BlockSums {
-    return BlockSums(0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    return BlockSums(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
 }
 
 // Adds the signals of state z to a block's sums.
@@ -67,6 +68,7 @@ fn accumulate_signals(c: LaneCoeffs, z: array<f32, 4>, acc_in: BlockSums) -> Blo
     let q = fma(f, c.inv_static_load, 1.0);
     let q2 = q * q;
     acc.r = acc.r + r;
+    acc.r2 = fma(r, r, acc.r2);
     acc.a2 = fma(a, a, acc.a2);
     acc.f = acc.f + f;
     acc.f2 = fma(f, f, acc.f2);

@@ -7,6 +7,8 @@ pub struct Sums {
     pub n: u64,
     /// Σ r, rectified slope |z3 − z1| [m/m].
     pub r: f64,
+    /// Σ r² [(m/m)²].
+    pub r2: f64,
     /// Σ a_s² [(m/s²)²].
     pub a2: f64,
     /// max |a_s| [m/s²].
@@ -24,6 +26,7 @@ impl Sums {
     pub fn merge(&mut self, o: &Sums) {
         self.n += o.n;
         self.r += o.r;
+        self.r2 += o.r2;
         self.a2 += o.a2;
         self.a_max = self.a_max.max(o.a_max);
         self.f += o.f;
@@ -34,6 +37,11 @@ impl Sums {
     /// Mean rectified slope [m/m]; ARS in m/km is 1000× this.
     pub fn mean_r(&self) -> f64 {
         self.r / self.n as f64
+    }
+
+    /// RMS of the suspension slope z3 − z1 [m/m]; × speed, the RMS suspension stroke rate.
+    pub fn rms_r(&self) -> f64 {
+        (self.r2 / self.n as f64).sqrt()
     }
 
     /// RMS sprung acceleration [m/s²].
@@ -61,6 +69,7 @@ impl Sums {
         let mut s = Sums { n, ..Sums::default() };
         for b in blocks {
             s.r += b.r as f64;
+            s.r2 += b.r2 as f64;
             s.a2 += b.a2 as f64;
             s.f += b.f as f64;
             s.f2 += b.f2 as f64;

@@ -8,7 +8,7 @@ use crate::indices::{FleetMethod, Settings};
 use crate::profile::Limits;
 
 /// Version of the result layout (`format_version`); readers refuse other versions.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 
 /// One fleet entry: a vehicle at a speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,9 +136,10 @@ mod tests {
 
     #[test]
     fn other_format_versions_are_refused_with_what_to_do() {
-        let e = ResultConfig::from_json(r#"{"format_version": 2}"#).unwrap_err().to_string();
-        assert!(e.contains("format_version 2") && e.contains("rerun `trri run`"), "{e}");
-        let e = ResultConfig::from_json(r#"{"format_version": 4}"#).unwrap_err().to_string();
+        let older = FORMAT_VERSION - 1;
+        let e = ResultConfig::from_json(&format!(r#"{{"format_version": {older}}}"#)).unwrap_err().to_string();
+        assert!(e.contains(&format!("format_version {older}")) && e.contains("rerun `trri run`"), "{e}");
+        let e = ResultConfig::from_json(&format!(r#"{{"format_version": {}}}"#, FORMAT_VERSION + 1)).unwrap_err().to_string();
         assert!(e.contains("use a newer trri"), "{e}");
         let e = ResultConfig::from_json(r#"{"engine": "trri"}"#).unwrap_err().to_string();
         assert!(e.contains("no format_version"), "{e}");

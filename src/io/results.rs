@@ -64,8 +64,8 @@ fn field_of(c: &schema::ResultColumn) -> Field {
 /// an error (Arrow tools reject duplicate names); numeric fields keep their
 /// `unit` metadata or get `unit = "unspecified"`.
 pub fn passthrough_fields(path: &Path, fields: &[FieldRef]) -> Result<Vec<FieldRef>, crate::io::InputError> {
-    const OWN_PREFIXES: [&str; 11] =
-        ["iri_", "mri_", "hri_", "rmsva_", "mava_", "ars_", "arv_", "accel_", "dlc", "dyn_load", "road_stress"];
+    const OWN_PREFIXES: [&str; 12] =
+        ["iri_", "mri_", "hri_", "rmsva_", "mava_", "ars_", "arv_", "stroke_", "accel_", "dlc", "dyn_load", "road_stress"];
     fields
         .iter()
         .map(|f| {
@@ -520,6 +520,7 @@ impl ResultSink {
                         [
                             row.ars_m_per_km,
                             row.arv_m_s,
+                            row.stroke_rate_rms_m_s,
                             row.accel_rms,
                             row.accel_peak,
                             row.dlc,

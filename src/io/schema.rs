@@ -76,12 +76,13 @@ pub const INTERVAL_TAIL_COLUMNS: [ResultColumn; 2] = [
 ];
 
 /// `responses.parquet` after the ids.
-pub const RESPONSE_COLUMNS: [ResultColumn; 12] = [
+pub const RESPONSE_COLUMNS: [ResultColumn; 13] = [
     col("vehicle", Utf8, None, Responses, "fleet vehicle (variant) name"),
     col("speed_kmh", Float64, Some("km/h"), Responses, "vehicle speed"),
     col("wheel_path", Utf8, None, Responses, "left, right or mean (point-wise mean profile)"),
     index("ars_m_per_km", "m/km", Responses, "average rectified slope of the suspension"),
     index("arv_m_s", "m/s", Responses, "average rectified velocity of the suspension"),
+    index("stroke_rate_rms_m_s", "m/s", Responses, "RMS suspension stroke rate (sprung against unsprung mass velocity)"),
     index("accel_rms_m_s2", "m/s2", Responses, "RMS sprung-mass acceleration"),
     index("accel_peak_m_s2", "m/s2", Responses, "peak absolute sprung-mass acceleration (time method only)"),
     index("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load"),

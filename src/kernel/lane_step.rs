@@ -64,6 +64,7 @@ pub fn accumulate_signals<M: MulAdd>(c: &LaneCoeffs, z: [f32; 4], acc: &mut Bloc
     let q = M::mul_add(f, c.inv_static_load, 1.0);
     let q2 = q * q;
     acc.r += r;
+    acc.r2 = M::mul_add(r, r, acc.r2);
     acc.a2 = M::mul_add(a, a, acc.a2);
     acc.f += f;
     acc.f2 = M::mul_add(f, f, acc.f2);
@@ -79,8 +80,8 @@ pub struct LanesN<const N: usize> {
     pub v_mu: [f32; N],
     pub inv_static_load: [f32; N],
     pub z: [[f32; N]; 4],
-    /// Block sums: r, a2, f, f2, q4, a_max.
-    pub acc: [[f32; N]; 6],
+    /// Block sums: r, r2, a2, f, f2, q4, a_max.
+    pub acc: [[f32; N]; 7],
 }
 
 impl<const N: usize> LanesN<N> {
@@ -95,7 +96,7 @@ impl<const N: usize> LanesN<N> {
             v_mu: get(&|c| c.v_mu),
             inv_static_load: get(&|c| c.inv_static_load),
             z: std::array::from_fn(|i| std::array::from_fn(|l| z0.get(l).map_or(0.0, |z| z[i]))),
-            acc: [[0.0; N]; 6],
+            acc: [[0.0; N]; 7],
         }
     }
 
@@ -127,12 +128,12 @@ impl<const N: usize> LanesN<N> {
     #[inline(always)]
     fn block(&self, l: usize) -> BlockSums {
         let a = &self.acc;
-        BlockSums { r: a[0][l], a2: a[1][l], f: a[2][l], f2: a[3][l], q4: a[4][l], a_max: a[5][l] }
+        Self::block_of(a, l)
     }
 
     #[inline(always)]
     fn set_block(&mut self, l: usize, b: BlockSums) {
-        for (k, x) in [b.r, b.a2, b.f, b.f2, b.q4, b.a_max].into_iter().enumerate() {
+        for (k, x) in [b.r, b.r2, b.a2, b.f, b.f2, b.q4, b.a_max].into_iter().enumerate() {
             self.acc[k][l] = x;
         }
     }
@@ -154,15 +155,15 @@ impl<const N: usize> LanesN<N> {
 
     /// Lane l's block sums.
     #[inline(always)]
-    pub fn block_of(acc: &[[f32; N]; 6], l: usize) -> BlockSums {
-        BlockSums { r: acc[0][l], a2: acc[1][l], f: acc[2][l], f2: acc[3][l], q4: acc[4][l], a_max: acc[5][l] }
+    pub fn block_of(acc: &[[f32; N]; 7], l: usize) -> BlockSums {
+        BlockSums { r: acc[0][l], r2: acc[1][l], a2: acc[2][l], f: acc[3][l], f2: acc[4][l], q4: acc[5][l], a_max: acc[6][l] }
     }
 
     /// Resets the block sums of the lanes in `mask` (bit l = lane l) to zero.
     #[inline(always)]
     pub fn clear_blocks(&mut self, mask: u64) {
         if mask == (1u64 << N) - 1 {
-            self.acc = [[0.0; N]; 6];
+            self.acc = [[0.0; N]; 7];
         } else {
             for l in 0..N {
                 if mask >> l & 1 == 1 {

@@ -86,6 +86,8 @@ pub struct LaneSegment {
 pub struct BlockSums {
     /// Σ r, rectified slope |z3 − z1|.
     pub r: f32,
+    /// Σ r² (the RMS suspension stroke rate is v·sqrt(Σ r²/n)).
+    pub r2: f32,
     /// Σ a_s².
     pub a2: f32,
     /// Σ f, dynamic tyre load per unit sprung mass.
@@ -128,7 +130,7 @@ const _: () = assert!(std::mem::size_of::<SettleLane>() == 16);
 const _: () = assert!(std::mem::size_of::<LaneState>() == 16);
 const _: () = assert!(std::mem::size_of::<AccumulateLane>() == 48);
 const _: () = assert!(std::mem::size_of::<LaneSegment>() == 8);
-const _: () = assert!(std::mem::size_of::<BlockSums>() == 24);
+const _: () = assert!(std::mem::size_of::<BlockSums>() == 28);
 const _: () = assert!(std::mem::size_of::<DispatchParams>() == 16);
 const _: () = assert!(std::mem::size_of::<SpectralParams>() == 16);
 

@@ -25,6 +25,7 @@ pub fn simulate(vehicle: &Vehicle, d: &Discrete, slopes: &[f64], z0: [f64; 4], s
             let f = d.v * (z[1] + vehicle.mu * z[3]);
             s.n += 1;
             s.r += r;
+            s.r2 += r * r;
             s.a2 += a * a;
             s.a_max = s.a_max.max(a.abs());
             s.f += f;

@@ -360,12 +360,14 @@ pub struct SpectralMetrics {
     pub load_std: f64,
     /// Mean rectified suspension slope through the Gaussian factor sqrt(2/π) [m/m].
     pub mean_r: f64,
+    /// RMS suspension slope [m/m] (× speed: the RMS stroke rate).
+    pub rms_r: f64,
 }
 
 impl SpectralMetrics {
     pub fn from_variances(var: &[f32]) -> Self {
         let sd = |q: usize| (var[q].max(0.0) as f64).sqrt();
-        SpectralMetrics { accel_rms: sd(Q_ACCEL), load_std: sd(Q_LOAD), mean_r: GAUSSIAN_MEAN_ABS * sd(Q_SLOPE) }
+        SpectralMetrics { accel_rms: sd(Q_ACCEL), load_std: sd(Q_LOAD), mean_r: GAUSSIAN_MEAN_ABS * sd(Q_SLOPE), rms_r: sd(Q_SLOPE) }
     }
 }
 

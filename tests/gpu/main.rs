@@ -116,7 +116,7 @@ fn layout_structs() -> Result<(), Failed> {
             rust_layout!(layout::AccumulateLane, z0, input_start, steps, coeff, first_segment, segment_count, first_block, _pad0, _pad1),
         ),
         (&acc, "LaneSegment", rust_layout!(layout::LaneSegment, len, keep)),
-        (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, a2, f, f2, q4, a_max)),
+        (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max)),
         (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, nodes, cols, _pad)),
     ];
     for (m, name, rust) in checks {
@@ -302,6 +302,7 @@ fn compare_results(what: &str, cpu: &[RunResult], gpu: &[RunResult], fleet: &[Fl
             for (name, x, y) in [
                 ("ars", a.ars_m_per_km, b.ars_m_per_km),
                 ("arv", a.arv_m_s, b.arv_m_s),
+                ("stroke_rate_rms", a.stroke_rate_rms_m_s, b.stroke_rate_rms_m_s),
                 ("accel_rms", a.accel_rms, b.accel_rms),
                 ("accel_peak", a.accel_peak, b.accel_peak),
                 ("dlc", a.dlc, b.dlc),

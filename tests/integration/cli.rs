@@ -734,7 +734,7 @@ fn info_describes_results_and_fails_on_what_it_cannot_use() {
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = crate::common::ResultTable::read(&dir.join("intervals.parquet")).batch.num_rows();
-    assert!(text.contains("trri results (format_version 3") && text.contains(&format!("{rows} rows")), "{text}");
+    assert!(text.contains("trri results (format_version 4") && text.contains(&format!("{rows} rows")), "{text}");
     assert!(text.contains("status: ok") && text.contains("iri_left_m_per_km") && text.contains("[m/km]"), "{text}");
     assert!(!text.contains("not an inventory"), "{text}");
     // A Parquet file that is neither: exit 2, saying so.

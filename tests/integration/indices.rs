@@ -58,7 +58,15 @@ fn sinusoid_steady_state_matches_frequency_response() {
             let want_dlc = a_eff * h.tyre_load.abs() / 2f64.sqrt() / ((1.0 + vehicle.mu) * G);
             let got_ars = 1000.0 * sums.mean_r();
             let got_dlc = sums.load_std() / ((1.0 + vehicle.mu) * G);
-            for (what, got, want) in [("ARS", got_ars, want_ars), ("accel RMS", sums.accel_rms(), want_rms), ("DLC", got_dlc, want_dlc)] {
+            let want_stroke = a_eff * h.stroke_rate.abs() / 2f64.sqrt();
+            let got_stroke = v * sums.rms_r();
+            let checks = [
+                ("ARS", got_ars, want_ars),
+                ("accel RMS", sums.accel_rms(), want_rms),
+                ("DLC", got_dlc, want_dlc),
+                ("stroke rate RMS", got_stroke, want_stroke),
+            ];
+            for (what, got, want) in checks {
                 let e = rel_diff(got, want, 0.0);
                 worst = worst.max(e);
                 assert!(e < 5e-3, "{name} {kmh} km/h λ={lambda} m: {what} {got:.6e} vs analytic {want:.6e} (rel {e:.2e})");

@@ -35,7 +35,9 @@ fn fixed_segments(n: usize, len: usize) -> (Vec<Segment>, usize) {
 fn assert_sums_close(what: &str, a: &Sums, b: &Sums, tol: f64) -> f64 {
     assert_eq!(a.n, b.n, "{what}: step counts");
     let mut worst: f64 = 0.0;
-    for (name, x, y) in [("r", a.r, b.r), ("a2", a.a2, b.a2), ("a_max", a.a_max, b.a_max), ("f2", a.f2, b.f2), ("q4", a.q4, b.q4)] {
+    for (name, x, y) in
+        [("r", a.r, b.r), ("r2", a.r2, b.r2), ("a2", a.a2, b.a2), ("a_max", a.a_max, b.a_max), ("f2", a.f2, b.f2), ("q4", a.q4, b.q4)]
+    {
         let e = rel_diff(x, y, 1e-7 * a.n as f64);
         assert!(e < tol, "{what}: {name}: {x} vs {y} (rel {e:.2e} > {tol:.0e})");
         worst = worst.max(e);
@@ -118,7 +120,7 @@ fn every_isa_build_agrees() {
     let mut worst: f64 = 0.0;
     for isa in [Isa::Avx2, Isa::Avx512] {
         for (k, (a, b)) in base.iter().zip(&run(isa)).enumerate() {
-            for (name, x, y) in [("r", a.r, b.r), ("a2", a.a2, b.a2), ("q4", a.q4, b.q4), ("a_max", a.a_max, b.a_max)] {
+            for (name, x, y) in [("r", a.r, b.r), ("r2", a.r2, b.r2), ("a2", a.a2, b.a2), ("q4", a.q4, b.q4), ("a_max", a.a_max, b.a_max)] {
                 let e = rel_diff(x as f64, y as f64, 1e-9);
                 assert!(e < 1e-5, "{isa:?} block {k}: {name} {x} vs {y}");
                 worst = worst.max(e);

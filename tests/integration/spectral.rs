@@ -32,12 +32,13 @@ fn both(profile: &RunProfile, interval_m: f64, fleet: &[FleetEntry]) -> (RunResu
 }
 
 /// Relative difference of each RMS metric of a spectral row from the time row's.
-fn rms_diffs(t: &trri::indices::ResponseRow, s: &trri::indices::ResponseRow) -> [(&'static str, f64); 5] {
+fn rms_diffs(t: &trri::indices::ResponseRow, s: &trri::indices::ResponseRow) -> [(&'static str, f64); 6] {
     let d = |a: Option<f64>, b: Option<f64>| (b.unwrap() / a.unwrap() - 1.0).abs();
     [
         ("accel_rms", d(t.accel_rms, s.accel_rms)),
         ("dlc", d(t.dlc, s.dlc)),
         ("dyn_load_rms_kn", d(t.dyn_load_rms_kn, s.dyn_load_rms_kn)),
+        ("stroke_rate_rms", d(t.stroke_rate_rms_m_s, s.stroke_rate_rms_m_s)),
         ("ars (Gaussian)", d(t.ars_m_per_km, s.ars_m_per_km)),
         ("arv (Gaussian)", d(t.arv_m_s, s.arv_m_s)),
     ]

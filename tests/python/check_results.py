@@ -97,7 +97,7 @@ def main(fixtures, outdir, interval):
     meta = pq.read_metadata(outdir / "intervals.parquet").metadata
     config = json.loads(meta[b"trri.config"])
     assert config["reporting"]["interval_m"] == interval, config["reporting"]
-    assert config["format_version"] == 3, config.get("format_version")
+    assert config["format_version"] == 4, config.get("format_version")
     assert config["method"] == "time", config.get("method")
     # The configuration is in the Arrow schema's metadata too: what pyarrow's
     # read_schema / read_table and DuckDB's parquet_kv_metadata show.
@@ -141,6 +141,10 @@ def main(fixtures, outdir, interval):
     assert str(rs.schema.field("vehicle").type) == "string" and str(rs.schema.field("run_id").type) == "string"
     flags = con.sql(f"select distinct status, flags from '{outdir}/responses.parquet'").fetchall()
     assert flags == [("ok", "time")], flags
+    # RMS >= mean absolute value of any signal: stroke-rate RMS >= ARV, in SQL.
+    assert rs.schema.field("stroke_rate_rms_m_s").metadata[b"unit"] == b"m/s"
+    bad = con.sql(f"select count(*) from '{outdir}/responses.parquet' where stroke_rate_rms_m_s < arv_m_s * (1 - 1e-6)").fetchall()[0][0]
+    assert bad == 0, bad
     # HRI <= MRI everywhere, in SQL.
     bad = con.sql(f"select count(*) from '{outdir}/intervals.parquet' where hri_m_per_km > mri_m_per_km * (1 + 1e-9)").fetchall()[0][0]
     assert bad == 0
