@@ -24,7 +24,7 @@ pub use super::config::FORMAT_VERSION;
 use thiserror::Error;
 
 use super::schema;
-use crate::indices::RunResult;
+use crate::indices::{ResponseRow, RunResult};
 use crate::model::FleetEntry;
 
 pub const INTERVALS_FILE: &str = "intervals.parquet";
@@ -136,6 +136,9 @@ struct DictColumn {
     index: HashMap<String, i32>,
     /// The last values pushed and their keys, most recent first.
     recent: Vec<(String, i32)>,
+    /// Keys of values the caller names by a small id (fleet entry, wheel
+    /// path, status): looked up once per batch, then pushed as keys.
+    by_id: Vec<Option<i32>>,
 }
 
 /// Values remembered without hashing.
@@ -163,12 +166,44 @@ impl DictColumn {
         self.keys.push(Some(key));
     }
 
+    /// The key of `value`, interned when first seen in this batch.
+    fn key_of(&mut self, v: &str) -> i32 {
+        let next = self.index.len() as i32;
+        *self.index.entry(v.to_string()).or_insert_with(|| {
+            self.values.append_value(v);
+            next
+        })
+    }
+
+    /// `n` rows of one value (a run's id).
+    fn push_repeated(&mut self, v: &str, n: usize) {
+        let key = self.key_of(v);
+        self.keys.extend(std::iter::repeat_n(Some(key), n));
+    }
+
+    /// A value the caller names by `id` (its value is `value(id)`, the same every time).
+    fn push_by_id<'a>(&mut self, id: usize, value: impl FnOnce() -> &'a str) {
+        if id >= self.by_id.len() {
+            self.by_id.resize(id + 1, None);
+        }
+        let key = match self.by_id[id] {
+            Some(k) => k,
+            None => {
+                let k = self.key_of(value());
+                self.by_id[id] = Some(k);
+                k
+            }
+        };
+        self.keys.push(Some(key));
+    }
+
     /// The rows so far as a dictionary array; the column starts afresh.
     fn finish(&mut self) -> ArrayRef {
         let keys = arrow_array::Int32Array::from(std::mem::take(&mut self.keys));
         let values = Arc::new(self.values.finish());
         self.index.clear();
         self.recent.clear();
+        self.by_id.clear();
         Arc::new(arrow_array::DictionaryArray::<arrow_array::types::Int32Type>::try_new(keys, values).expect("keys index the values"))
     }
 }
@@ -275,6 +310,73 @@ impl Part {
             .map_err(|e| out_err(&self.tmp_path, format!("internal schema mismatch: {e}")))?;
         self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, format!("write failed: {e}")))
     }
+}
+
+/// The numbers builder of a tail column.
+fn numbers(c: &mut Col) -> &mut Float64Builder {
+    match c {
+        Col::N(b) => b,
+        Col::S(_) => unreachable!("tail columns follow the schema"),
+    }
+}
+
+/// The strings builder of a tail column.
+fn strings(c: &mut Col) -> &mut DictColumn {
+    match c {
+        Col::S(b) => b,
+        Col::N(_) => unreachable!("tail columns follow the schema"),
+    }
+}
+
+/// Appends a run's response rows column by column: the run id once, the
+/// vehicle, wheel path, status and flags as dictionary keys by their index
+/// (fleet entry, path, status), never compared or hashed row by row.
+fn push_responses<'a>(r: &mut Columns, run_id: &str, seg: &dyn Fn(usize) -> Option<&'a str>, result: &RunResult, fleet: &[FleetEntry]) {
+    let rows = &result.responses;
+    r.run_id.push_repeated(run_id, rows.len());
+    if let Some(b) = r.segment_id.as_mut() {
+        rows.iter().for_each(|row| b.append_option(seg(row.interval)));
+    }
+    rows.iter().for_each(|row| r.index.append_value(row.interval as u32));
+    let t = &mut r.tail;
+    let iv = |row: &ResponseRow| &result.intervals[row.interval];
+    let column = |c: &mut Col, f: &dyn Fn(&ResponseRow) -> Option<f64>| {
+        let b = numbers(c);
+        rows.iter().for_each(|row| b.append_option(f(row)));
+    };
+    // Schema order (schema::RESPONSE_COLUMNS after the stations).
+    column(&mut t[0], &|row| Some(iv(row).from_m));
+    column(&mut t[1], &|row| Some(iv(row).to_m));
+    let vehicle = strings(&mut t[2]);
+    rows.iter().for_each(|row| vehicle.push_by_id(row.fleet, || &fleet[row.fleet].vehicle.name));
+    column(&mut t[3], &|row| Some(fleet[row.fleet].speed_kmh));
+    let path = strings(&mut t[4]);
+    rows.iter().for_each(|row| path.push_by_id(row.path as usize, || row.path.as_str()));
+    let metrics: [&dyn Fn(&ResponseRow) -> Option<f64>; 8] = [
+        &|row| row.ars_m_per_km,
+        &|row| row.arv_m_s,
+        &|row| row.stroke_rate_rms_m_s,
+        &|row| row.accel_rms,
+        &|row| row.accel_peak,
+        &|row| row.dlc,
+        &|row| row.dyn_load_rms_kn,
+        &|row| row.road_stress_factor,
+    ];
+    for (k, f) in metrics.into_iter().enumerate() {
+        column(&mut t[5 + k], f);
+    }
+    let status = strings(&mut t[13]);
+    rows.iter().for_each(|row| status.push_by_id(row.status as usize, || row.status.as_str()));
+    let flags = strings(&mut t[14]);
+    // Flags come from a closed set of constants: one id per constant.
+    const KNOWN_FLAGS: [&str; 2] = [crate::indices::analysis::FLAGS_TIME, crate::indices::analysis::FLAGS_SPECTRAL];
+    for row in rows {
+        match KNOWN_FLAGS.iter().position(|f| *f == row.flags) {
+            Some(id) => flags.push_by_id(id, || row.flags),
+            None => flags.push(Some(row.flags)),
+        }
+    }
+    r.rows += rows.len();
 }
 
 /// Writer of both result files of a job.
@@ -506,33 +608,7 @@ impl ResultSink {
                         r.segment_extra[k].push(rows);
                     }
                 }
-                for row in &result.responses {
-                    let iv = &result.intervals[row.interval];
-                    let entry = &fleet[row.fleet];
-                    let mut tail = vec![
-                        Val::N(Some(iv.from_m)),
-                        Val::N(Some(iv.to_m)),
-                        Val::S(Some(&entry.vehicle.name)),
-                        Val::N(Some(entry.speed_kmh)),
-                        Val::S(Some(row.path.as_str())),
-                    ];
-                    tail.extend(
-                        [
-                            row.ars_m_per_km,
-                            row.arv_m_s,
-                            row.stroke_rate_rms_m_s,
-                            row.accel_rms,
-                            row.accel_peak,
-                            row.dlc,
-                            row.dyn_load_rms_kn,
-                            row.road_stress_factor,
-                        ]
-                        .map(Val::N),
-                    );
-                    tail.push(Val::S(Some(row.status.as_str())));
-                    tail.push(Val::S(Some(row.flags)));
-                    r.push(run_id, seg(row.interval), Some(row.interval as u32), &tail);
-                }
+                push_responses(r, run_id, &seg, result, fleet);
             }
         }
         if self.intervals.cols.rows >= FLUSH_ROWS {
