@@ -2,6 +2,7 @@
 //! inventories (wide and long layouts) and result files.
 
 pub mod arrays;
+pub mod column_writer;
 pub mod config;
 pub mod describe;
 pub mod erd;

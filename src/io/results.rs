@@ -12,7 +12,6 @@ use std::sync::Arc;
 use arrow_array::builder::{Float64Builder, StringBuilder, UInt32Builder};
 use arrow_array::{ArrayRef, RecordBatch, UInt32Array};
 use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
-use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
@@ -29,6 +28,9 @@ use crate::model::FleetEntry;
 
 pub const INTERVALS_FILE: &str = "intervals.parquet";
 pub const RESPONSES_FILE: &str = "responses.parquet";
+
+/// Rows per row group.
+const MAX_ROW_GROUP_ROWS: usize = 1 << 20;
 
 /// Rows buffered before a record batch is written.
 const FLUSH_ROWS: usize = 65_536;
@@ -264,7 +266,7 @@ struct Part {
     /// The file in the set being staged, and what the Arrow writer writes before page CRCs are added.
     final_path: PathBuf,
     tmp_path: PathBuf,
-    writer: Option<ArrowWriter<File>>,
+    writer: Option<super::column_writer::ParallelWriter>,
     /// The schema readers see (embedded at `finish`).
     schema: SchemaRef,
     /// The same with the result's own string columns as dictionaries (what the batches hold).
@@ -478,7 +480,7 @@ impl ResultSink {
         let mut props = WriterProperties::builder()
             .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid level")))
             .set_dictionary_enabled(true)
-            .set_max_row_group_row_count(Some(1 << 20));
+            .set_max_row_group_row_count(Some(MAX_ROW_GROUP_ROWS));
         // The indices are nearly all distinct: a dictionary would be built,
         // hashed and abandoned for every page of them. Ids, stations, speeds
         // and strings repeat, and keep theirs.
@@ -507,9 +509,8 @@ impl ResultSink {
         // The Arrow schema is embedded at `finish`, with `trri.config` in its
         // metadata (known only then), so that readers that show the schema's
         // metadata (pyarrow, polars, DuckDB) see the configuration.
-        let options = parquet::arrow::arrow_writer::ArrowWriterOptions::new().with_properties(props).with_skip_arrow_metadata(true);
-        let writer =
-            ArrowWriter::try_new_with_options(file, write_schema.clone(), options).map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        let writer = super::column_writer::ParallelWriter::try_new(file, write_schema.clone(), props, MAX_ROW_GROUP_ROWS)
+            .map_err(|e| out_err(&tmp_path, e.to_string()))?;
         let tail: Vec<DataType> = schema.fields()[head_len..].iter().map(|f| f.data_type().clone()).collect();
         Ok(Part {
             name,
