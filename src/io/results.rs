@@ -354,7 +354,8 @@ fn push_responses<'a>(r: &mut Columns, run_id: &str, seg: &dyn Fn(usize) -> Opti
     column(&mut t[3], &|row| Some(fleet[row.fleet].speed_kmh));
     let path = strings(&mut t[4]);
     rows.iter().for_each(|row| path.push_by_id(row.path as usize, || row.path.as_str()));
-    let metrics: [&dyn Fn(&ResponseRow) -> Option<f64>; 8] = [
+    type Metric = dyn Fn(&ResponseRow) -> Option<f64>;
+    let metrics: [&Metric; 8] = [
         &|row| row.ars_m_per_km,
         &|row| row.arv_m_s,
         &|row| row.stroke_rate_rms_m_s,

@@ -389,3 +389,25 @@ fn analysis_commands_name_what_is_wrong_and_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains(bands.to_str().unwrap()) && stderr(&o).contains("needs `below`"), "{}", stderr(&o));
 }
+
+#[test]
+fn rows_without_a_value_are_counted_in_a_note_never_dropped_silently() {
+    let mut runs = base_network();
+    runs.truncate(3);
+    // A run with no usable sample: its row says why (status), it has no MRI.
+    let mut dead = random_run("DEAD-0", "DEAD", 1.0, 32e-6, 3);
+    dead.left.iter_mut().chain(dead.right.iter_mut()).for_each(|v| *v = f32::NAN);
+    runs.push(dead);
+    let dir = outdir("unranked");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("inventory.parquet");
+    write_inventory(&inv, &runs);
+    let out = dir.join("results");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--interval", "200"]);
+    assert_eq!(o.status.code(), Some(1), "one run failed, the rest computed: {}", stderr(&o));
+    let o = trri(&["rank", out.to_str().unwrap(), "--by", "mri_m_per_km"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let note = stderr(&o);
+    assert!(note.contains("1 of 31 interval rows have no mri_m_per_km"), "{note}");
+    assert!(!stdout(&o).contains("DEAD-0"), "{}", stdout(&o));
+}
