@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::sync::Once;
 
-use plotters::coord::Shift;
+use plotters::coord::{CoordTranslate, Shift};
 use plotters::prelude::*;
 
 use super::AnalysisError;
@@ -112,21 +112,9 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Resu
                 .build_cartesian_2d(x0..x1, y0.min(0.0)..y1)
                 .map_err(e)?;
             c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
-            for (k, s) in series.iter().enumerate() {
-                let color = PALETTE[k % PALETTE.len()];
-                // Two points per interval: its value held from its start to its end.
-                let pts: Vec<(f64, f64)> = s.intervals.iter().flat_map(|&(a, b, v)| [(a, v), (b, v)]).collect();
-                c.draw_series(LineSeries::new(pts, color.stroke_width(2)))
-                    .map_err(e)?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
-            }
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()
-                .map_err(e)?;
+            // Two points per interval: its value held from its start to its end.
+            let steps = series.iter().map(|s| (s.label.clone(), s.intervals.iter().flat_map(|&(a, b, v)| [(a, v), (b, v)]).collect()));
+            lines_with_legend(&mut c, steps).map_err(e)?;
         }
         Chart::Transfer { title, x_label, y_label, series } => {
             let pos = |v: f64| v.is_finite() && v > 0.0;
@@ -145,22 +133,25 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Resu
                 .build_cartesian_2d((x0..x1).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())
                 .map_err(e)?;
             c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
-            for (k, (label, pts)) in series.iter().enumerate() {
-                let color = PALETTE[k % PALETTE.len()];
-                c.draw_series(LineSeries::new(pts.iter().copied().filter(|p| pos(p.0) && pos(p.1)), color.stroke_width(2)))
-                    .map_err(e)?
-                    .label(label.clone())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
-            }
-            c.configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 14))
-                .draw()
-                .map_err(e)?;
+            let curves = series.iter().map(|(label, pts)| (label.clone(), pts.iter().copied().filter(|p| pos(p.0) && pos(p.1)).collect()));
+            lines_with_legend(&mut c, curves).map_err(e)?;
         }
     }
     root.present().map_err(e)
+}
+
+/// One line per series, in palette order, and a legend naming them.
+fn lines_with_legend<'a, DB: DrawingBackend + 'a, CT: CoordTranslate<From = (f64, f64)>>(
+    c: &mut ChartContext<'a, DB, CT>,
+    series: impl Iterator<Item = (String, Vec<(f64, f64)>)>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    for (k, (label, pts)) in series.enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        c.draw_series(LineSeries::new(pts, color.stroke_width(2)))?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2)));
+    }
+    c.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw()
 }
 
 /// The chart as an SVG document.
