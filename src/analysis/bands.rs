@@ -11,12 +11,31 @@ use super::AnalysisError;
 /// The default table (FHWA IRI bands and ISO 8608 classes).
 pub const DEFAULT_BANDS_TOML: &str = include_str!("bands.toml");
 
-/// One band: values below `below` (SI) that are in no earlier band.
+/// The upper limit of a band, in the column's stored SI unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limit {
+    pub value: f64,
+    /// Whether the limit itself is in the band (`up_to`) or in the next (`below`).
+    pub inclusive: bool,
+}
+
+impl Limit {
+    /// Whether `v` is under this limit (in the band or an earlier one).
+    pub fn holds(&self, v: f64) -> bool {
+        if self.inclusive {
+            v <= self.value
+        } else {
+            v < self.value
+        }
+    }
+}
+
+/// One band: the values under its limit that are in no earlier band.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Band {
     pub name: String,
-    /// Upper limit in the column's stored SI unit; `None` for the last band.
-    pub below: Option<f64>,
+    /// `None` for the last band (every higher value).
+    pub limit: Option<Limit>,
 }
 
 /// The bands of a set of columns.
@@ -30,11 +49,7 @@ pub struct IndexBands {
 impl IndexBands {
     /// The band a value is in.
     pub fn band_of(&self, v: f64) -> &str {
-        self.bands.iter().find(|b| b.below.is_none_or(|x| v < x)).map_or("", |b| b.name.as_str())
-    }
-    /// The limits between bands, in order (SI).
-    pub fn limits(&self) -> Vec<f64> {
-        self.bands.iter().filter_map(|b| b.below).collect()
+        self.bands.iter().find(|b| b.limit.is_none_or(|l| l.holds(v))).map_or("", |b| b.name.as_str())
     }
 }
 
@@ -50,7 +65,10 @@ pub struct BandTable {
 #[serde(deny_unknown_fields)]
 struct FileBand {
     name: String,
+    /// Values below this are in the band.
     below: Option<f64>,
+    /// Values up to and including this are in the band.
+    up_to: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -90,27 +108,37 @@ impl BandTable {
             if ix.columns.is_empty() || ix.bands.len() < 2 {
                 return Err(format!("{at}: needs at least one column and two bands"));
             }
-            let mut bands = Vec::new();
+            let (_, si_unit) = super::units::to_si(1.0, &ix.unit)
+                .ok_or_else(|| format!("{at}: unit '{}' is not known (m/km, in/mi, m/s2, ft/s2, 1/m, 1, m3, …)", ix.unit))?;
+            for c in &ix.columns {
+                if let Some(stored) = crate::io::schema::lookup(c).and_then(|c| c.unit) {
+                    if stored != si_unit {
+                        return Err(format!("{at}: unit '{}' is a unit of {si_unit}, but column '{c}' is in {stored}", ix.unit));
+                    }
+                }
+            }
+            let mut bands: Vec<Band> = Vec::new();
             for (j, b) in ix.bands.iter().enumerate() {
                 let last = j + 1 == ix.bands.len();
-                let below = match (b.below, last) {
-                    (Some(v), false) => {
-                        let (si, _) = super::units::to_si(v, &ix.unit)
-                            .ok_or_else(|| format!("{at}: unit '{}' is not known (m/km, in/mi, m/s2, ft/s2, 1, m3, …)", ix.unit))?;
-                        Some(si)
+                let limit = match (b.below, b.up_to, last) {
+                    (Some(_), Some(_), _) => return Err(format!("{at}: band '{}' has both `below` and `up_to`: give one", b.name)),
+                    (None, None, true) => None,
+                    (_, _, true) => return Err(format!("{at}: the last band ('{}') takes every higher value: drop its limit", b.name)),
+                    (None, None, false) => {
+                        return Err(format!("{at}: band '{}' needs `below` or `up_to` (only the last band has none)", b.name))
                     }
-                    (None, true) => None,
-                    (Some(_), true) => {
-                        return Err(format!("{at}: the last band ('{}') takes every higher value: drop its `below`", b.name))
+                    (below, up_to, false) => {
+                        let v = below.or(up_to).expect("one of them");
+                        let (si, _) = super::units::to_si(v, &ix.unit).expect("the unit was checked");
+                        Some(Limit { value: si, inclusive: up_to.is_some() })
                     }
-                    (None, false) => return Err(format!("{at}: band '{}' needs `below` (only the last band has none)", b.name)),
                 };
-                if let (Some(v), Some(Band { below: Some(prev), .. })) = (below, bands.last()) {
-                    if v <= *prev {
+                if let (Some(l), Some(Band { limit: Some(prev), .. })) = (limit, bands.last()) {
+                    if l.value <= prev.value {
                         return Err(format!("{at}: limits must increase from band to band ('{}')", b.name));
                     }
                 }
-                bands.push(Band { name: b.name.clone(), below });
+                bands.push(Band { name: b.name.clone(), limit });
             }
             indices.push(IndexBands { columns: ix.columns, source: ix.source, bands });
         }
@@ -141,7 +169,12 @@ mod tests {
         let iri = t.for_column("mri_m_per_km").unwrap();
         assert_eq!(iri.band_of(1.49), "good");
         assert_eq!(iri.band_of(1.51), "fair");
+        // FHWA: fair is 95–170 in/mi, both included; poor is above 170.
+        let at_170 = super::super::units::to_si(170.0, "in/mi").unwrap().0;
+        assert_eq!(iri.band_of(at_170), "fair");
+        assert_eq!(iri.band_of(at_170 * (1.0 + 1e-12)), "poor");
         assert_eq!(iri.band_of(2.70), "poor");
+        assert!(t.for_column("hri_m_per_km").is_none(), "HRI runs below MRI: FHWA's IRI limits are not its own");
         assert_eq!(t.for_column("iso8608_gd_n0_m3").unwrap().band_of(100e-6), "B");
         assert!(t.for_column("trri_m_s2").is_none(), "no published TRRI limits are shipped");
     }
@@ -159,5 +192,8 @@ mod tests {
         assert!(e.contains("unit 'furlong'"), "{e}");
         let e = BandTable::parse("[[index]]\ncolumns=['x']\nunit='m/km'\nsource=''\nbands=[{name='a'},{name='b'}]", "t").unwrap_err();
         assert!(e.contains("needs `below`"), "{e}");
+        let e = BandTable::parse("[[index]]\ncolumns=['trri_m_s2']\nunit='in/mi'\nsource=''\nbands=[{name='a',below=2.0},{name='b'}]", "t")
+            .unwrap_err();
+        assert!(e.contains("column 'trri_m_s2' is in m/s2"), "{e}");
     }
 }

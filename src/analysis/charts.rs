@@ -26,7 +26,7 @@ pub fn histogram(set: &ResultSet, by: &str, bands: Option<&IndexBands>, units: D
     let values = numbers(&df, by, p)?.into_iter().zip(numbers(&df, "length_m", p)?).filter_map(|(v, l)| Some((v? * f, l? * lf))).collect();
     // Each limit is labelled with the bands on either side ("good | fair").
     let limits = bands.map_or(Vec::new(), |b| {
-        b.bands.windows(2).filter_map(|w| w[0].below.map(|x| (x * f, format!("{} | {}", w[0].name, w[1].name)))).collect()
+        b.bands.windows(2).filter_map(|w| w[0].limit.map(|l| (l.value * f, format!("{} | {}", w[0].name, w[1].name)))).collect()
     });
     Ok(Chart::Histogram {
         title: format!("{by} over the network"),
@@ -50,10 +50,10 @@ pub fn scatter(set: &ResultSet, car: &str, truck: &str, units: DisplayUnits) -> 
     Ok(Chart::Scatter { title: format!("{truck} against {car}, one point per interval"), x_label, y_label, points })
 }
 
-/// The columns a strip chart of `by` draws: both wheel paths where the index has them.
+/// The columns a strip chart of `by` draws: both wheel paths where the index has them (and MRI, their mean).
 pub fn strip_series(by: &str) -> Vec<String> {
     if by.starts_with("iri_") || by == "mri_m_per_km" {
-        return vec!["iri_left_m_per_km".into(), "iri_right_m_per_km".into()];
+        return vec!["iri_left_m_per_km".into(), "iri_right_m_per_km".into(), "mri_m_per_km".into()];
     }
     for side in ["_left_", "_right_"] {
         if by.contains(side) {

@@ -223,7 +223,7 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
     let set = ResultSet::open(&a.outdir)?;
     let table = bands::load(a.bands.as_ref())?;
     let u = a.display.units;
-    let opts = RankOptions { by: a.by.clone(), top: a.display.top, group_by: a.group_by.clone(), group_top: a.display.top };
+    let opts = RankOptions { by: a.by.clone(), top: a.display.top, group_by: a.group_by.clone(), group_top: a.display.top, units: u };
     let r = rank(&set, &opts, &table)?;
     notes(&r.notes);
     show(&r.network, u)?;

@@ -8,6 +8,7 @@ use polars::prelude::*;
 
 use super::table::{Table, TableColumn};
 use super::{collect, numbers, rank_column, texts, AnalysisError, ResultSet};
+use crate::io::schema::{self, Combine};
 
 /// What to compare.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,22 +57,28 @@ pub struct Matching {
 }
 
 /// Matches per run by station overlap: each B interval gets the
-/// overlap-weighted mean of the A intervals it overlaps, when they cover at
-/// least `min_overlap` of it; A intervals covered less than that by B are
-/// only in A. Inputs are sorted by run and station, intervals of a run disjoint.
+/// overlap-weighted combination of the A intervals it overlaps (a mean, or
+/// for RMS indices the root of the mean square), when they cover at least
+/// `min_overlap` of it; what of A no matched B interval covers by at least
+/// `min_overlap` is only in A. Intervals of no length are left out on both
+/// sides. Inputs are sorted by run and station, intervals of a run disjoint.
 ///
 /// ```
 /// use trri::analysis::compare::{match_by_overlap, Valued};
+/// use trri::io::schema::Combine;
 /// let v = |from: f64, to: f64, value: f64| Valued { run_id: "r".into(), group: None, from_m: from, to_m: to, value };
 /// // A in 100 m intervals, B in one 200 m interval: A's mean over B's stations.
-/// let m = match_by_overlap(&[v(0.0, 100.0, 1.0), v(100.0, 200.0, 3.0)], &[v(0.0, 200.0, 2.5)], 0.5);
+/// let m = match_by_overlap(&[v(0.0, 100.0, 1.0), v(100.0, 200.0, 3.0)], &[v(0.0, 200.0, 2.5)], 0.5, Combine::Mean);
 /// assert_eq!(m.matched.len(), 1);
 /// assert!((m.matched[0].value_a - 2.0).abs() < 1e-12 && (m.matched[0].change() - 0.5).abs() < 1e-12);
+/// // An RMS index combines as an RMS: sqrt((1 + 9) / 2).
+/// let m = match_by_overlap(&[v(0.0, 100.0, 1.0), v(100.0, 200.0, 3.0)], &[v(0.0, 200.0, 2.5)], 0.5, Combine::Rms);
+/// assert!((m.matched[0].value_a - 5f64.sqrt()).abs() < 1e-12);
 /// ```
-pub fn match_by_overlap(a: &[Valued], b: &[Valued], min_overlap: f64) -> Matching {
+pub fn match_by_overlap(a: &[Valued], b: &[Valued], min_overlap: f64, combine: Combine) -> Matching {
     let by_run = |rows: &[Valued]| -> BTreeMap<String, Vec<Valued>> {
         let mut m: BTreeMap<String, Vec<Valued>> = BTreeMap::new();
-        for r in rows {
+        for r in rows.iter().filter(|r| r.to_m > r.from_m) {
             m.entry(r.run_id.clone()).or_default().push(r.clone());
         }
         for v in m.values_mut() {
@@ -91,6 +98,8 @@ pub fn match_by_overlap(a: &[Valued], b: &[Valued], min_overlap: f64) -> Matchin
             .map(move |(k, x)| (start + k, x.to_m.min(to) - x.from_m.max(from)))
             .filter(|(_, o)| *o > 0.0)
     }
+    // Coverage within rounding of the stations (a sum of overlaps may miss the whole by an ulp).
+    let enough = |covered: f64, len: f64| covered + 1e-9 * len >= min_overlap * len;
     for (run, bs) in &rb {
         let Some(as_) = ra.get(run) else {
             out.only_b.extend(bs.iter().cloned());
@@ -99,22 +108,37 @@ pub fn match_by_overlap(a: &[Valued], b: &[Valued], min_overlap: f64) -> Matchin
         for iv in bs {
             let (mut weighted, mut covered) = (0.0, 0.0);
             for (k, o) in overlaps(as_, iv.from_m, iv.to_m) {
-                weighted += as_[k].value * o;
+                let v = as_[k].value;
+                weighted = match combine {
+                    Combine::Mean => weighted + v * o,
+                    Combine::Rms => weighted + v * v * o,
+                    Combine::Max => f64::max(weighted, v),
+                };
                 covered += o;
             }
             let len = iv.to_m - iv.from_m;
-            if len > 0.0 && covered >= min_overlap * len {
-                out.matched.push(Matched { b: iv.clone(), value_a: weighted / covered, coverage: covered / len });
+            if enough(covered, len) {
+                let value_a = match combine {
+                    Combine::Mean => weighted / covered,
+                    Combine::Rms => (weighted / covered).sqrt(),
+                    Combine::Max => weighted,
+                };
+                out.matched.push(Matched { b: iv.clone(), value_a, coverage: covered / len });
             } else {
                 out.only_b.push(iv.clone());
             }
         }
     }
+    // Only in A: what the matched B intervals do not cover.
+    let mut matched_b: BTreeMap<&str, Vec<Valued>> = BTreeMap::new();
+    for m in &out.matched {
+        matched_b.entry(m.b.run_id.as_str()).or_default().push(m.b.clone());
+    }
     for (run, as_) in &ra {
-        let bs = rb.get(run).map(Vec::as_slice).unwrap_or(&[]);
+        let bs = matched_b.get(run.as_str()).map(Vec::as_slice).unwrap_or(&[]);
         for iv in as_ {
             let covered: f64 = overlaps(bs, iv.from_m, iv.to_m).map(|(_, o)| o).sum();
-            if covered < min_overlap * (iv.to_m - iv.from_m) {
+            if !enough(covered, iv.to_m - iv.from_m) {
                 out.only_a.push(iv.clone());
             }
         }
@@ -136,10 +160,9 @@ pub struct Comparison {
 /// Reads the intervals with a value of `by`, sorted by run and station.
 pub fn valued_intervals(set: &ResultSet, by: &str, group: Option<&str>) -> Result<Vec<Valued>, AnalysisError> {
     let p = &set.intervals;
-    let mut select = vec![col("run_id"), col("from_m"), col("to_m"), col(by)];
-    if let Some(g) = group {
-        select.push(col(g));
-    }
+    let mut names = vec!["run_id", "from_m", "to_m", by];
+    names.extend(group);
+    let select = super::distinct_columns(&names);
     let df = collect(
         set.computed_intervals()?
             .filter(col(by).is_not_null())
@@ -177,7 +200,8 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
     let by = opts.by.as_str();
     let unit = ResultSet::unit_of(by);
     let group = opts.group_by.as_deref();
-    let m = match_by_overlap(&valued_intervals(a, by, group)?, &valued_intervals(b, by, group)?, opts.min_overlap);
+    let combine = schema::combine_of(by);
+    let m = match_by_overlap(&valued_intervals(a, by, group)?, &valued_intervals(b, by, group)?, opts.min_overlap, combine);
     let mut notes = Vec::new();
     if a.config.settings != b.config.settings || a.config.version != b.config.version {
         notes.push(format!(
@@ -205,20 +229,41 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
         TableColumn::number(&format!("{by} A"), unit, 3, pick(&|x| x.value_a)),
         TableColumn::number(&format!("{by} B"), unit, 3, pick(&|x| x.b.value)),
         TableColumn::number("change", unit, 3, pick(&|x| x.change())),
-        TableColumn::number("change %", "1", 1, pick(&|x| if x.value_a != 0.0 { 100.0 * x.change() / x.value_a } else { f64::NAN })),
+        TableColumn::number(
+            "change %",
+            "1",
+            1,
+            order.iter().map(|&i| &m.matched[i]).map(|x| (x.value_a != 0.0).then(|| 100.0 * x.change() / x.value_a)).collect(),
+        ),
     ]);
-    let deteriorations =
-        Table::new(format!("Biggest deteriorations of {by}, B against A ({} of {} matched intervals)", order.len(), m.matched.len()), cols);
+    let worse = m.matched.iter().filter(|x| x.change() > 0.0).count();
+    let deteriorations = Table::new(
+        format!(
+            "Changes of {by}, B against A, biggest deterioration first ({} of {} matched intervals; {worse} deteriorated)",
+            order.len(),
+            m.matched.len()
+        ),
+        cols,
+    );
 
-    let weighted = |rows: &mut dyn Iterator<Item = &Matched>| -> (f64, f64, f64) {
-        let (mut len, mut sa, mut sb) = (0.0, 0.0, 0.0);
+    // Length-weighted over B's intervals, combined as the index combines; None when nothing matched.
+    let weighted = |rows: &mut dyn Iterator<Item = &Matched>| -> (f64, Option<f64>, Option<f64>) {
+        let (mut len, mut sa, mut sb) = (0.0, 0.0f64, 0.0f64);
         for r in rows {
             let l = r.b.to_m - r.b.from_m;
             len += l;
-            sa += l * r.value_a;
-            sb += l * r.b.value;
+            match combine {
+                Combine::Mean => (sa, sb) = (sa + l * r.value_a, sb + l * r.b.value),
+                Combine::Rms => (sa, sb) = (sa + l * r.value_a * r.value_a, sb + l * r.b.value * r.b.value),
+                Combine::Max => (sa, sb) = (sa.max(r.value_a), sb.max(r.b.value)),
+            }
         }
-        (len, sa / len, sb / len)
+        let of = |x: f64| match combine {
+            Combine::Mean => x / len,
+            Combine::Rms => (x / len).sqrt(),
+            Combine::Max => x,
+        };
+        (len, (len > 0.0).then(|| of(sa)), (len > 0.0).then(|| of(sb)))
     };
     let (len, mean_a, mean_b) = weighted(&mut m.matched.iter());
     let length_of = |v: &[Valued]| v.iter().map(|x| x.to_m - x.from_m).sum::<f64>();
@@ -227,9 +272,9 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
         vec![
             TableColumn::road_length("matched length", vec![Some(len)]),
             TableColumn::int("matched intervals", vec![Some(m.matched.len() as i64)]),
-            TableColumn::number("mean A", unit, 3, vec![Some(mean_a)]),
-            TableColumn::number("mean B", unit, 3, vec![Some(mean_b)]),
-            TableColumn::number("change", unit, 3, vec![Some(mean_b - mean_a)]),
+            TableColumn::number("mean A", unit, 3, vec![mean_a]),
+            TableColumn::number("mean B", unit, 3, vec![mean_b]),
+            TableColumn::number("change", unit, 3, vec![mean_a.zip(mean_b).map(|(a, b)| b - a)]),
             TableColumn::road_length("only in A", vec![Some(length_of(&m.only_a))]),
             TableColumn::road_length("only in B", vec![Some(length_of(&m.only_b))]),
         ],
@@ -240,14 +285,15 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
         for r in &m.matched {
             per.entry(r.b.group.clone()).or_default().push(r);
         }
-        let mut rows: Vec<(Option<String>, f64, f64, f64)> = per
+        let mut rows: Vec<(Option<String>, f64, Option<f64>, Option<f64>)> = per
             .into_iter()
             .map(|(k, v)| {
                 let (l, a, b) = weighted(&mut v.into_iter());
                 (k, l, a, b)
             })
             .collect();
-        rows.sort_by(|x, y| (y.3 - y.2).total_cmp(&(x.3 - x.2)).then_with(|| x.0.cmp(&y.0)));
+        let change = |r: &(Option<String>, f64, Option<f64>, Option<f64>)| r.2.zip(r.3).map_or(f64::NEG_INFINITY, |(a, b)| b - a);
+        rows.sort_by(|x, y| change(y).total_cmp(&change(x)).then_with(|| x.0.cmp(&y.0)));
         rows.truncate(opts.top);
         Table::new(
             format!("Groups by {g}, biggest length-weighted deterioration of {by} first"),
@@ -255,9 +301,9 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
                 rank_column(rows.len()),
                 TableColumn::text(g, rows.iter().map(|r| r.0.clone()).collect()),
                 TableColumn::road_length("matched length", rows.iter().map(|r| Some(r.1)).collect()),
-                TableColumn::number("mean A", unit, 3, rows.iter().map(|r| Some(r.2)).collect()),
-                TableColumn::number("mean B", unit, 3, rows.iter().map(|r| Some(r.3)).collect()),
-                TableColumn::number("change", unit, 3, rows.iter().map(|r| Some(r.3 - r.2)).collect()),
+                TableColumn::number("mean A", unit, 3, rows.iter().map(|r| r.2).collect()),
+                TableColumn::number("mean B", unit, 3, rows.iter().map(|r| r.3).collect()),
+                TableColumn::number("change", unit, 3, rows.iter().map(|r| r.2.zip(r.3).map(|(a, b)| b - a)).collect()),
             ],
         )
     });

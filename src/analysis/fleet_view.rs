@@ -38,7 +38,7 @@ pub fn fleet_view(set: &ResultSet, opts: &FleetOptions) -> Result<FleetView, Ana
     let rows = set.responses_with_values()?;
     let mut aggs = vec![len().alias("intervals")];
     for m in FLEET_METRICS {
-        aggs.push(((col(m) * col("length_m")).sum() / col("length_m").filter(col(m).is_not_null()).sum()).alias(format!("{m}:mean")));
+        aggs.push(super::over_length(m).alias(format!("{m}:mean")));
         aggs.push(col(m).quantile(lit(0.5), QuantileMethod::Linear).alias(format!("{m}:p50")));
         aggs.push(col(m).quantile(lit(0.95), QuantileMethod::Linear).alias(format!("{m}:p95")));
         aggs.push(col(m).max().alias(format!("{m}:max")));
@@ -54,11 +54,12 @@ pub fn fleet_view(set: &ResultSet, opts: &FleetOptions) -> Result<FleetView, Ana
     for m in FLEET_METRICS {
         for stat in ["mean", "p50", "p95", "max"] {
             let name = format!("{m}:{stat}");
+            let stat = if stat == "mean" { super::over_length_phrase(m).trim_start_matches("length-weighted ") } else { stat };
             cols.push(TableColumn::number(&format!("{m} {stat}"), ResultSet::unit_of(m), 3, numbers(&df, &name, p)?));
         }
     }
     let distributions = Table::new(
-        "Fleet over the network: length-weighted mean, median, 95th percentile and maximum per vehicle, speed and wheel path",
+        "Fleet over the network per vehicle, speed and wheel path: length-weighted RMS (accel, DLC) or mean (road stress factor), then the median, 95th percentile and maximum of the intervals' values",
         cols,
     );
 

@@ -41,7 +41,7 @@ pub enum AnalysisError {
         #[source]
         source: PolarsError,
     },
-    #[error("{0}")]
+    #[error(transparent)]
     Input(#[from] crate::io::InputError),
     #[error("{0}")]
     Usage(String),
@@ -155,6 +155,39 @@ impl ResultSet {
 fn starts_with_partial(status: Expr) -> Expr {
     debug_assert!(IntervalStatus::parse("partial: x").is_computed());
     status.clone().gt_eq(lit("partial: ")).and(status.lt(lit("partial;")))
+}
+
+/// The length-weighted combination of a column over the rows of a group:
+/// a mean, a root mean square (for RMS indices: sqrt(Σ l·v²/Σ l)) or a
+/// maximum, as the table of result columns says ([`schema::Combine`]).
+pub fn over_length(column: &str) -> Expr {
+    let v = || col(column);
+    let length = || col("length_m").filter(v().is_not_null()).sum();
+    match schema::combine_of(column) {
+        schema::Combine::Mean => (v() * col("length_m")).sum() / length(),
+        schema::Combine::Rms => ((v() * v() * col("length_m")).sum() / length()).sqrt(),
+        schema::Combine::Max => v().max(),
+    }
+}
+
+/// What [`over_length`] computes, in words for titles.
+pub fn over_length_phrase(column: &str) -> &'static str {
+    match schema::combine_of(column) {
+        schema::Combine::Mean => "length-weighted mean",
+        schema::Combine::Rms => "length-weighted RMS",
+        schema::Combine::Max => "maximum",
+    }
+}
+
+/// Column expressions for these names, each once (a group column may be one of the ids).
+pub fn distinct_columns(names: &[&str]) -> Vec<Expr> {
+    let mut seen: Vec<&str> = Vec::new();
+    for n in names {
+        if !seen.contains(n) {
+            seen.push(n);
+        }
+    }
+    seen.into_iter().map(col).collect()
 }
 
 /// Runs a lazy query, naming the file it reads when it fails.

@@ -17,6 +17,8 @@ pub struct RankOptions {
     pub group_by: Option<String>,
     /// Groups to list (the report lists them all).
     pub group_top: usize,
+    /// Units of the notes (the tables convert when shown).
+    pub units: super::units::DisplayUnits,
 }
 
 /// The tables `rank` prints.
@@ -44,24 +46,26 @@ pub fn summary_aggregates(by: &str, bands: Option<&IndexBands>) -> Vec<Expr> {
     let mut aggs = vec![
         col("length_m").sum().alias("length_m"),
         v().count().alias("intervals"),
-        ((v() * col("length_m")).sum() / col("length_m").sum()).alias("mean"),
+        super::over_length(by).alias("mean"),
         v().quantile(lit(0.5), QuantileMethod::Linear).alias("p50"),
         v().quantile(lit(0.9), QuantileMethod::Linear).alias("p90"),
         v().quantile(lit(0.95), QuantileMethod::Linear).alias("p95"),
         v().max().alias("max"),
     ];
     if let Some(b) = bands {
-        let mut lower: Option<f64> = None;
+        // Each band takes what is under its limit and over the previous band's (as `band_of` does).
+        let under = |l: &super::bands::Limit| if l.inclusive { v().lt_eq(lit(l.value)) } else { v().lt(lit(l.value)) };
+        let mut lower: Option<&super::bands::Limit> = None;
         for band in &b.bands {
             let mut cond = lit(true);
             if let Some(lo) = lower {
-                cond = cond.and(v().gt_eq(lit(lo)));
+                cond = cond.and(under(lo).not());
             }
-            if let Some(hi) = band.below {
-                cond = cond.and(v().lt(lit(hi)));
+            if let Some(hi) = &band.limit {
+                cond = cond.and(under(hi));
             }
             aggs.push(when(cond).then(col("length_m")).otherwise(lit(0.0)).sum().alias(band_column(&band.name)));
-            lower = band.below;
+            lower = band.limit.as_ref();
         }
     }
     aggs
@@ -112,31 +116,33 @@ pub fn rank(set: &ResultSet, opts: &RankOptions, table: &BandTable) -> Result<Ra
     let (all, ranked) = (numbers(&all, "rows", p)?[0].unwrap_or(0.0), numbers(&ranked, "rows", p)?[0].unwrap_or(0.0));
     if all > ranked {
         notes.push(format!(
-            "{} of {} interval rows have no {by} (status other than ok, or the index null: see `trri info {}`) and are not ranked",
+            "{} of {} interval rows have no {by} (a failed run, outside the run, too little measured, or this index null: see `trri info {}`) and are not ranked",
             all - ranked,
             all,
             set.dir.display()
         ));
     }
     match bands {
-        Some(b) => notes.push(format!("bands of {by}: {} (from {}: {})", describe_bands(b, by), table.origin, b.source)),
+        Some(b) => notes.push(format!("bands of {by}: {} (from {}: {})", describe_bands(b, by, opts.units), table.origin, b.source)),
         None => notes.push(format!("no condition bands for {by} in the {} bands table: add them with --bands FILE", table.origin)),
     }
 
     let network_df = collect(valued.clone().select(summary_aggregates(by, bands)), p)?;
-    let mut network_cols = vec![TableColumn::text("network", vec![Some(format!("{} runs", set.config.runs))])];
+    let mut network_cols = vec![TableColumn::text("network", vec![Some(format!("{} runs in the job", set.config.runs))])];
     network_cols.extend(summary_columns(&network_df, by, bands, set)?);
-    let network = Table::new(format!("Network: {by}"), network_cols);
+    let network = Table::new(
+        format!("Network: {by} ({}; p50–p95 of the intervals' values; band lengths in road length)", super::over_length_phrase(by)),
+        network_cols,
+    );
 
-    let mut select = vec![col("run_id")];
-    if let Some(g) = &opts.group_by {
-        select.push(col(g.as_str()));
-    }
-    select.extend([col("interval_index"), col("from_m"), col("to_m"), col(by)]);
+    let mut names = vec!["run_id"];
+    names.extend(opts.group_by.as_deref());
+    names.extend(["interval_index", "from_m", "to_m", by]);
+    let select = super::distinct_columns(&names);
     let (sort_by, sort_opts) = worst_first(by);
     let df = collect(valued.clone().select(select).sort_by_exprs(sort_by, sort_opts).limit(opts.top as IdxSize), p)?;
     let mut cols = vec![rank_column(df.height()), TableColumn::text("run_id", texts(&df, "run_id", p)?)];
-    if let Some(g) = &opts.group_by {
+    if let Some(g) = opts.group_by.as_deref().filter(|g| !["run_id", "interval_index", "from_m", "to_m", by].contains(g)) {
         cols.push(TableColumn::text(g, texts(&df, g, p)?));
     }
     cols.push(int_column(&df, "interval_index", p)?);
@@ -167,25 +173,34 @@ pub fn rank(set: &ResultSet, opts: &RankOptions, table: &BandTable) -> Result<Ra
             )?;
             let mut cols = vec![rank_column(df.height()), TableColumn::text(g, texts(&df, g, p)?)];
             cols.extend(summary_columns(&df, by, bands, set)?);
-            Some(Table::new(format!("Worst {} groups by {g}: length-weighted mean {by}", df.height()), cols))
+            Some(Table::new(
+                format!(
+                    "Worst {} groups by {g}: {} of {by} (p50–p95 of the intervals' values)",
+                    df.height(),
+                    super::over_length_phrase(by)
+                ),
+                cols,
+            ))
         }
     };
     Ok(Ranking { network, worst_intervals, worst_groups, notes })
 }
 
-/// "good < 1.499 ≤ fair < 2.683 ≤ poor [m/km]".
-pub fn describe_bands(b: &IndexBands, column: &str) -> String {
+/// "good < 95 ≤ fair ≤ 170 < poor [in/mi]", in display units.
+pub fn describe_bands(b: &IndexBands, column: &str, units: super::units::DisplayUnits) -> String {
+    let (unit, f) = super::units::convert(ResultSet::unit_of(column), super::units::Quantity::Value, units);
     let mut s = String::new();
     for band in &b.bands {
         s += &band.name;
-        if let Some(x) = band.below {
-            s += &format!(" < {} ≤ ", trim_number(x));
+        if let Some(l) = &band.limit {
+            let x = trim_number(l.value * f);
+            s += &if l.inclusive { format!(" ≤ {x} < ") } else { format!(" < {x} ≤ ") };
         }
     }
-    format!("{s} [{}]", ResultSet::unit_of(column))
+    format!("{s} [{unit}]")
 }
 
-/// A limit without float noise (4 significant digits).
+/// A limit without float noise (5 significant digits).
 pub fn trim_number(x: f64) -> String {
     let s = format!("{x:.4e}");
     let v: f64 = s.parse().unwrap_or(x);

@@ -88,7 +88,7 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
     body += "<h2>Network summary</h2>\n";
     let mut rankings = Vec::new();
     for by in ["mri_m_per_km", "trri_m_s2"] {
-        let all_groups = RankOptions { by: by.into(), top: opts.top, group_by: group.clone(), group_top: u32::MAX as usize };
+        let all_groups = RankOptions { by: by.into(), top: opts.top, group_by: group.clone(), group_top: u32::MAX as usize, units: u };
         let r = rank(set, &all_groups, bands)?;
         body += &html_table(&r.network.in_units(u));
         body += &note(&r.notes);

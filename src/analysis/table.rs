@@ -37,10 +37,34 @@ impl Values {
         match self {
             Values::Text(v) => v[i].clone().unwrap_or_default(),
             Values::Int(v) => v[i].map(|x| x.to_string()).unwrap_or_default(),
-            // `+ 0.0`: an empty sum is -0.0, shown as 0.
-            Values::Number(v, d) => v[i].map(|x| format!("{:.d$}", x + 0.0, d = *d)).unwrap_or_default(),
+            Values::Number(v, d) => v[i].map(|x| format_number(x, *d)).unwrap_or_default(),
         }
     }
+}
+
+/// A number with `decimals` decimals, or at least 4 significant digits
+/// when it is smaller than 1 (scientific below 0.001: a Gd(n0) of 3.2e-5 m³
+/// must not print as 0.000).
+///
+/// ```
+/// use trri::analysis::table::format_number;
+/// assert_eq!(format_number(36.4731, 3), "36.473");
+/// assert_eq!(format_number(0.0123, 3), "0.01230");
+/// assert_eq!(format_number(3.2e-5, 3), "3.200e-5");
+/// assert_eq!(format_number(-0.0, 3), "0.000");
+/// ```
+pub fn format_number(x: f64, decimals: usize) -> String {
+    // `+ 0.0`: an empty sum is -0.0, shown as 0.
+    let x = x + 0.0;
+    let a = x.abs();
+    if a == 0.0 || !a.is_finite() || a >= 1.0 {
+        return format!("{x:.decimals$}");
+    }
+    if a < 1e-3 {
+        return format!("{x:.3e}");
+    }
+    let d = decimals.max((3 - a.log10().floor() as i32) as usize);
+    format!("{x:.d$}")
 }
 
 /// One column: its name, unit (SI as stored, until [`Table::in_units`]) and values.
@@ -131,7 +155,9 @@ impl Table {
     /// A readable terminal table: title, header with units, aligned rows.
     pub fn to_text(&self) -> String {
         let headers: Vec<String> = self.columns.iter().map(Self::header).collect();
-        let cells: Vec<Vec<String>> = (0..self.rows()).map(|i| self.columns.iter().map(|c| c.values.cell(i)).collect()).collect();
+        // Text from the inventories (run ids, routes) is shown printable, as errors are.
+        let cells: Vec<Vec<String>> =
+            (0..self.rows()).map(|i| self.columns.iter().map(|c| crate::io::printable(&c.values.cell(i)).into_owned()).collect()).collect();
         let widths: Vec<usize> = headers
             .iter()
             .enumerate()
@@ -160,7 +186,7 @@ impl Table {
 
     /// CSV, units in the header (`mri_m_per_km [in/mi]`), RFC 4180 quoting.
     pub fn to_csv(&self) -> String {
-        let quote = |s: &str| if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() };
+        let quote = |s: &str| if s.contains([',', '"', '\n', '\r']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() };
         let mut out = self.columns.iter().map(|c| quote(&Self::header(c))).collect::<Vec<_>>().join(",");
         out.push('\n');
         for i in 0..self.rows() {

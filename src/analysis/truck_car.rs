@@ -57,6 +57,9 @@ fn both_sides(set: &ResultSet, opts: &TruckCarOptions) -> Result<(LazyFrame, Str
         }
         TruckSide::Vehicle { name, speed_kmh, metric, wheel_path } => {
             set.response_index(metric)?;
+            if !["left", "right", "mean"].contains(&wheel_path.as_str()) {
+                return Err(AnalysisError::Usage(format!("--truck-path {wheel_path}: a wheel path is left, right or mean")));
+            }
             let speeds: Vec<f64> = set.config.fleet.iter().filter(|f| &f.name == name).map(|f| f.speed_kmh).collect();
             let fleet: Vec<String> = set.config.fleet.iter().map(|f| format!("{} at {} km/h", f.name, f.speed_kmh)).collect();
             let usage = |msg: String| AnalysisError::Column { path: set.responses.clone(), column: "vehicle".into(), msg };
@@ -110,11 +113,13 @@ pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar,
     let (both, label) = both_sides(set, opts)?;
     let (truck, car, p) = (opts.truck.column(), opts.car.as_str(), &set.intervals);
     let worst = RankOptions { method: RankMethod::Min, descending: true };
-    let mut select = vec![col("run_id")];
-    if let Some(g) = &opts.group_by {
-        select.push(col(g.as_str()));
+    if truck == car {
+        return Err(AnalysisError::Usage(format!("--truck and --car are both {car}: compare two different indices")));
     }
-    select.extend([col("interval_index"), col("from_m"), col("to_m"), col(car), col(truck)]);
+    let mut names = vec!["run_id"];
+    names.extend(opts.group_by.as_deref());
+    names.extend(["interval_index", "from_m", "to_m", car, truck]);
+    let select = super::distinct_columns(&names);
     let ranked = both
         .clone()
         .select(select)
@@ -133,7 +138,7 @@ pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar,
     let df = collect(ranked, p)?;
     let n = numbers(&df, "n", p)?.first().copied().flatten().unwrap_or(0.0);
     let mut cols = vec![rank_column(df.height()), TableColumn::text("run_id", texts(&df, "run_id", p)?)];
-    if let Some(g) = &opts.group_by {
+    if let Some(g) = opts.group_by.as_deref().filter(|g| !["run_id", "interval_index", "from_m", "to_m", car, truck].contains(g)) {
         cols.push(TableColumn::text(g, texts(&df, g, p)?));
     }
     cols.push(int_column(&df, "interval_index", p)?);

@@ -30,15 +30,32 @@ pub struct ResultColumn {
     pub file: ResultFile,
     /// Whether a higher value means a rougher road or a harder ride (what `rank` sorts by).
     pub index: bool,
+    /// How values of adjacent stretches combine into the value of their union.
+    pub combine: Combine,
     pub description: &'static str,
 }
 
+/// How an index of two stretches combines into the index of both, weighted by length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Combine {
+    /// A mean over the stretch (IRI, ARS, MAVA, a PSD level, a mean fourth power).
+    Mean,
+    /// A root mean square (TRRI, RMSVA, RMS acceleration, load, DLC): sqrt(Σ l·v² / Σ l).
+    Rms,
+    /// A maximum (a peak).
+    Max,
+}
+
 const fn col(name: &'static str, ty: ColumnType, unit: Option<&'static str>, file: ResultFile, description: &'static str) -> ResultColumn {
-    ResultColumn { name, ty, unit, file, index: false, description }
+    ResultColumn { name, ty, unit, file, index: false, combine: Combine::Mean, description }
 }
 
 const fn index(name: &'static str, unit: &'static str, file: ResultFile, description: &'static str) -> ResultColumn {
-    ResultColumn { name, ty: ColumnType::Float64, unit: Some(unit), file, index: true, description }
+    ResultColumn { name, ty: ColumnType::Float64, unit: Some(unit), file, index: true, combine: Combine::Mean, description }
+}
+
+const fn rms(name: &'static str, unit: &'static str, file: ResultFile, description: &'static str) -> ResultColumn {
+    ResultColumn { combine: Combine::Rms, ..index(name, unit, file, description) }
 }
 
 use ColumnType::{Float64, UInt32, Utf8};
@@ -65,8 +82,8 @@ pub const INTERVAL_COLUMNS: [ResultColumn; 10] = [
     index("iri_right_m_per_km", "m/km", Intervals, "International Roughness Index, right wheel path"),
     index("mri_m_per_km", "m/km", Intervals, "Mean Roughness Index: mean of left and right IRI"),
     index("hri_m_per_km", "m/km", Intervals, "Half-car Roughness Index: IRI of the point-wise mean profile"),
-    index("trri_m_s2", "m/s2", Intervals, "Truck Response to Roughness Index: RMS sprung-mass acceleration of the TRRI truck (spectral)"),
-    index("trri_td_m_s2", "m/s2", Intervals, "TRRI by time-domain simulation of the same truck"),
+    rms("trri_m_s2", "m/s2", Intervals, "Truck Response to Roughness Index: RMS sprung-mass acceleration of the TRRI truck (spectral)"),
+    rms("trri_td_m_s2", "m/s2", Intervals, "TRRI by time-domain simulation of the same truck"),
 ];
 
 /// `intervals.parquet` after the RMSVA/MAVA family.
@@ -82,11 +99,14 @@ pub const RESPONSE_COLUMNS: [ResultColumn; 13] = [
     col("wheel_path", Utf8, None, Responses, "left, right or mean (point-wise mean profile)"),
     index("ars_m_per_km", "m/km", Responses, "average rectified slope of the suspension"),
     index("arv_m_s", "m/s", Responses, "average rectified velocity of the suspension"),
-    index("stroke_rate_rms_m_s", "m/s", Responses, "RMS suspension stroke rate (sprung against unsprung mass velocity)"),
-    index("accel_rms_m_s2", "m/s2", Responses, "RMS sprung-mass acceleration"),
-    index("accel_peak_m_s2", "m/s2", Responses, "peak absolute sprung-mass acceleration (time method only)"),
-    index("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load"),
-    index("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load"),
+    rms("stroke_rate_rms_m_s", "m/s", Responses, "RMS suspension stroke rate (sprung against unsprung mass velocity)"),
+    rms("accel_rms_m_s2", "m/s2", Responses, "RMS sprung-mass acceleration"),
+    ResultColumn {
+        combine: Combine::Max,
+        ..index("accel_peak_m_s2", "m/s2", Responses, "peak absolute sprung-mass acceleration (time method only)")
+    },
+    rms("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load"),
+    rms("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load"),
     index("road_stress_factor", "1", Responses, "mean (load/static)^4 (fourth-power road stress)"),
     col("status", Utf8, None, Responses, "ok, no_data, partial: accel_peak_not_spectral"),
     col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor"),
@@ -114,13 +134,17 @@ pub fn lookup(name: &str) -> Option<ResultColumn> {
     }
     let is_va = (name.starts_with("rmsva_") || name.starts_with("mava_")) && name.ends_with("_per_m");
     is_va.then(|| {
-        let description = if name.starts_with("rmsva_") {
-            "RMS vertical acceleration of the profile over the base (Hudson)"
+        if name.starts_with("rmsva_") {
+            rms("rmsva_family", VA_UNIT, Intervals, "RMS vertical acceleration of the profile over the base (Hudson)")
         } else {
-            "mean absolute vertical acceleration of the profile over the base (Hudson)"
-        };
-        index("rmsva_family", VA_UNIT, Intervals, description)
+            index("rmsva_family", VA_UNIT, Intervals, "mean absolute vertical acceleration of the profile over the base (Hudson)")
+        }
     })
+}
+
+/// How a column's values combine over length ([`Combine::Mean`] for columns the table does not know).
+pub fn combine_of(name: &str) -> Combine {
+    lookup(name).map_or(Combine::Mean, |c| c.combine)
 }
 
 /// Index columns of `intervals.parquet` that the analysis commands rank by (fixed ones).

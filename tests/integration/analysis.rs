@@ -167,7 +167,7 @@ fn one_degraded_interval_tops_the_season_comparison_matched_by_stations() {
     let o = trri(&["compare", a.to_str().unwrap(), b.to_str().unwrap(), "--by", "mri_m_per_km", "--group-by", "route", "--top", "5"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
-    let top = first_row(&text, "Biggest deteriorations");
+    let top = first_row(&text, "Changes of mri_m_per_km, B against A, biggest deterioration first");
     let cells: Vec<&str> = top.split_whitespace().collect();
     assert_eq!(cells[1], "R1-1", "{text}");
     assert_eq!(cells[3], "1000.0", "the degraded interval first:\n{text}");
@@ -266,9 +266,9 @@ fn plots_show_exactly_the_intervals_they_were_given() {
     let o = trri(&["plot", out.to_str().unwrap(), "--chart", "strip", "--run", "R0-1", "--units", "us", "-o", strip.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let svg = std::fs::read_to_string(&strip).unwrap();
-    // Both wheel paths, each a step line of 2 points per interval (legend swatches have 2 points).
+    // Both wheel paths and MRI, each a step line of 2 points per interval (legend swatches have 2 points).
     let series: Vec<usize> = polylines(&svg).into_iter().filter(|&n| n > 2).collect();
-    assert_eq!(series, [20, 20], "left and right, 10 intervals each");
+    assert_eq!(series, [20, 20, 20], "left, right and MRI, 10 intervals each");
     assert!(svg.contains("station [ft]") && svg.contains("mri_m_per_km [in/mi]"), "US units on the axes");
 
     let png = dir.join("hist.png");
