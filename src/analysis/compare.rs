@@ -296,7 +296,7 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
         rows.sort_by(|x, y| change(y).total_cmp(&change(x)).then_with(|| x.0.cmp(&y.0)));
         rows.truncate(opts.top);
         Table::new(
-            format!("Groups by {g}, biggest length-weighted deterioration of {by} first"),
+            format!("Groups by {g}, biggest deterioration of the {} of {by} first", super::over_length_phrase(by)),
             vec![
                 rank_column(rows.len()),
                 TableColumn::text(g, rows.iter().map(|r| r.0.clone()).collect()),
