@@ -414,16 +414,18 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         // Rows are encoded and written on their own thread while the next
         // group computes (a queue of two slices bounds the memory).
         let (wtx, wrx) = std::sync::mpsc::sync_channel::<WriteJob>(2);
-        let writer = scope.spawn(move || -> anyhow::Result<(ResultSink, f64)> {
-            let mut busy = 0.0;
-            for job in wrx {
-                let t = Instant::now();
-                sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &job.outcome, &cfg.fleet[job.fleet])
-                    .with_context(|| format!("run '{}'", crate::io::printable(&job.run_id)))?;
-                busy += t.elapsed().as_secs_f64();
-            }
-            Ok((sink, busy))
-        });
+        // Named, so that profilers (perf --sort comm) tell writing from computing.
+        let writer =
+            std::thread::Builder::new().name("trri-writer".into()).spawn_scoped(scope, move || -> anyhow::Result<(ResultSink, f64)> {
+                let mut busy = 0.0;
+                for job in wrx {
+                    let t = Instant::now();
+                    sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &job.outcome, &cfg.fleet[job.fleet])
+                        .with_context(|| format!("run '{}'", crate::io::printable(&job.run_id)))?;
+                    busy += t.elapsed().as_secs_f64();
+                }
+                Ok((sink, busy))
+            })?;
         let computed = (|| -> anyhow::Result<()> {
             for group in rx {
                 crate::interrupt::check()?;
