@@ -140,7 +140,7 @@ pub fn rank(set: &ResultSet, opts: &RankOptions, table: &BandTable) -> Result<Ra
     names.extend(["interval_index", "from_m", "to_m", by]);
     let select = super::distinct_columns(&names);
     let (sort_by, sort_opts) = worst_first(by);
-    let df = collect(valued.clone().select(select).sort_by_exprs(sort_by, sort_opts).limit(opts.top as IdxSize), p)?;
+    let df = collect(super::first(valued.clone().select(select).sort_by_exprs(sort_by, sort_opts), opts.top, set.interval_rows), p)?;
     let mut cols = vec![rank_column(df.height()), TableColumn::text("run_id", texts(&df, "run_id", p)?)];
     if let Some(g) = opts.group_by.as_deref().filter(|g| !["run_id", "interval_index", "from_m", "to_m", by].contains(g)) {
         cols.push(TableColumn::text(g, texts(&df, g, p)?));
@@ -161,14 +161,14 @@ pub fn rank(set: &ResultSet, opts: &RankOptions, table: &BandTable) -> Result<Ra
         None => None,
         Some(g) => {
             let df = collect(
-                valued
-                    .group_by([col(g.as_str())])
-                    .agg(summary_aggregates(by, bands))
-                    .sort_by_exprs(
+                super::first(
+                    valued.group_by([col(g.as_str())]).agg(summary_aggregates(by, bands)).sort_by_exprs(
                         vec![col("mean"), col(g.as_str())],
                         SortMultipleOptions::default().with_order_descending_multi([true, false]).with_nulls_last(true),
-                    )
-                    .limit(opts.group_top as IdxSize),
+                    ),
+                    opts.group_top,
+                    set.interval_rows,
+                ),
                 p,
             )?;
             let mut cols = vec![rank_column(df.height()), TableColumn::text(g, texts(&df, g, p)?)];

@@ -120,21 +120,23 @@ pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar,
     names.extend(opts.group_by.as_deref());
     names.extend(["interval_index", "from_m", "to_m", car, truck]);
     let select = super::distinct_columns(&names);
-    let ranked = both
-        .clone()
-        .select(select)
-        .with_columns([
-            col(car).rank(worst, None).cast(DataType::Float64).alias("car_rank"),
-            col(truck).rank(worst, None).cast(DataType::Float64).alias("truck_rank"),
-            len().cast(DataType::Float64).alias("n"),
-        ])
-        // Positive: the truck ranks the interval worse than the car does.
-        .with_column((col("car_rank") - col("truck_rank")).alias("rank_shift"))
-        .sort_by_exprs(
-            vec![col("rank_shift").abs(), col("run_id"), col("from_m")],
-            SortMultipleOptions::default().with_order_descending_multi([true, false, false]).with_maintain_order(true),
-        )
-        .limit(opts.top as IdxSize);
+    let ranked = super::first(
+        both.clone()
+            .select(select)
+            .with_columns([
+                col(car).rank(worst, None).cast(DataType::Float64).alias("car_rank"),
+                col(truck).rank(worst, None).cast(DataType::Float64).alias("truck_rank"),
+                len().cast(DataType::Float64).alias("n"),
+            ])
+            // Positive: the truck ranks the interval worse than the car does.
+            .with_column((col("car_rank") - col("truck_rank")).alias("rank_shift"))
+            .sort_by_exprs(
+                vec![col("rank_shift").abs(), col("run_id"), col("from_m")],
+                SortMultipleOptions::default().with_order_descending_multi([true, false, false]).with_maintain_order(true),
+            ),
+        opts.top,
+        set.interval_rows,
+    );
     let df = collect(ranked, p)?;
     let n = numbers(&df, "n", p)?.first().copied().flatten().unwrap_or(0.0);
     let mut cols = vec![rank_column(df.height()), TableColumn::text("run_id", texts(&df, "run_id", p)?)];

@@ -411,3 +411,16 @@ fn rows_without_a_value_are_counted_in_a_note_never_dropped_silently() {
     assert!(note.contains("1 of 31 interval rows have no mri_m_per_km"), "{note}");
     assert!(!stdout(&o).contains("DEAD-0"), "{}", stdout(&o));
 }
+
+/// Regression: polars' streaming top-k reserved room for `--top` rows at once,
+/// so `--top 4000000000` (or the report's "every group") aborted the process.
+#[test]
+fn a_top_larger_than_the_results_lists_every_row() {
+    let out = small_network();
+    let o = trri(&["rank", out.to_str().unwrap(), "--by", "mri_m_per_km", "--group-by", "route", "--top", "4000000000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("Worst 60 intervals by mri_m_per_km") && text.contains("Worst 2 groups by route"), "{text}");
+    let o = trri(&["truck-vs-car", out.to_str().unwrap(), "--top", "4000000000"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
