@@ -130,6 +130,26 @@ enum Command {
         /// Most response rows one run may have (intervals × wheel paths × fleet entries).
         #[arg(long, default_value_t = Limits::default().max_run_rows)]
         max_run_rows: u64,
+        /// Compute only shard K of N (e.g. 2/3): the runs whose run_id (or --partition-by value) hashes to K; join the shards with `trri merge`.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Shard by this passthrough column instead of run_id (all runs of one district on one shard).
+        #[arg(long, requires = "shard")]
+        partition_by: Option<String>,
+    },
+    /// Join the result sets of `trri run --shard K/N` (every K of one N) into the one set a single machine writes.
+    ///
+    /// Example: trri merge out-1/ out-2/ out-3/ -o out/
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// The output directory of the merged set.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Replace an existing result set.
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Write a deterministic synthetic network (ISO 8608 classes A–E, two wheel paths).
     ///
@@ -307,7 +327,16 @@ pub fn run() -> anyhow::Result<ExitCode> {
             max_run_samples,
             max_run_intervals,
             max_run_rows,
+            shard,
+            partition_by,
         } => {
+            let shard = match shard {
+                None => None,
+                Some(text) => {
+                    let key = partition_by.map_or(crate::shard::ShardKey::RunId, crate::shard::ShardKey::Column);
+                    Some(crate::shard::Shard::parse(&text, key).map_err(anyhow::Error::msg)?)
+                }
+            };
             let backend = match backend {
                 Backend::Gpu => BackendChoice::Gpu { adapter },
                 Backend::Auto | Backend::Cpu if adapter.is_some() => bail!("--adapter names a GPU adapter: use it with --backend gpu"),
@@ -384,6 +413,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 progress: crate::job::progress_wanted(),
                 backend,
                 limits: Limits { max_run_samples, max_run_intervals, max_run_rows, memory: None },
+                shard,
             };
             let cfg_method = cfg.settings.method;
             let s = run_job(&cfg)?;
@@ -441,6 +471,18 @@ pub fn run() -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Info { file, elev_unit, station_unit } => info(&file, UnitFlags { elev: elev_unit, station: station_unit }),
+        Command::Merge { shards, output, overwrite } => {
+            let m = crate::io::merge::merge(&shards, &output, overwrite)?;
+            eprintln!(
+                "trri merge: {} shards, {} runs, {} interval rows, {} response rows → {}",
+                m.shards,
+                m.runs,
+                m.interval_rows,
+                m.response_rows,
+                output.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Rank(a) => analysis::run_rank(&a),
         Command::Compare(a) => analysis::run_compare(&a),
         Command::TruckVsCar(a) => analysis::run_truck_car(&a),

@@ -44,6 +44,8 @@ pub struct JobConfig {
     pub backend: BackendChoice,
     /// Per-run size limits (the memory bound is added from `memory_budget`).
     pub limits: Limits,
+    /// Only this shard's runs (`--shard K/N`); `None`: every run.
+    pub shard: Option<crate::shard::Shard>,
 }
 
 /// Outcome of a job.
@@ -67,6 +69,8 @@ pub struct JobSummary {
     pub write_seconds: f64,
     /// Peak resident memory of the process [bytes] (Linux; `None` elsewhere).
     pub peak_memory_bytes: Option<u64>,
+    /// Per computed run, in output order: its position among the job's runs (for `trri merge`).
+    pub ordinals: Vec<u64>,
     /// What ran the simulations, and why it was chosen.
     pub backend: String,
     pub backend_reason: String,
@@ -317,6 +321,17 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
             }
         }
     }
+    // The partition column of a shard key is a passthrough column of the job.
+    let key_column = match cfg.shard.as_ref().map(|s| &s.key) {
+        Some(crate::shard::ShardKey::Column(c)) => match passthrough.iter().position(|f| f.name() == c) {
+            Some(k) => Some(k),
+            None => bail!(
+                "--partition-by {c}: no passthrough column of that name in the inventories (they have: {})",
+                passthrough.iter().map(|f| f.name().as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        },
+        _ => None,
+    };
     // Per inventory: where each job column comes from (None: null).
     let columns_of: Vec<Vec<Option<usize>>> = readers
         .iter()
@@ -364,6 +379,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         let (tx, rx) = std::sync::mpsc::sync_channel::<Result<Vec<RunItem>, crate::io::InputError>>(1);
         scope.spawn(move || {
             let job_fields = &passthrough;
+            let mut next_ordinal: u64 = 0;
             for (reader, columns) in readers.into_iter().zip(&columns_of) {
                 // This inventory's passthrough values in the job's columns.
                 let to_job = |mut item: RunItem| {
@@ -378,7 +394,30 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                         .collect();
                     item
                 };
-                let mut reader = reader.map(move |r| r.map(to_job)).peekable();
+                // Every run gets its position in the job's input order; a shard keeps its own runs.
+                let shard = cfg.shard.as_ref();
+                let ordinal = &mut next_ordinal;
+                let mut reader = reader
+                    .map(move |r| r.map(to_job))
+                    .map(move |r| {
+                        r.map(|mut item| {
+                            item.ordinal = *ordinal;
+                            *ordinal += 1;
+                            item
+                        })
+                    })
+                    .filter(move |r| match (r, shard) {
+                        (Ok(item), Some(s)) => match key_column {
+                            None => s.holds(&item.run_id),
+                            Some(k) => match crate::shard::key_of(&item.passthrough[k]) {
+                                Ok(key) => s.holds(&key),
+                                // A key that cannot be read: every shard keeps the run, whose error says why.
+                                Err(_) => true,
+                            },
+                        },
+                        _ => true,
+                    })
+                    .peekable();
                 loop {
                     if crate::interrupt::check().is_err() {
                         return; // the consumer reports it
@@ -446,6 +485,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                         Computed::Ok { result, dx, measured_dx, segment_ids } => {
                             if first {
                                 summary.runs += 1;
+                                summary.ordinals.push(item.ordinal);
                                 // --dx much coarser than measured loses the short wavelengths the vehicles respond to.
                                 if dx > COARSE_DX_FACTOR * measured_dx {
                                     summary.coarse_dx_runs += 1;
@@ -461,10 +501,12 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                         }
                         Computed::NoIntervals(status) => {
                             summary.runs += 1;
+                            summary.ordinals.push(item.ordinal);
                             RunOutcome::NoIntervals { status }
                         }
                         Computed::Failed(why) => {
                             summary.runs += 1;
+                            summary.ordinals.push(item.ordinal);
                             summary.failed.push((item.run_id.clone(), why.clone()));
                             RunOutcome::NoIntervals { status: format!("failed: {why}") }
                         }
@@ -504,7 +546,11 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     }
     if summary.runs == 0 {
         let names: Vec<String> = cfg.inputs.iter().map(|p| p.display().to_string()).collect();
-        bail!("{}: the inventory holds no runs: nothing to compute (no output written)", names.join(", "));
+        match &cfg.shard {
+            // An empty shard is a complete (empty) share: `trri merge` needs every shard's set.
+            Some(_) => {}
+            None => bail!("{}: the inventory holds no runs: nothing to compute (no output written)", names.join(", ")),
+        }
     }
     let config = config_json(cfg, &summary, &dx_seen, &backend);
     let closing = Instant::now();
@@ -571,6 +617,8 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         }),
         runs: summary.runs,
         failed_runs: summary.failed.len(),
+        shard: cfg.shard.clone().map(|shard| crate::shard::ShardRecord { shard, ordinals: summary.ordinals.clone() }),
+        merged: None,
     }
     .to_json()
 }

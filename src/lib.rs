@@ -14,5 +14,6 @@ pub mod job;
 pub mod kernel;
 pub mod model;
 pub mod profile;
+pub mod shard;
 pub mod spectral;
 pub mod synth;

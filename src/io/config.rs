@@ -87,6 +87,12 @@ pub struct ResultConfig {
     pub spectral: Option<SpectralRecord>,
     pub runs: usize,
     pub failed_runs: usize,
+    /// The shard this set is (`--shard K/N`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shard: Option<crate::shard::ShardRecord>,
+    /// The shards `trri merge` made this set of.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub merged: Option<crate::shard::MergedRecord>,
 }
 
 /// Why a `trri.config` cannot be used.

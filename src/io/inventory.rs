@@ -33,6 +33,8 @@ pub enum Layout {
 #[derive(Debug, Clone)]
 pub struct RunItem {
     pub run_id: String,
+    /// Position among all runs of the job's inventories, in input order (set by the job).
+    pub ordinal: u64,
     pub run: Result<RawRun, String>,
     /// Passthrough values of this run, one length-1 array per passthrough field.
     pub passthrough: Vec<ArrayRef>,
@@ -434,7 +436,7 @@ impl InventoryReader {
                 }
                 Ok(RawRun { run_id: run_id.clone(), stations, left, right, metadata: Vec::new() })
             });
-            let mut item = RunItem { run_id, run, passthrough };
+            let mut item = RunItem { run_id, ordinal: 0, run, passthrough };
             self.check_unique(&mut item);
             self.pending.push_back(item);
         }
@@ -461,7 +463,7 @@ impl InventoryReader {
             Some(k) => Err(format!("station_m is not a number near {} m", x[k])),
             None => Ok(RawRun { run_id: r.run_id.clone(), stations: super::text::classify(x), left, right, metadata: Vec::new() }),
         };
-        let mut item = RunItem { run_id: r.run_id, run, passthrough: r.passthrough };
+        let mut item = RunItem { run_id: r.run_id, ordinal: 0, run, passthrough: r.passthrough };
         self.check_unique(&mut item);
         self.pending.push_back(item);
     }

@@ -8,6 +8,7 @@ pub mod describe;
 pub mod erd;
 pub mod guard;
 pub mod inventory;
+pub mod merge;
 pub mod page_crc;
 pub mod pro;
 pub mod publish;

@@ -30,7 +30,24 @@ pub const INTERVALS_FILE: &str = "intervals.parquet";
 pub const RESPONSES_FILE: &str = "responses.parquet";
 
 /// Rows per row group.
-const MAX_ROW_GROUP_ROWS: usize = 1 << 20;
+pub(crate) const MAX_ROW_GROUP_ROWS: usize = 1 << 20;
+
+/// How both result files are encoded (the merged files of `trri merge` too).
+pub(crate) fn writer_properties(fields: &[Field]) -> WriterProperties {
+    let mut props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid level")))
+        .set_dictionary_enabled(true)
+        .set_max_row_group_row_count(Some(MAX_ROW_GROUP_ROWS));
+    // The indices are nearly all distinct: a dictionary would be built,
+    // hashed and abandoned for every page of them. Ids, stations, speeds
+    // and strings repeat, and keep theirs.
+    for f in fields {
+        if schema::lookup(f.name()).is_some_and(|c| c.index) {
+            props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
+        }
+    }
+    props.build()
+}
 
 /// Rows buffered before a record batch is written.
 const FLUSH_ROWS: usize = 65_536;
@@ -478,19 +495,7 @@ impl ResultSink {
         let final_path = staging.path(name);
         let tmp_path = staging.path(&format!(".{name}.raw"));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
-        let mut props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid level")))
-            .set_dictionary_enabled(true)
-            .set_max_row_group_row_count(Some(MAX_ROW_GROUP_ROWS));
-        // The indices are nearly all distinct: a dictionary would be built,
-        // hashed and abandoned for every page of them. Ids, stations, speeds
-        // and strings repeat, and keep theirs.
-        for f in &fields {
-            if schema::lookup(f.name()).is_some_and(|c| c.index) {
-                props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
-            }
-        }
-        let props = props.build();
+        let props = writer_properties(&fields);
         let schema = Arc::new(Schema::new(fields));
         // run_id, the passthrough and the tail's string columns go in as dictionary arrays.
         let write_fields: Vec<Field> = schema

@@ -621,7 +621,7 @@ fn sanity_checks_on_sample_interval_output_names_and_replacing_files() {
     assert!(stderr(&o).contains("inventory.parquet") && !stderr(&o).contains("backend:"), "{}", stderr(&o));
     // Every command is listed, the analysis commands included.
     let help = String::from_utf8_lossy(&trri(&["--help"]).stdout).into_owned();
-    for c in ["bench", "rank", "compare", "truck-vs-car", "fleet", "report", "plot"] {
+    for c in ["bench", "merge", "rank", "compare", "truck-vs-car", "fleet", "report", "plot"] {
         assert!(help.contains(&format!("  {c} ")), "{c}: {help}");
     }
 }
@@ -757,7 +757,9 @@ fn info_describes_results_and_fails_on_what_it_cannot_use() {
 /// each command an example.
 #[test]
 fn every_option_has_help_and_every_command_an_example() {
-    for cmd in ["import", "run", "synth", "info", "transfer", "bench", "rank", "compare", "truck-vs-car", "fleet", "report", "plot"] {
+    for cmd in
+        ["import", "run", "synth", "info", "transfer", "bench", "merge", "rank", "compare", "truck-vs-car", "fleet", "report", "plot"]
+    {
         let help = String::from_utf8_lossy(&trri(&[cmd, "--help"]).stdout).into_owned();
         assert!(help.contains("Example: trri"), "{cmd}: no example\n{help}");
         // clap prints an option's help on its line, or on the next ones when long: a bare option line has nothing after it.

@@ -9,4 +9,5 @@ mod kernel;
 mod model;
 mod real_profiles;
 mod robustness;
+mod shards;
 mod spectral;

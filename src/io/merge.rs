@@ -1,0 +1,302 @@
+//! `trri merge`: joins the result sets of `trri run --shard K/N` (every K of
+//! one N) into the set one machine writes: the same rows, in the same order
+//! (runs in the job's input order, each run's rows as computed), one
+//! configuration that records the shards. Runs stream through one batch per
+//! shard at a time, so memory does not grow with the season.
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use arrow_array::{Array, RecordBatch, StringArray};
+use arrow_schema::SchemaRef;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReader;
+use parquet::file::metadata::KeyValue;
+use thiserror::Error;
+
+use super::config::ResultConfig;
+use super::results::{CONFIG_KEY, INTERVALS_FILE, RESPONSES_FILE};
+use crate::shard::{MergedRecord, ShardRecord};
+
+/// Why shards cannot be merged, naming the shard.
+#[derive(Debug, Error)]
+pub enum MergeError {
+    #[error("{dir}: {msg}")]
+    Shard { dir: PathBuf, msg: String },
+    #[error("{0}")]
+    Shards(String),
+    #[error(transparent)]
+    Input(#[from] super::InputError),
+    #[error(transparent)]
+    Output(#[from] super::results::OutputError),
+}
+
+/// What a merge wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Merged {
+    pub shards: usize,
+    pub runs: usize,
+    pub interval_rows: u64,
+    pub response_rows: u64,
+}
+
+/// One shard's published set.
+struct ShardSet {
+    dir: PathBuf,
+    files: PathBuf,
+    config: ResultConfig,
+    record: ShardRecord,
+}
+
+fn open_shard(dir: &Path) -> Result<ShardSet, MergeError> {
+    let err = |msg: String| MergeError::Shard { dir: dir.to_path_buf(), msg };
+    let verified = super::publish::verify(dir)?
+        .ok_or_else(|| err("holds no result set: pass the output directories of `trri run --shard K/N`".into()))?;
+    let config = super::describe::result_config(&verified.dir.join(INTERVALS_FILE))?
+        .ok_or_else(|| err("its intervals.parquet has no trri.config: not written by trri run".into()))?;
+    let record = config.shard.clone().ok_or_else(|| err("is not a shard (its job ran without --shard K/N)".into()))?;
+    Ok(ShardSet { dir: dir.to_path_buf(), files: verified.dir, config, record })
+}
+
+/// The configuration without what differs between shards of one job.
+fn job_of(c: &ResultConfig) -> serde_json::Value {
+    let mut c = c.clone();
+    (c.shard, c.runs, c.failed_runs) = (None, 0, 0);
+    (c.backend, c.backend_detail, c.backend_reason, c.kernel_isa, c.block_len_steps) =
+        (String::new(), String::new(), None, String::new(), 0);
+    c.dx_m_used.clear();
+    c.rmsva_bases_used.clear();
+    serde_json::to_value(c).expect("a config serializes")
+}
+
+/// Reads a file's rows run by run: each `next_run` is one run id's rows (contiguous in the file).
+struct RunCursor {
+    path: PathBuf,
+    reader: ParquetRecordBatchReader,
+    batch: Option<RecordBatch>,
+    offset: usize,
+}
+
+impl RunCursor {
+    fn open(path: &Path) -> Result<(Self, SchemaRef), MergeError> {
+        let file = File::open(path).map_err(|e| super::InputError::file(path, format!("cannot open: {e}")))?;
+        let builder = super::inventory::builder_of(path, file)?;
+        let schema = builder.schema().clone();
+        let reader = builder.with_batch_size(65_536).build().map_err(|e| super::InputError::file(path, e.to_string()))?;
+        Ok((RunCursor { path: path.to_path_buf(), reader, batch: None, offset: 0 }, schema))
+    }
+
+    fn fill(&mut self) -> Result<bool, MergeError> {
+        while self.batch.as_ref().is_none_or(|b| self.offset >= b.num_rows()) {
+            match self.reader.next() {
+                None => return Ok(false),
+                Some(b) => {
+                    self.batch = Some(b.map_err(|e| super::InputError::file(&self.path, e.to_string()))?);
+                    self.offset = 0;
+                }
+            }
+        }
+        Ok(true)
+    }
+
+    fn run_id_at(&self, i: usize) -> Result<String, MergeError> {
+        let b = self.batch.as_ref().expect("filled");
+        let ids = b
+            .column(0)
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .ok_or_else(|| super::InputError::file(&self.path, "run_id is not the first string column: not a trri result"))?;
+        Ok(ids.value(i).to_string())
+    }
+
+    /// The run id of the next run, without taking it.
+    fn peek(&mut self) -> Result<Option<String>, MergeError> {
+        if !self.fill()? {
+            return Ok(None);
+        }
+        self.run_id_at(self.offset).map(Some)
+    }
+
+    /// The next run's rows, as slices of the file's batches.
+    fn take_run(&mut self, run_id: &str) -> Result<Vec<RecordBatch>, MergeError> {
+        let mut out = Vec::new();
+        while self.fill()? {
+            let b = self.batch.as_ref().expect("filled").clone();
+            let ids = b.column(0).as_any().downcast_ref::<StringArray>().expect("checked in peek");
+            let start = self.offset;
+            let mut end = start;
+            while end < b.num_rows() && ids.value(end) == run_id {
+                end += 1;
+            }
+            if end > start {
+                out.push(b.slice(start, end - start));
+            }
+            self.offset = end;
+            if end < b.num_rows() {
+                break;
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Merges shards `dirs` into `outdir`.
+pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged, MergeError> {
+    let shards: Vec<ShardSet> = dirs.iter().map(|d| open_shard(d)).collect::<Result<_, _>>()?;
+    let first = &shards[0];
+    let n = first.record.shard.n;
+    for s in &shards {
+        let here = &s.record.shard;
+        if here.n != n || here.key != first.record.shard.key {
+            return Err(MergeError::Shard {
+                dir: s.dir.clone(),
+                msg: format!("is {here}, but {} is {}: shards of one job share N and key", first.dir.display(), first.record.shard),
+            });
+        }
+        if job_of(&s.config) != job_of(&first.config) {
+            return Err(MergeError::Shard {
+                dir: s.dir.clone(),
+                msg: format!(
+                    "was computed with another configuration than {} (inputs, fleet, settings or version): not shards of one job",
+                    first.dir.display()
+                ),
+            });
+        }
+    }
+    let mut seen = HashSet::new();
+    for s in &shards {
+        if !seen.insert(s.record.shard.k) {
+            return Err(MergeError::Shard { dir: s.dir.clone(), msg: format!("shard {}/{n} is given twice", s.record.shard.k) });
+        }
+    }
+    let missing: Vec<String> = (1..=n).filter(|k| !seen.contains(k)).map(|k| format!("{k}/{n}")).collect();
+    if !missing.is_empty() {
+        return Err(MergeError::Shards(format!(
+            "shard{} {} of this job {} missing: a merge needs every shard (run `trri run … --shard K/{n}` for {})",
+            if missing.len() > 1 { "s" } else { "" },
+            missing.join(", "),
+            if missing.len() > 1 { "are" } else { "is" },
+            if missing.len() > 1 { "them" } else { "it" }
+        )));
+    }
+    // Runs in the job's input order: (ordinal, shard).
+    let mut order: Vec<(u64, usize)> = Vec::new();
+    for (i, s) in shards.iter().enumerate() {
+        order.extend(s.record.ordinals.iter().map(|&o| (o, i)));
+    }
+    order.sort_unstable();
+    if order.windows(2).any(|w| w[0].0 == w[1].0) {
+        return Err(MergeError::Shards("two shards computed the same run: they are not shards of one job".into()));
+    }
+
+    let mut config = first.config.clone();
+    config.shard = None;
+    config.runs = shards.iter().map(|s| s.config.runs).sum();
+    config.failed_runs = shards.iter().map(|s| s.config.failed_runs).sum();
+    for s in &shards[1..] {
+        for dx in &s.config.dx_m_used {
+            if !config.dx_m_used.contains(dx) {
+                config.dx_m_used.push(*dx);
+            }
+        }
+        for b in &s.config.rmsva_bases_used {
+            if !config.rmsva_bases_used.contains(b) {
+                config.rmsva_bases_used.push(b.clone());
+            }
+        }
+    }
+    let mut by_k: Vec<&ShardSet> = shards.iter().collect();
+    by_k.sort_by_key(|s| s.record.shard.k);
+    config.merged =
+        Some(MergedRecord { n, key: first.record.shard.key.clone(), shards: by_k.iter().map(|s| s.dir.display().to_string()).collect() });
+    let config_json = config.to_json();
+
+    let staging = super::publish::Staging::open(outdir, overwrite)?;
+    let mut rows = Vec::new();
+    // Intervals first: every run has rows there, which names the runs in order.
+    let mut run_ids: Vec<Vec<String>> = vec![Vec::new(); shards.len()];
+    for name in [INTERVALS_FILE, RESPONSES_FILE] {
+        let mut cursors = Vec::new();
+        let mut schema: Option<SchemaRef> = None;
+        for s in &shards {
+            let (c, sc) = RunCursor::open(&s.files.join(name))?;
+            let plain = Arc::new(sc.as_ref().clone().with_metadata(std::collections::HashMap::new()));
+            match &schema {
+                None => schema = Some(plain),
+                Some(first_schema) if first_schema.fields() != plain.fields() => {
+                    return Err(MergeError::Shard {
+                        dir: s.dir.clone(),
+                        msg: format!("its {name} has other columns than the first shard's"),
+                    })
+                }
+                Some(_) => {}
+            }
+            cursors.push(c);
+        }
+        let schema = schema.expect("at least one shard");
+        let tmp = staging.path(&format!(".{name}.raw"));
+        let file =
+            File::create(&tmp).map_err(|e| super::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot write: {e}") })?;
+        let fields: Vec<arrow_schema::Field> = schema.fields().iter().map(|f| f.as_ref().clone()).collect();
+        let out_err = |e: parquet::errors::ParquetError| super::results::OutputError::Path { path: tmp.clone(), msg: e.to_string() };
+        let mut writer = super::column_writer::ParallelWriter::try_new(
+            file,
+            schema.clone(),
+            super::results::writer_properties(&fields),
+            super::results::MAX_ROW_GROUP_ROWS,
+        )
+        .map_err(out_err)?;
+        let mut taken = vec![0usize; shards.len()];
+        let mut written = 0u64;
+        for &(_, i) in &order {
+            let c = &mut cursors[i];
+            let run = if name == INTERVALS_FILE {
+                let id = c.peek()?.ok_or_else(|| MergeError::Shard {
+                    dir: shards[i].dir.clone(),
+                    msg: format!("{name} has fewer runs than its trri.config lists: the set is damaged"),
+                })?;
+                run_ids[i].push(id.clone());
+                Some(id)
+            } else {
+                // A run without responses (a failed run) has no rows here.
+                let id = &run_ids[i][taken[i]];
+                (c.peek()?.as_deref() == Some(id.as_str())).then(|| id.clone())
+            };
+            taken[i] += 1;
+            if let Some(id) = run {
+                for b in c.take_run(&id)? {
+                    written += b.num_rows() as u64;
+                    let b = RecordBatch::try_new(schema.clone(), b.columns().to_vec())
+                        .map_err(|e| MergeError::Shard { dir: shards[i].dir.clone(), msg: format!("{name}: {e}") })?;
+                    writer.write(&b).map_err(out_err)?;
+                }
+            }
+        }
+        for (i, c) in cursors.iter_mut().enumerate() {
+            if c.peek()?.is_some() {
+                return Err(MergeError::Shard {
+                    dir: shards[i].dir.clone(),
+                    msg: format!("{name} has runs its trri.config does not list: the set is damaged"),
+                });
+            }
+        }
+        writer.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.clone()));
+        let with_config =
+            schema.as_ref().clone().with_metadata(std::collections::HashMap::from([(CONFIG_KEY.to_string(), config_json.clone())]));
+        writer.append_key_value_metadata(KeyValue::new(
+            parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
+            parquet::arrow::encode_arrow_schema(&with_config),
+        ));
+        writer.close().map_err(out_err)?;
+        let final_path = staging.path(name);
+        super::page_crc::add_page_checksums(&tmp, &final_path)
+            .map_err(|e| super::results::OutputError::Path { path: final_path.clone(), msg: format!("cannot write: {e}") })?;
+        std::fs::remove_file(&tmp)
+            .map_err(|e| super::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot remove: {e}") })?;
+        rows.push((name, written));
+    }
+    let files: Vec<(&str, u64)> = rows.clone();
+    staging.publish(&files, &config_json, overwrite)?;
+    Ok(Merged { shards: shards.len(), runs: order.len(), interval_rows: rows[0].1, response_rows: rows[1].1 })
+}

@@ -1,0 +1,141 @@
+//! Sharded runs (`trri run --shard K/N [--partition-by COLUMN]`) merged by
+//! `trri merge` give exactly what one machine writes, row for row.
+
+use std::path::Path;
+
+use arrow_array::RecordBatch;
+
+use crate::cli::{outdir, stderr, trri};
+use crate::common::repo_path;
+
+/// Every row of a result file, in order, as one batch (embedded Arrow schema, metadata dropped).
+fn rows(path: &Path) -> RecordBatch {
+    let file = std::fs::File::open(path).unwrap();
+    let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap();
+    let batches: Vec<RecordBatch> = reader.map(Result::unwrap).collect();
+    let schema = std::sync::Arc::new(batches[0].schema().as_ref().clone().with_metadata(std::collections::HashMap::new()));
+    let batches: Vec<RecordBatch> = batches.into_iter().map(|b| b.with_schema(schema.clone()).unwrap()).collect();
+    arrow_select::concat::concat_batches(&schema, &batches).unwrap()
+}
+
+fn assert_same_results(single: &Path, merged: &Path) {
+    for f in ["intervals.parquet", "responses.parquet"] {
+        let (a, b) = (rows(&single.join(f)), rows(&merged.join(f)));
+        assert_eq!(a.schema(), b.schema(), "{f}: columns and units");
+        assert_eq!(a.num_rows(), b.num_rows(), "{f}: rows");
+        for (k, field) in a.schema().fields().iter().enumerate() {
+            assert_eq!(a.column(k).as_ref(), b.column(k).as_ref(), "{f}: column {} differs", field.name());
+        }
+    }
+}
+
+/// Runs `inventory` whole and as `n` shards (`extra` arguments for both,
+/// `sharding` for the shards), merges, compares.
+fn shard_and_merge(name: &str, inventory: &str, n: u32, extra: &[&str], sharding: &[&str]) -> std::path::PathBuf {
+    let dir = outdir(name);
+    let single = dir.join("single");
+    let mut args = vec!["run", inventory, "-o", single.to_str().unwrap()];
+    args.extend(extra);
+    let o = trri(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut shards = Vec::new();
+    for k in 1..=n {
+        let out = dir.join(format!("shard-{k}"));
+        let spec = format!("{k}/{n}");
+        let mut args = vec!["run", inventory, "-o", out.to_str().unwrap(), "--shard", &spec];
+        args.extend(extra);
+        args.extend(sharding);
+        let o = trri(&args);
+        assert!(o.status.success(), "shard {spec}: {}", stderr(&o));
+        shards.push(out);
+    }
+    let merged = dir.join("merged");
+    let mut args = vec!["merge".to_string()];
+    // Any order of the shard directories.
+    args.extend(shards.iter().rev().map(|p| p.display().to_string()));
+    args.extend(["-o".into(), merged.display().to_string()]);
+    let o = trri(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "merge: {}", stderr(&o));
+    assert_same_results(&single, &merged);
+    dir
+}
+
+#[test]
+fn three_shards_of_the_bundled_network_merge_into_the_single_machine_result() {
+    let inv = repo_path("datasets/demo-network.parquet");
+    let dir = shard_and_merge("shards-demo", inv.to_str().unwrap(), 3, &[], &[]);
+    let info = trri(&["info", dir.join("merged").to_str().unwrap()]);
+    assert!(info.status.success(), "the merged set verifies: {}", stderr(&info));
+    let meta = parquet::file::reader::FileReader::metadata(
+        &parquet::file::serialized_reader::SerializedFileReader::new(std::fs::File::open(dir.join("merged/intervals.parquet")).unwrap())
+            .unwrap(),
+    )
+    .file_metadata()
+    .key_value_metadata()
+    .unwrap()
+    .iter()
+    .find(|kv| kv.key == "trri.config")
+    .and_then(|kv| kv.value.clone())
+    .unwrap();
+    let config: serde_json::Value = serde_json::from_str(&meta).unwrap();
+    assert_eq!(config["merged"]["n"], 3, "the merged configuration records its shards: {config}");
+    assert_eq!(config["merged"]["shards"].as_array().unwrap().len(), 3);
+    assert!(config.get("shard").is_none() && config["runs"] == 5);
+}
+
+#[test]
+fn shards_by_district_of_a_synthetic_network_merge_into_the_single_machine_result() {
+    let dir = outdir("shards-synth");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    let o = trri(&["synth", "-o", inv.to_str().unwrap(), "--lane-km", "30", "--dx", "0.25", "--routes", "4", "--seed", "5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // All runs of a route on one shard; a fleet of 4 vehicle-speeds; 100 m intervals.
+    let fleet = dir.join("fleet.toml");
+    std::fs::write(&fleet, "[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\nspeeds_kmh = [60, 100]\n\n[[vehicle]]\nname = \"truck\"\npreset = \"quarter_truck\"\nspeeds_kmh = [60, 90]\n").unwrap();
+    let args = ["--interval", "100", "--fleet", fleet.to_str().unwrap()];
+    shard_and_merge("shards-synth-run", inv.to_str().unwrap(), 3, &args, &["--partition-by", "route"]);
+}
+
+#[test]
+fn merging_incomplete_or_foreign_shards_is_an_error_naming_the_shard() {
+    let inv = repo_path("datasets/demo-network.parquet");
+    let inv = inv.to_str().unwrap();
+    let dir = outdir("shards-bad");
+    let run = |out: &str, extra: &[&str]| {
+        let mut args = vec!["run", inv, "-o"];
+        let path = dir.join(out).display().to_string();
+        args.push(&path);
+        args.extend(extra);
+        let o = trri(&args);
+        assert!(o.status.success() || !extra.is_empty(), "{}", stderr(&o));
+        o
+    };
+    run("a", &["--shard", "1/2"]);
+    run("b", &["--shard", "2/2", "--interval", "100"]);
+    run("whole", &[]);
+    let d = |p: &str| dir.join(p).display().to_string();
+    let cases: [(Vec<String>, &str); 4] = [
+        (vec![d("a")], "shard 2/2 of this job is missing"),
+        (vec![d("a"), d("b")], "another configuration"),
+        (vec![d("a"), d("whole")], "is not a shard"),
+        (vec![d("a"), d("a")], "shard 1/2 is given twice"),
+    ];
+    for (shards, needle) in cases {
+        let mut args = vec!["merge".to_string()];
+        args.extend(shards);
+        args.extend(["-o".into(), d("merged")]);
+        let o = trri(&args.iter().map(String::as_str).collect::<Vec<_>>());
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert!(!dir.join("merged/intervals.parquet").exists(), "nothing published");
+    }
+    let o = trri(&["run", inv, "-o", &d("x"), "--shard", "0/3"]);
+    assert!(o.status.code() == Some(2) && stderr(&o).contains("1 ≤ K ≤ N"), "{}", stderr(&o));
+    let o = trri(&["run", inv, "-o", &d("y"), "--shard", "1/3", "--partition-by", "district"]);
+    assert!(
+        o.status.code() == Some(2) && stderr(&o).contains("--partition-by district: no passthrough column") && stderr(&o).contains("route"),
+        "{}",
+        stderr(&o)
+    );
+}
