@@ -133,15 +133,19 @@ impl LanePlan {
         self.series.iter().map(|s| (s.len * s.variants.len()) as u64).sum()
     }
 
-    /// Lengthens each series' chunks so that the plan has about
-    /// `target_lanes` lanes (never below its shortest chunk): longer chunks
-    /// shrink pass 1's share of the work.
+    /// Lengthens each series' chunks so that the series alone would have
+    /// about `target_lanes` lanes (never below its shortest chunk): longer
+    /// chunks shrink pass 1's share of the work. Each series' chunks depend
+    /// on that series only, not on the other runs that share its plan, so a
+    /// run's numbers do not depend on how runs are grouped: a shard of a job
+    /// (`--shard K/N`) computes every run bit for bit as the whole job does.
     pub fn fit_chunks(&mut self, target_lanes: usize) {
-        let variant_steps: u64 = self.lane_steps().max(1);
+        // A series alone gets an eighth of the plan's target: a long run
+        // alone still fills every SIMD lane of every thread, and a plan of
+        // many series keeps its chunks long (each chunk costs pass-1 work).
+        let per_series = target_lanes.div_ceil(8).max(1);
         for s in &mut self.series {
-            // This series' share of the lanes, by its share of the work.
-            let share = ((s.len * s.variants.len()) as f64 / variant_steps as f64 * target_lanes as f64).ceil() as usize;
-            s.chunk = auto_chunk(s.len, s.variants.len(), s.chunk, share.max(1));
+            s.chunk = auto_chunk(s.len, s.variants.len(), s.chunk, per_series);
         }
     }
 }

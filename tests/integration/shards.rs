@@ -97,6 +97,21 @@ fn shards_by_district_of_a_synthetic_network_merge_into_the_single_machine_resul
     shard_and_merge("shards-synth-run", inv.to_str().unwrap(), 3, &args, &["--partition-by", "route"]);
 }
 
+/// Regression: on one thread a run's chunks used to follow its share of the
+/// group's work, so a shard (fewer runs per group) cut them elsewhere and its
+/// IRI differed from the whole job's in the 10th digit.
+#[test]
+fn shards_on_one_thread_equal_the_whole_job_bit_for_bit() {
+    let dir = outdir("shards-one-thread");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    let o = trri(&["synth", "-o", inv.to_str().unwrap(), "--lane-km", "40", "--dx", "0.1", "--routes", "3", "--seed", "9"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    shard_and_merge("shards-one-thread-run", inv.to_str().unwrap(), 3, &["--threads", "1"], &[]);
+    let demo = repo_path("datasets/demo-network.parquet");
+    shard_and_merge("shards-one-thread-demo", demo.to_str().unwrap(), 3, &["--threads", "1"], &[]);
+}
+
 #[test]
 fn merging_incomplete_or_foreign_shards_is_an_error_naming_the_shard() {
     let inv = repo_path("datasets/demo-network.parquet");
