@@ -13,11 +13,11 @@ use parquet::arrow::ArrowWriter;
 
 use crate::analysis::commands as analysis;
 use crate::engine::BackendChoice;
-use crate::indices::{FleetMethod, Settings, DEFAULT_INTERVAL_M};
+use crate::indices::FleetMethod;
 use crate::io::{erd, inventory, printable, run_id_of, text, RawRun, Stations, UnitFlags};
-use crate::job::{run_job, JobConfig, Reporting};
+use crate::job::{run_job, BackendName, RunOptions};
 use crate::model::{response, Vehicle};
-use crate::profile::{LengthUnit, Limits};
+use crate::profile::LengthUnit;
 
 #[derive(Parser, Debug)]
 #[command(name = "trri", version, about = "Truck Response to Roughness Index, IRI and ride/load indices for road profiles")]
@@ -69,74 +69,7 @@ enum Command {
     /// Compute every index per interval for a fleet; writes OUTDIR/intervals.parquet and OUTDIR/responses.parquet.
     ///
     /// Example: trri run datasets/demo-network.parquet -o out/ --interval 100 --fleet fleet.toml
-    Run {
-        /// Inventories (Parquet, wide or long layout; see README).
-        #[arg(required = true)]
-        inventories: Vec<PathBuf>,
-        /// The output directory (created; results are published there when the job succeeds).
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Reporting interval [m] from each run's start (default 0.1 mi).
-        #[arg(long, conflicts_with = "segments")]
-        interval: Option<f64>,
-        /// Segment table (Parquet or CSV: run_id, from_m, to_m [m], segment_id; other columns pass through to the results).
-        #[arg(long)]
-        segments: Option<PathBuf>,
-        /// Fleet file (TOML; presets golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck, or k1 k2 c mu); default: golden_car and trri_truck at 80 km/h.
-        #[arg(long)]
-        fleet: Option<PathBuf>,
-        /// Where the vehicle simulations run.
-        #[arg(long, value_enum, default_value = "auto")]
-        backend: Backend,
-        /// GPU adapter to use with --backend gpu: a case-insensitive part of its name (see `trri bench --list`); also TRRI_ADAPTER.
-        #[arg(long)]
-        adapter: Option<String>,
-        /// Fleet method.
-        #[arg(long, value_enum, default_value = "time")]
-        method: Method,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Replace existing result files.
-        #[arg(long)]
-        overwrite: bool,
-        /// Elevation unit (m, mm, in, ft, mil) for inventories whose fields carry no 'unit' metadata.
-        #[arg(long)]
-        elev_unit: Option<LengthUnit>,
-        /// Resample every run to this sample interval [m] (default: as measured; median spacing for irregular stations).
-        #[arg(long)]
-        dx: Option<f64>,
-        /// Tyre-enveloping base [m]; 0 turns it off.
-        #[arg(long, default_value_t = 0.25)]
-        enveloping_base_m: f64,
-        /// Longest dropout bridged by linear interpolation [m].
-        #[arg(long, default_value_t = 1.0)]
-        max_gap_m: f64,
-        /// Lead-in for the initial state [s of travel].
-        #[arg(long, default_value_t = 0.5)]
-        lead_in_s: f64,
-        /// Memory for profiles in flight [GB] (groups of runs of at most a third of it).
-        #[arg(long, default_value_t = 4.0)]
-        memory_gb: f64,
-        /// Shortest chunk of the chunked integration [samples] (results do not depend on it beyond 1e-6).
-        #[arg(long, default_value_t = crate::engine::DEFAULT_CHUNK)]
-        chunk: usize,
-        /// Most samples one run may have on its computation grid (a plausibility limit; raise it for a real, longer run).
-        #[arg(long, default_value_t = Limits::default().max_run_samples)]
-        max_run_samples: u64,
-        /// Most reporting intervals (or segments) one run may have.
-        #[arg(long, default_value_t = Limits::default().max_run_intervals)]
-        max_run_intervals: u64,
-        /// Most response rows one run may have (intervals × wheel paths × fleet entries).
-        #[arg(long, default_value_t = Limits::default().max_run_rows)]
-        max_run_rows: u64,
-        /// Compute only shard K of N (e.g. 2/3): the runs whose run_id (or --partition-by value) hashes to K; join the shards with `trri merge`.
-        #[arg(long)]
-        shard: Option<String>,
-        /// Shard by this passthrough column instead of run_id (all runs of one district on one shard).
-        #[arg(long, requires = "shard")]
-        partition_by: Option<String>,
-    },
+    Run(RunArgs),
     /// Join the result sets of `trri run --shard K/N` (every K of one N) into the one set a single machine writes.
     ///
     /// Example: trri merge out-1/ out-2/ out-3/ -o out/
@@ -268,6 +201,119 @@ enum Command {
     },
 }
 
+/// `trri run`'s flags; defaults come from [`RunOptions::new`].
+#[derive(clap::Args, Debug)]
+struct RunArgs {
+    /// Inventories (Parquet, wide or long layout; see README).
+    #[arg(required = true)]
+    inventories: Vec<PathBuf>,
+    /// The output directory (created; results are published there when the job succeeds).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Reporting interval [m] from each run's start (default 0.1 mi).
+    #[arg(long, conflicts_with = "segments")]
+    interval: Option<f64>,
+    /// Segment table (Parquet or CSV: run_id, from_m, to_m [m], segment_id; other columns pass through to the results).
+    #[arg(long)]
+    segments: Option<PathBuf>,
+    /// Fleet file (TOML; presets golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck, or k1 k2 c mu); default: golden_car and trri_truck at 80 km/h.
+    #[arg(long)]
+    fleet: Option<PathBuf>,
+    /// Where the vehicle simulations run.
+    #[arg(long, value_enum, default_value = "auto")]
+    backend: Backend,
+    /// GPU adapter to use with --backend gpu: a case-insensitive part of its name (see `trri bench --list`); also TRRI_ADAPTER.
+    #[arg(long)]
+    adapter: Option<String>,
+    /// Fleet method.
+    #[arg(long, value_enum, default_value = "time")]
+    method: Method,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Replace existing result files.
+    #[arg(long)]
+    overwrite: bool,
+    /// Elevation unit (m, mm, in, ft, mil) for inventories whose fields carry no 'unit' metadata.
+    #[arg(long)]
+    elev_unit: Option<LengthUnit>,
+    /// Resample every run to this sample interval [m] (default: as measured; median spacing for irregular stations).
+    #[arg(long)]
+    dx: Option<f64>,
+    /// Tyre-enveloping base [m]; 0 turns it off.
+    #[arg(long, default_value_t = run_defaults().enveloping_base_m)]
+    enveloping_base_m: f64,
+    /// Longest dropout bridged by linear interpolation [m].
+    #[arg(long, default_value_t = run_defaults().max_gap_m)]
+    max_gap_m: f64,
+    /// Lead-in for the initial state [s of travel].
+    #[arg(long, default_value_t = run_defaults().lead_in_s)]
+    lead_in_s: f64,
+    /// Memory for profiles in flight [GB] (groups of runs of at most a third of it).
+    #[arg(long, default_value_t = run_defaults().memory_gb)]
+    memory_gb: f64,
+    /// Shortest chunk of the chunked integration [samples] (results do not depend on it beyond 1e-6).
+    #[arg(long, default_value_t = run_defaults().chunk)]
+    chunk: usize,
+    /// Most samples one run may have on its computation grid (a plausibility limit; raise it for a real, longer run).
+    #[arg(long, default_value_t = run_defaults().max_run_samples)]
+    max_run_samples: u64,
+    /// Most reporting intervals (or segments) one run may have.
+    #[arg(long, default_value_t = run_defaults().max_run_intervals)]
+    max_run_intervals: u64,
+    /// Most response rows one run may have (intervals × wheel paths × fleet entries).
+    #[arg(long, default_value_t = run_defaults().max_run_rows)]
+    max_run_rows: u64,
+    /// Compute only shard K of N (e.g. 2/3): the runs whose run_id (or --partition-by value) hashes to K; join the shards with `trri merge`.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Shard by this passthrough column instead of run_id (all runs of one district on one shard).
+    #[arg(long, requires = "shard")]
+    partition_by: Option<String>,
+}
+
+/// The defaults of `trri run`'s options.
+fn run_defaults() -> RunOptions {
+    RunOptions::new(Vec::new(), PathBuf::new())
+}
+
+impl RunArgs {
+    fn into_options(self) -> RunOptions {
+        RunOptions {
+            inventories: self.inventories,
+            output: self.output,
+            interval_m: self.interval,
+            segments: self.segments,
+            fleet: self.fleet,
+            backend: match self.backend {
+                Backend::Auto => BackendName::Auto,
+                Backend::Cpu => BackendName::Cpu,
+                Backend::Gpu => BackendName::Gpu,
+            },
+            adapter: self.adapter,
+            method: match self.method {
+                Method::Time => FleetMethod::Time,
+                Method::Spectral => FleetMethod::Spectral,
+            },
+            threads: self.threads,
+            overwrite: self.overwrite,
+            elev_unit: self.elev_unit,
+            dx_m: self.dx,
+            enveloping_base_m: self.enveloping_base_m,
+            max_gap_m: self.max_gap_m,
+            lead_in_s: self.lead_in_s,
+            memory_gb: self.memory_gb,
+            chunk: self.chunk,
+            max_run_samples: self.max_run_samples,
+            max_run_intervals: self.max_run_intervals,
+            max_run_rows: self.max_run_rows,
+            shard: self.shard,
+            partition_by: self.partition_by,
+            progress: crate::job::progress_wanted(),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum BenchBackend {
     Auto,
@@ -306,153 +352,20 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Import { files, output, elev_unit, station_unit, overwrite } => {
             import(&files, &output, UnitFlags { elev: elev_unit, station: station_unit }, overwrite)
         }
-        Command::Run {
-            inventories,
-            output,
-            interval,
-            segments,
-            fleet,
-            backend,
-            adapter,
-            method,
-            threads,
-            overwrite,
-            elev_unit,
-            dx,
-            enveloping_base_m,
-            max_gap_m,
-            lead_in_s,
-            memory_gb,
-            chunk,
-            max_run_samples,
-            max_run_intervals,
-            max_run_rows,
-            shard,
-            partition_by,
-        } => {
-            let shard = match shard {
-                None => None,
-                Some(text) => {
-                    let key = partition_by.map_or(crate::shard::ShardKey::RunId, crate::shard::ShardKey::Column);
-                    Some(crate::shard::Shard::parse(&text, key).map_err(anyhow::Error::msg)?)
-                }
-            };
-            let backend = match backend {
-                Backend::Gpu => BackendChoice::Gpu { adapter },
-                Backend::Auto | Backend::Cpu if adapter.is_some() => bail!("--adapter names a GPU adapter: use it with --backend gpu"),
-                Backend::Auto => BackendChoice::Auto,
-                Backend::Cpu => BackendChoice::Cpu,
-            };
-            if let Some(n) = threads {
-                if n == 0 {
-                    bail!("--threads must be ≥ 1");
-                }
-                rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("cannot start the worker threads")?;
+        Command::Run(args) => {
+            let opts = args.into_options();
+            let (cfg, warnings) = opts.to_config()?;
+            for w in warnings {
+                eprintln!("warning: {w}");
             }
-            if let Some(d) = dx {
-                if !(d > 0.0 && d.is_finite()) {
-                    bail!("--dx {d}: the sample interval must be > 0 metres");
-                }
-                if d > 0.3 {
-                    eprintln!(
-                        "warning: --dx {d} m is coarser than 0.3 m, where IRI is not defined (ASTM E1926 asks for 0.3 m or finer); the numbers will be low"
-                    );
-                }
-            }
-            // A file name where the results' directory is expected.
-            let looks_like_file = output.extension().is_some_and(|e| ["parquet", "csv", "pq"].contains(&e.to_string_lossy().as_ref()));
-            if output.is_file() || (!output.exists() && looks_like_file) {
-                bail!(
-                    "-o {}: names a file, but `trri run` writes a directory (DIR/intervals.parquet and DIR/responses.parquet); give a directory, e.g. -o {}",
-                    output.display(),
-                    output.with_extension("").display()
-                );
-            }
-            let interval = interval.unwrap_or(DEFAULT_INTERVAL_M);
-            if !(interval >= 0.01 && interval.is_finite()) {
-                bail!("--interval {interval}: must be > 0 metres (at least 0.01 m)");
-            }
-            for (flag, v) in [("--enveloping-base-m", enveloping_base_m), ("--max-gap-m", max_gap_m)] {
-                if !(v >= 0.0 && v.is_finite()) {
-                    bail!("{flag} {v}: must be ≥ 0");
-                }
-            }
-            if !(lead_in_s > 0.0 && lead_in_s.is_finite()) {
-                bail!("--lead-in-s {lead_in_s}: must be > 0");
-            }
-            if !(memory_gb > 0.0) {
-                bail!("--memory-gb {memory_gb}: must be > 0");
-            }
-            let reporting = match segments {
-                Some(path) => {
-                    let table = crate::io::segments::read_segments(&path)?;
-                    Reporting::Segments { path, table }
-                }
-                None => Reporting::Interval(interval),
-            };
-            let fleet_entries = match &fleet {
-                Some(p) => crate::fleet::read(p)?,
-                None => crate::fleet::default_fleet(),
-            };
-            let method = match method {
-                Method::Time => FleetMethod::Time,
-                Method::Spectral => FleetMethod::Spectral,
-            };
-            let settings = Settings { enveloping_base_m, max_gap_m, lead_in_s, chunk: chunk.max(1), method, ..Settings::default() };
-            let cfg = JobConfig {
-                inputs: inventories,
-                outdir: output,
-                reporting,
-                fleet: fleet_entries,
-                fleet_file: fleet,
-                settings,
-                elev_unit,
-                dx,
-                overwrite,
-                memory_budget: (memory_gb * 1e9) as u64,
-                progress: crate::job::progress_wanted(),
-                backend,
-                limits: Limits { max_run_samples, max_run_intervals, max_run_rows, memory: None },
-                shard,
-            };
-            let cfg_method = cfg.settings.method;
             let s = run_job(&cfg)?;
             for (run, why) in &s.failed {
                 eprintln!("run '{}' failed: {}", printable(run), printable(why));
             }
-            if let (Some((run, measured)), Some(d)) = (&s.coarse_dx_example, dx) {
-                let run = printable(run);
-                eprintln!(
-                    "warning: --dx {d} m is more than {}× the measured spacing of {} runs (run '{run}': {measured} m); resampling that coarse smooths away the short wavelengths the vehicles respond to",
-                    crate::job::COARSE_DX_FACTOR,
-                    s.coarse_dx_runs
-                );
+            for w in s.warnings(cfg.dx) {
+                eprintln!("warning: {w}");
             }
-            if s.unmatched_segments > 0 {
-                let ids = &s.unmatched_segment_runs;
-                let shown: Vec<String> = ids.iter().take(10).map(|id| printable(id).into_owned()).collect();
-                eprintln!(
-                    "warning: {} segment rows name run_ids that are in no inventory, so no row reports them: {}{}",
-                    s.unmatched_segments,
-                    shown.join(", "),
-                    if ids.len() > shown.len() { format!(" … ({} run_ids)", ids.len()) } else { String::new() }
-                );
-            }
-            eprintln!(
-                "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s; writing {:.2} s), method {}, backend {}, peak memory {}; wrote {}",
-                s.runs,
-                s.failed.len(),
-                s.intervals,
-                if s.unmatched_segments > 0 { format!(" ({} segment rows unmatched)", s.unmatched_segments) } else { String::new() },
-                s.samples as f64 / 1e6,
-                s.seconds,
-                s.samples as f64 / 1e6 / s.seconds.max(1e-9),
-                s.write_seconds,
-                cfg_method.as_str(),
-                s.backend,
-                s.peak_memory_bytes.map_or("unknown".to_string(), |b| format!("{:.2} GB", b as f64 / 1e9)),
-                s.outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
-            );
+            eprintln!("{}", s.line(cfg.settings.method));
             Ok(if s.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Synth { output, lane_km, dx, seed, routes, dropouts, overwrite } => {

@@ -56,6 +56,12 @@ pub fn request(signal: i32) {
     SIGNAL.store(signal, Ordering::Relaxed);
 }
 
+/// Forgets a stop request, before a new job in the same process (the Python
+/// binding, after a KeyboardInterrupt stopped the previous one).
+pub fn clear() {
+    SIGNAL.store(0, Ordering::Relaxed);
+}
+
 extern "C" fn on_signal(signal: libc::c_int) {
     // Only async-signal-safe work here: an atomic swap, and `_exit` on a second signal.
     if SIGNAL.swap(signal, Ordering::Relaxed) != 0 {

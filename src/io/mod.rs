@@ -12,6 +12,7 @@ pub mod merge;
 pub mod page_crc;
 pub mod pro;
 pub mod publish;
+pub mod result_set;
 pub mod results;
 pub mod schema;
 pub mod segments;

@@ -12,9 +12,13 @@ use crate::engine::{Backend, BackendChoice};
 use crate::indices::intervals::fixed;
 use crate::indices::{analyze_runs, RunInput, RunResult, Settings};
 use crate::io::inventory::{InventoryReader, RunItem};
+use crate::io::printable;
 use crate::io::results::{ResultSink, RunOutcome};
 use crate::model::FleetEntry;
 use crate::profile::{LengthUnit, Limits};
+
+mod options;
+pub use options::{BackendName, RunOptions, DEFAULT_MEMORY_GB};
 
 /// How intervals are formed.
 #[derive(Debug, Clone)]
@@ -46,6 +50,8 @@ pub struct JobConfig {
     pub limits: Limits,
     /// Only this shard's runs (`--shard K/N`); `None`: every run.
     pub shard: Option<crate::shard::Shard>,
+    /// Worker threads of the computation; `None`: all cores.
+    pub threads: Option<usize>,
 }
 
 /// Outcome of a job.
@@ -74,6 +80,51 @@ pub struct JobSummary {
     /// What ran the simulations, and why it was chosen.
     pub backend: String,
     pub backend_reason: String,
+}
+
+impl JobSummary {
+    /// What the user should know about a finished job beyond its numbers
+    /// (`dx`: the job's `--dx`).
+    pub fn warnings(&self, dx: Option<f64>) -> Vec<String> {
+        let mut w = Vec::new();
+        if let (Some((run, measured)), Some(d)) = (&self.coarse_dx_example, dx) {
+            let run = printable(run);
+            w.push(format!(
+                "--dx {d} m is more than {COARSE_DX_FACTOR}× the measured spacing of {} runs (run '{run}': {measured} m); resampling that coarse smooths away the short wavelengths the vehicles respond to",
+                self.coarse_dx_runs
+            ));
+        }
+        if self.unmatched_segments > 0 {
+            let ids = &self.unmatched_segment_runs;
+            let shown: Vec<String> = ids.iter().take(10).map(|id| printable(id).into_owned()).collect();
+            w.push(format!(
+                "{} segment rows name run_ids that are in no inventory, so no row reports them: {}{}",
+                self.unmatched_segments,
+                shown.join(", "),
+                if ids.len() > shown.len() { format!(" … ({} run_ids)", ids.len()) } else { String::new() }
+            ));
+        }
+        w
+    }
+
+    /// The one-line account of the job `trri run` prints at the end.
+    pub fn line(&self, method: crate::indices::FleetMethod) -> String {
+        format!(
+            "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s; writing {:.2} s), method {}, backend {}, peak memory {}; wrote {}",
+            self.runs,
+            self.failed.len(),
+            self.intervals,
+            if self.unmatched_segments > 0 { format!(" ({} segment rows unmatched)", self.unmatched_segments) } else { String::new() },
+            self.samples as f64 / 1e6,
+            self.seconds,
+            self.samples as f64 / 1e6 / self.seconds.max(1e-9),
+            self.write_seconds,
+            method.as_str(),
+            self.backend,
+            self.peak_memory_bytes.map_or("unknown".to_string(), |b| format!("{:.2} GB", b as f64 / 1e9)),
+            self.outputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+        )
+    }
 }
 
 /// `--dx` more than this many times the measured spacing gets a warning.
@@ -280,6 +331,20 @@ impl Progress {
 /// Runs a job to completion. Runs that cannot be computed are reported in the
 /// summary (and the status column); input, fleet or output errors stop the job.
 pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
+    match cfg.threads {
+        // A pool of the job's own, so that an embedding process (the Python
+        // binding) can run jobs of different sizes one after another.
+        Some(n) => rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("trri-worker-{i}"))
+            .build()
+            .context("cannot start the worker threads")?
+            .install(|| run_job_on_pool(cfg)),
+        None => run_job_on_pool(cfg),
+    }
+}
+
+fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     let start = Instant::now();
     if cfg.inputs.is_empty() {
         bail!("no inventory given");

@@ -1,0 +1,156 @@
+"""A TRRI job as N shards on Spark, merged into the set one machine writes.
+
+The driver builds a small table, one row per shard (shard, n, inventory
+paths, output directory), and runs ``groupBy("shard").applyInArrow``: each
+group's Python worker calls ``trri.run(..., shard=(k, n))``, and the engine
+reads the inventories itself from storage every executor sees. Only that
+table and one summary row per shard travel through Spark, never the samples.
+With ``--partition-by district`` every run of a district lands on one shard.
+A shard that fails is reported in its row and the driver raises
+``ShardFailed`` naming it; nothing is merged.
+
+Here: ``local[2]``. In production: ``spark-submit --master yarn|k8s://…``
+(or ``--master``), inventories and ``--work-dir`` on shared storage.
+
+    python python/recipes/spark_shards.py datasets/demo-network.parquet \\
+        -o out-spark/ --shards 3 --work-dir /tmp/trri-shards [--master local[2]]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from typing import Any, Dict, Optional, Sequence
+
+import pyarrow as pa
+
+import trri
+
+# One row per shard back from the executors.
+RESULT_SCHEMA = "shard int, out_dir string, runs long, failed_runs long, seconds double, error string"
+
+
+class ShardFailed(RuntimeError):
+    """One or more shards failed; ``failures`` maps shard k to its error text."""
+
+    def __init__(self, failures: Dict[int, str], n: int):
+        self.failures = failures
+        lines = "\n".join(f"  shard {k}/{n}: {why}" for k, why in sorted(failures.items()))
+        super().__init__(f"{len(failures)} of {n} shards failed (nothing was merged):\n{lines}")
+
+
+def shard_dir(work_dir: str, k: int, n: int) -> str:
+    return os.path.join(work_dir, f"shard-{k}-of-{n}")
+
+
+def _compute_shard(group: pa.Table) -> pa.Table:
+    """applyInArrow: one group = one shard's row; runs that shard on this executor."""
+    import trri  # on the executor
+
+    row = group.slice(0, 1).to_pylist()[0]
+    k, n = row["shard"], row["n"]
+    options = json.loads(row["options"])
+    start = time.perf_counter()
+    try:
+        s = trri.run(json.loads(row["inventories"]), row["out_dir"], shard=(k, n), overwrite=True, **options)
+        out = {"runs": s["runs"], "failed_runs": len(s["failed"]), "error": None}
+    except trri.TrriError as e:
+        # The engine's message, for the driver to report by shard.
+        out = {"runs": 0, "failed_runs": 0, "error": f"{type(e).__name__}: {e}"}
+    return pa.table(
+        {
+            "shard": pa.array([k], pa.int32()),
+            "out_dir": [row["out_dir"]],
+            "runs": pa.array([out["runs"]], pa.int64()),
+            "failed_runs": pa.array([out["failed_runs"]], pa.int64()),
+            "seconds": [time.perf_counter() - start],
+            "error": pa.array([out["error"]], pa.string()),
+        }
+    )
+
+
+def run_sharded(
+    spark: Any,
+    inventories: Sequence[str],
+    out_dir: str,
+    n_shards: int,
+    work_dir: str,
+    threads_per_shard: int = 1,
+    overwrite: bool = False,
+    **options: Any,
+) -> Dict[str, Any]:
+    """Runs every shard as one Spark task, then merges on the driver.
+
+    ``options`` are ``trri.run``'s (fleet, interval_m, partition_by, …).
+    Returns {"shards": [row per shard], "merge": merge summary, "seconds": …}.
+    """
+    if n_shards < 1:
+        raise ValueError("n_shards must be ≥ 1")
+    start = time.perf_counter()
+    inventories = [os.path.abspath(os.fspath(p)) for p in inventories]
+    options = dict(options, threads=threads_per_shard)
+    rows = [
+        (k, n_shards, json.dumps(inventories), shard_dir(os.path.abspath(work_dir), k, n_shards), json.dumps(options))
+        for k in range(1, n_shards + 1)
+    ]
+    # Executors import this module for _compute_shard (the trri wheel itself must be installed there).
+    spark.sparkContext.addPyFile(os.path.abspath(__file__))
+    table = spark.createDataFrame(rows, "shard int, n int, inventories string, out_dir string, options string")
+    result = table.groupBy("shard").applyInArrow(_compute_shard, schema=RESULT_SCHEMA).collect()
+    got = {r["shard"]: r.asDict() for r in result}
+    failures = {k: r["error"] for k, r in got.items() if r["error"]}
+    failures.update({k: "no result came back from Spark" for k in range(1, n_shards + 1) if k not in got})
+    if failures:
+        raise ShardFailed(failures, n_shards)
+    merged = trri.merge([got[k]["out_dir"] for k in sorted(got)], out_dir, overwrite=overwrite)
+    return {"shards": [got[k] for k in sorted(got)], "merge": merged, "seconds": time.perf_counter() - start}
+
+
+def session(master: str = "local[2]") -> Any:
+    from pyspark.sql import SparkSession
+
+    # Executors' Python is the driver's (where the trri wheel is installed).
+    os.environ.setdefault("PYSPARK_PYTHON", sys.executable)
+    os.environ.setdefault("PYSPARK_DRIVER_PYTHON", sys.executable)
+
+    return (
+        SparkSession.builder.master(master)
+        .appName("trri-shards")
+        .config("spark.ui.enabled", "false")
+        .config("spark.sql.shuffle.partitions", "8")
+        .getOrCreate()
+    )
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("inventories", nargs="+")
+    ap.add_argument("-o", "--output", required=True)
+    ap.add_argument("--shards", type=int, default=3)
+    ap.add_argument("--work-dir", required=True, help="where the shards' result sets go (shared storage on a cluster)")
+    ap.add_argument("--master", default="local[2]")
+    ap.add_argument("--threads-per-shard", type=int, default=1)
+    ap.add_argument("--fleet")
+    ap.add_argument("--interval-m", type=float)
+    ap.add_argument("--partition-by")
+    ap.add_argument("--overwrite", action="store_true")
+    a = ap.parse_args(argv)
+    spark = session(a.master)
+    options = {k: v for k, v in {"fleet": a.fleet, "interval_m": a.interval_m, "partition_by": a.partition_by}.items() if v is not None}
+    try:
+        r = run_sharded(spark, a.inventories, a.output, a.shards, a.work_dir, a.threads_per_shard, a.overwrite, **options)
+    except (ShardFailed, trri.TrriError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    finally:
+        spark.stop()
+    m = r["merge"]
+    print(f"spark: {a.shards} shards, {m['runs']} runs, {m['interval_rows']} interval rows, {m['response_rows']} response rows in {r['seconds']:.2f} s → {a.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

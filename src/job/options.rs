@@ -1,0 +1,274 @@
+//! What a user asks of `trri run` before it is checked: the command line's
+//! flags and the Python binding's keywords fill one [`RunOptions`], whose
+//! defaults live here only, and [`RunOptions::to_config`] turns it into a
+//! [`JobConfig`] with the same checks and messages for both.
+
+use std::path::PathBuf;
+
+use anyhow::bail;
+
+use super::{JobConfig, Reporting};
+use crate::engine::BackendChoice;
+use crate::indices::{FleetMethod, Settings, DEFAULT_INTERVAL_M};
+use crate::profile::{LengthUnit, Limits};
+
+/// Where the vehicle simulations run, as the user names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendName {
+    /// A hardware GPU when there is one and the job is big enough, else the CPU.
+    #[default]
+    Auto,
+    Cpu,
+    /// A wgpu adapter (llvmpipe included); an error when there is none.
+    Gpu,
+}
+
+impl std::str::FromStr for BackendName {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(BackendName::Auto),
+            "cpu" => Ok(BackendName::Cpu),
+            "gpu" => Ok(BackendName::Gpu),
+            other => Err(format!("unknown backend '{other}' (expected auto, cpu or gpu)")),
+        }
+    }
+}
+
+/// `trri run`'s options. [`RunOptions::new`] gives the defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    pub inventories: Vec<PathBuf>,
+    pub output: PathBuf,
+    /// Reporting interval [m]; `None`: [`DEFAULT_INTERVAL_M`] (0.1 mi), unless `segments`.
+    pub interval_m: Option<f64>,
+    pub segments: Option<PathBuf>,
+    /// Fleet file (TOML); `None`: the default fleet.
+    pub fleet: Option<PathBuf>,
+    pub backend: BackendName,
+    pub adapter: Option<String>,
+    pub method: FleetMethod,
+    /// Worker threads; `None`: all cores.
+    pub threads: Option<usize>,
+    pub overwrite: bool,
+    pub elev_unit: Option<LengthUnit>,
+    pub dx_m: Option<f64>,
+    pub enveloping_base_m: f64,
+    pub max_gap_m: f64,
+    pub lead_in_s: f64,
+    pub memory_gb: f64,
+    pub chunk: usize,
+    pub max_run_samples: u64,
+    pub max_run_intervals: u64,
+    pub max_run_rows: u64,
+    /// `K/N`.
+    pub shard: Option<String>,
+    pub partition_by: Option<String>,
+    pub progress: bool,
+}
+
+/// Default memory for profiles in flight [GB].
+pub const DEFAULT_MEMORY_GB: f64 = 4.0;
+
+impl RunOptions {
+    /// The defaults, for these inventories and output directory.
+    pub fn new(inventories: Vec<PathBuf>, output: PathBuf) -> Self {
+        let settings = Settings::default();
+        let limits = Limits::default();
+        RunOptions {
+            inventories,
+            output,
+            interval_m: None,
+            segments: None,
+            fleet: None,
+            backend: BackendName::Auto,
+            adapter: None,
+            method: settings.method,
+            threads: None,
+            overwrite: false,
+            elev_unit: None,
+            dx_m: None,
+            enveloping_base_m: settings.enveloping_base_m,
+            max_gap_m: settings.max_gap_m,
+            lead_in_s: settings.lead_in_s,
+            memory_gb: DEFAULT_MEMORY_GB,
+            chunk: settings.chunk,
+            max_run_samples: limits.max_run_samples,
+            max_run_intervals: limits.max_run_intervals,
+            max_run_rows: limits.max_run_rows,
+            shard: None,
+            partition_by: None,
+            progress: false,
+        }
+    }
+
+    /// Checks the options and reads the fleet and segment files: the job to
+    /// run, and warnings to show before it starts.
+    pub fn to_config(&self) -> anyhow::Result<(JobConfig, Vec<String>)> {
+        let mut warnings = Vec::new();
+        if self.inventories.is_empty() {
+            bail!("no inventory given");
+        }
+        let shard = match &self.shard {
+            None if self.partition_by.is_some() => bail!("--partition-by chooses the key of --shard K/N: give --shard too"),
+            None => None,
+            Some(text) => {
+                let key = self.partition_by.clone().map_or(crate::shard::ShardKey::RunId, crate::shard::ShardKey::Column);
+                Some(crate::shard::Shard::parse(text, key).map_err(anyhow::Error::msg)?)
+            }
+        };
+        let backend = match self.backend {
+            BackendName::Gpu => BackendChoice::Gpu { adapter: self.adapter.clone() },
+            BackendName::Auto | BackendName::Cpu if self.adapter.is_some() => {
+                bail!("--adapter names a GPU adapter: use it with --backend gpu")
+            }
+            BackendName::Auto => BackendChoice::Auto,
+            BackendName::Cpu => BackendChoice::Cpu,
+        };
+        if self.threads == Some(0) {
+            bail!("--threads must be ≥ 1");
+        }
+        if let Some(d) = self.dx_m {
+            if !(d > 0.0 && d.is_finite()) {
+                bail!("--dx {d}: the sample interval must be > 0 metres");
+            }
+            if d > 0.3 {
+                warnings.push(format!(
+                    "--dx {d} m is coarser than 0.3 m, where IRI is not defined (ASTM E1926 asks for 0.3 m or finer); the numbers will be low"
+                ));
+            }
+        }
+        // A file name where the results' directory is expected.
+        let output = &self.output;
+        let looks_like_file = output.extension().is_some_and(|e| ["parquet", "csv", "pq"].contains(&e.to_string_lossy().as_ref()));
+        if output.is_file() || (!output.exists() && looks_like_file) {
+            bail!(
+                "-o {}: names a file, but `trri run` writes a directory (DIR/intervals.parquet and DIR/responses.parquet); give a directory, e.g. -o {}",
+                output.display(),
+                output.with_extension("").display()
+            );
+        }
+        if self.segments.is_some() && self.interval_m.is_some() {
+            bail!("--interval and --segments both say how to form intervals: give one");
+        }
+        let interval = self.interval_m.unwrap_or(DEFAULT_INTERVAL_M);
+        if !(interval >= 0.01 && interval.is_finite()) {
+            bail!("--interval {interval}: must be > 0 metres (at least 0.01 m)");
+        }
+        for (flag, v) in [("--enveloping-base-m", self.enveloping_base_m), ("--max-gap-m", self.max_gap_m)] {
+            if !(v >= 0.0 && v.is_finite()) {
+                bail!("{flag} {v}: must be ≥ 0");
+            }
+        }
+        if !(self.lead_in_s > 0.0 && self.lead_in_s.is_finite()) {
+            bail!("--lead-in-s {}: must be > 0", self.lead_in_s);
+        }
+        if !(self.memory_gb > 0.0 && self.memory_gb.is_finite()) {
+            bail!("--memory-gb {}: must be > 0", self.memory_gb);
+        }
+        let reporting = match &self.segments {
+            Some(path) => {
+                let table = crate::io::segments::read_segments(path)?;
+                Reporting::Segments { path: path.clone(), table }
+            }
+            None => Reporting::Interval(interval),
+        };
+        let fleet = match &self.fleet {
+            Some(p) => crate::fleet::read(p)?,
+            None => crate::fleet::default_fleet(),
+        };
+        let settings = Settings {
+            enveloping_base_m: self.enveloping_base_m,
+            max_gap_m: self.max_gap_m,
+            lead_in_s: self.lead_in_s,
+            chunk: self.chunk.max(1),
+            method: self.method,
+            ..Settings::default()
+        };
+        let cfg = JobConfig {
+            inputs: self.inventories.clone(),
+            outdir: self.output.clone(),
+            reporting,
+            fleet,
+            fleet_file: self.fleet.clone(),
+            settings,
+            elev_unit: self.elev_unit,
+            dx: self.dx_m,
+            overwrite: self.overwrite,
+            memory_budget: (self.memory_gb * 1e9) as u64,
+            progress: self.progress,
+            backend,
+            limits: Limits {
+                max_run_samples: self.max_run_samples,
+                max_run_intervals: self.max_run_intervals,
+                max_run_rows: self.max_run_rows,
+                memory: None,
+            },
+            shard,
+            threads: self.threads,
+        };
+        Ok((cfg, warnings))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> RunOptions {
+        RunOptions::new(vec!["in.parquet".into()], "/nonexistent/trri-options-test-out".into())
+    }
+
+    #[test]
+    fn defaults_are_the_engines() {
+        let (cfg, warnings) = opts().to_config().unwrap();
+        assert!(warnings.is_empty());
+        let d = Settings::default();
+        assert_eq!(cfg.settings.enveloping_base_m, d.enveloping_base_m);
+        assert_eq!(cfg.settings.lead_in_s, d.lead_in_s);
+        assert!(matches!(cfg.reporting, Reporting::Interval(l) if l == DEFAULT_INTERVAL_M));
+        assert_eq!(cfg.limits, Limits::default());
+        assert!(matches!(cfg.backend, BackendChoice::Auto));
+        assert_eq!(cfg.fleet.len(), crate::fleet::default_fleet().len());
+        assert_eq!(cfg.memory_budget, 4_000_000_000);
+    }
+
+    #[test]
+    fn bad_values_name_the_option() {
+        let cases: Vec<(Box<dyn Fn(&mut RunOptions)>, &str)> = vec![
+            (Box::new(|o| o.interval_m = Some(0.0)), "--interval 0"),
+            (Box::new(|o| o.threads = Some(0)), "--threads must be ≥ 1"),
+            (Box::new(|o| o.dx_m = Some(-1.0)), "--dx -1"),
+            (Box::new(|o| o.lead_in_s = f64::NAN), "--lead-in-s NaN"),
+            (Box::new(|o| o.memory_gb = 0.0), "--memory-gb 0"),
+            (Box::new(|o| o.max_gap_m = -2.0), "--max-gap-m -2"),
+            (Box::new(|o| o.adapter = Some("nv".into())), "--adapter names a GPU adapter"),
+            (Box::new(|o| o.shard = Some("4/3".into())), "4/3"),
+            (Box::new(|o| o.partition_by = Some("district".into())), "give --shard too"),
+            (Box::new(|o| o.output = "out.parquet".into()), "names a file"),
+            (Box::new(|o| o.inventories.clear()), "no inventory given"),
+            (
+                Box::new(|o| {
+                    o.interval_m = Some(100.0);
+                    o.segments = Some("s.csv".into())
+                }),
+                "give one",
+            ),
+        ];
+        for (change, expected) in cases {
+            let mut o = opts();
+            change(&mut o);
+            let e = o.to_config().unwrap_err().to_string();
+            assert!(e.contains(expected), "{e:?} should contain {expected:?}");
+        }
+    }
+
+    #[test]
+    fn coarse_dx_warns_before_the_job() {
+        let mut o = opts();
+        o.dx_m = Some(0.5);
+        let (_, warnings) = o.to_config().unwrap();
+        assert_eq!(warnings.len(), 1);
+        assert!(warnings[0].contains("coarser than 0.3 m"));
+    }
+}
