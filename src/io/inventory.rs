@@ -9,8 +9,9 @@ use std::sync::Arc;
 
 use arrow_array::{Array, ArrayRef, RecordBatch};
 use arrow_schema::{DataType, Field, FieldRef, SchemaRef};
-use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder, RowSelection};
 use parquet::arrow::ProjectionMask;
+use parquet::file::metadata::PageIndexPolicy;
 use parquet::file::reader::ChunkReader;
 
 use super::arrays::{is_numeric, is_string, list_item, list_row_f64, string_at, to_f64, Strings};
@@ -68,6 +69,37 @@ enum Source {
     Bytes(bytes::Bytes),
 }
 
+/// A reader of `roots` over `bytes`, in batches of `batch` rows; with a
+/// `selection`, of those rows only, using the page index to skip pages no
+/// selected row is on.
+fn reader_of<T: ChunkReader + 'static>(
+    path: &Path,
+    bytes: T,
+    roots: &[usize],
+    batch: usize,
+    selection: Option<RowSelection>,
+) -> Result<ParquetRecordBatchReader, InputError> {
+    let policy = if selection.is_some() { PageIndexPolicy::Optional } else { PageIndexPolicy::Skip };
+    let options = ArrowReaderOptions::new().with_page_index_policy(policy);
+    let damaged = || InputError::file(path, "corrupt Parquet metadata: the decoder could not read it; the file is damaged");
+    let builder = match super::guard::decode(|| ParquetRecordBatchReaderBuilder::try_new_with_options(bytes, options)) {
+        Ok(Ok(b)) => b,
+        Ok(Err(e)) => return Err(InputError::file(path, format!("cannot read: {e}"))),
+        Err(_) => return Err(damaged()),
+    };
+    let mask = ProjectionMask::roots(builder.parquet_schema(), roots.iter().copied());
+    let builder = builder.with_projection(mask).with_batch_size(batch);
+    let builder = match selection {
+        Some(s) => builder.with_row_selection(s),
+        None => builder,
+    };
+    match super::guard::decode(|| builder.build()) {
+        Ok(Ok(r)) => Ok(r),
+        Ok(Err(e)) => Err(InputError::file(path, format!("cannot read: {e}"))),
+        Err(_) => Err(damaged()),
+    }
+}
+
 /// Streaming reader of one inventory file.
 pub struct InventoryReader {
     path: PathBuf,
@@ -88,7 +120,17 @@ pub struct InventoryReader {
     /// Rows in the file (runs for the wide layout, samples for the long one).
     pub rows: u64,
     done: bool,
+    /// Schema indices of the projected columns (to build the reader again).
+    roots: Vec<usize>,
+    /// After [`InventoryReader::select_runs`] (wide layout): every run's id,
+    /// passthrough values and whether it is decoded, in file order.
+    selection: Option<VecDeque<(String, Vec<ArrayRef>, bool)>>,
+    /// File row of the next run of `selection`.
+    next_row: u64,
 }
+
+/// The run of an item [`InventoryReader::select_runs`] left undecoded.
+pub const NOT_SELECTED: &str = "not selected: this run belongs to another shard";
 
 pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
     let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
@@ -363,7 +405,73 @@ impl InventoryReader {
             seen: HashSet::new(),
             rows,
             done: false,
+            roots: keep,
+            selection: None,
+            next_row: 0,
         })
+    }
+
+    /// Decodes only the runs `keep(run_id, passthrough)` accepts (a shard's):
+    /// their ids and passthrough values are read first, then the elevations
+    /// of those rows alone, skipping the other runs' pages. Every run is
+    /// still returned in order, the others with `run = Err(NOT_SELECTED)`, so
+    /// that positions and duplicate checks are those of the whole file. The
+    /// long layout (runs spread over rows) is read whole: `Ok(false)`.
+    pub fn select_runs(&mut self, keep: &dyn Fn(&str, &[ArrayRef]) -> bool) -> Result<bool, InputError> {
+        if self.layout != Layout::Wide || self.rows_read > 0 || self.selection.is_some() {
+            return Ok(false);
+        }
+        let open = |roots: &[usize], batch: usize, selection: Option<RowSelection>| match &self.source {
+            Source::File => {
+                let file = File::open(&self.path).map_err(|e| InputError::file(&self.path, format!("cannot open: {e}")))?;
+                reader_of(&self.path, file, roots, batch, selection)
+            }
+            Source::Bytes(b) => reader_of(&self.path, b.clone(), roots, batch, selection),
+        };
+        // Pass 1: ids and passthrough values (small: one value per run).
+        let id_root = self.roots[self.cols.run_id];
+        let pass_roots: Vec<usize> = self.cols.passthrough.iter().map(|&k| self.roots[k]).collect();
+        let mut small: Vec<usize> = std::iter::once(id_root).chain(pass_roots.iter().copied()).collect();
+        small.sort_unstable();
+        let pos = |i: usize| small.iter().position(|&k| k == i).expect("projected");
+        let reader = open(&small, 65_536, None)?;
+        let mut runs = VecDeque::new();
+        for batch in guarded_batches(&self.path, reader) {
+            let b = batch?;
+            for i in 0..b.num_rows() {
+                let passthrough: Vec<ArrayRef> = pass_roots.iter().map(|&r| b.column(pos(r)).slice(i, 1)).collect();
+                // A null id is kept: decoding the run reports it.
+                let (id, kept) = match string_at(b.column(pos(id_root)).as_ref(), i) {
+                    Some(id) => {
+                        let k = keep(&id, &passthrough);
+                        (id, k)
+                    }
+                    None => (String::new(), true),
+                };
+                runs.push_back((id, passthrough, kept));
+            }
+        }
+        if runs.len() as u64 != self.rows {
+            return Err(InputError::file(
+                &self.path,
+                format!("{} rows read of the {} the footer lists; the file is damaged", runs.len(), self.rows),
+            ));
+        }
+        // Pass 2: the selected rows, with the page index to skip whole pages of the others.
+        let mut ranges: Vec<std::ops::Range<usize>> = Vec::new();
+        for (row, (_, _, kept)) in runs.iter().enumerate() {
+            if *kept {
+                match ranges.last_mut() {
+                    Some(r) if r.end == row => r.end = row + 1,
+                    _ => ranges.push(row..row + 1),
+                }
+            }
+        }
+        let selection = RowSelection::from_consecutive_ranges(ranges.into_iter(), runs.len());
+        let reader = open(&self.roots, 1, Some(selection))?;
+        self.reader = reader;
+        self.selection = Some(runs);
+        Ok(true)
     }
 
     /// Fields passed through to the results.
@@ -525,6 +633,26 @@ impl Iterator for InventoryReader {
             if self.done {
                 return None;
             }
+            if let Some(runs) = self.selection.as_mut() {
+                match runs.pop_front() {
+                    None => {
+                        self.done = true;
+                        continue;
+                    }
+                    Some((run_id, passthrough, false)) => {
+                        self.next_row += 1;
+                        self.rows_read = self.next_row;
+                        let mut item = RunItem { run_id, ordinal: 0, run: Err(NOT_SELECTED.into()), passthrough };
+                        self.check_unique(&mut item);
+                        return Some(Ok(item));
+                    }
+                    // The next selected row is this run: decoded below.
+                    Some((_, _, true)) => {
+                        self.rows_read = self.next_row;
+                        self.next_row += 1;
+                    }
+                }
+            }
             let next = super::guard::decode(|| self.reader.next());
             match next {
                 Err(_panic) => {
@@ -532,7 +660,7 @@ impl Iterator for InventoryReader {
                     return Some(Err(self.corrupt("the decoder could not read it")));
                 }
                 Ok(Some(Ok(batch))) => {
-                    self.rows_read += batch.num_rows() as u64;
+                    self.rows_read = if self.selection.is_some() { self.next_row } else { self.rows_read + batch.num_rows() as u64 };
                     let r = match self.layout {
                         Layout::Wide => self.wide_batch(&batch),
                         Layout::Long => self.long_batch(&batch),
@@ -545,6 +673,13 @@ impl Iterator for InventoryReader {
                 Ok(Some(Err(e))) => {
                     self.done = true;
                     return Some(Err(self.corrupt(&e.to_string())));
+                }
+                Ok(None) if self.selection.is_some() => {
+                    self.done = true;
+                    return Some(Err(InputError::file(
+                        &self.path,
+                        "fewer rows than its run ids; the file is damaged: re-export or re-copy it",
+                    )));
                 }
                 Ok(None) => {
                     self.done = true;

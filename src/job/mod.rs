@@ -397,6 +397,24 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         },
         _ => None,
     };
+    // A shard decodes the samples of its own runs only (wide layout): the
+    // others are read as ids and passthrough values, and dropped below.
+    if let Some(shard) = &cfg.shard {
+        for r in &mut readers {
+            let file_key = match &shard.key {
+                crate::shard::ShardKey::RunId => None,
+                crate::shard::ShardKey::Column(c) => match r.passthrough_fields().iter().position(|f| f.name() == c) {
+                    Some(k) => Some(k),
+                    // This inventory lacks the column: its runs' key is null, which the filter below decides.
+                    None => continue,
+                },
+            };
+            r.select_runs(&|run_id, passthrough| match file_key {
+                None => shard.holds(run_id),
+                Some(k) => crate::shard::key_of(&passthrough[k]).map_or(true, |key| shard.holds(&key)),
+            })?;
+        }
+    }
     // Per inventory: where each job column comes from (None: null).
     let columns_of: Vec<Vec<Option<usize>>> = readers
         .iter()

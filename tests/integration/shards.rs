@@ -5,15 +5,17 @@ use std::path::Path;
 
 use arrow_array::RecordBatch;
 
-use crate::cli::{outdir, stderr, trri};
+use crate::cli::{fx, outdir, stderr, trri};
 use crate::common::repo_path;
 
 /// Every row of a result file, in order, as one batch (embedded Arrow schema, metadata dropped).
 fn rows(path: &Path) -> RecordBatch {
     let file = std::fs::File::open(path).unwrap();
     let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap();
+    let schema = std::sync::Arc::new(
+        arrow_array::RecordBatchReader::schema(&reader).as_ref().clone().with_metadata(std::collections::HashMap::new()),
+    );
     let batches: Vec<RecordBatch> = reader.map(Result::unwrap).collect();
-    let schema = std::sync::Arc::new(batches[0].schema().as_ref().clone().with_metadata(std::collections::HashMap::new()));
     let batches: Vec<RecordBatch> = batches.into_iter().map(|b| b.with_schema(schema.clone()).unwrap()).collect();
     arrow_select::concat::concat_batches(&schema, &batches).unwrap()
 }
@@ -37,7 +39,9 @@ fn shard_and_merge(name: &str, inventory: &str, n: u32, extra: &[&str], sharding
     let mut args = vec!["run", inventory, "-o", single.to_str().unwrap()];
     args.extend(extra);
     let o = trri(&args);
-    assert!(o.status.success(), "{}", stderr(&o));
+    // Exit 1: some runs failed, as they must in their shard too.
+    let code = o.status.code();
+    assert!(matches!(code, Some(0 | 1)), "{}", stderr(&o));
     let mut shards = Vec::new();
     for k in 1..=n {
         let out = dir.join(format!("shard-{k}"));
@@ -46,7 +50,7 @@ fn shard_and_merge(name: &str, inventory: &str, n: u32, extra: &[&str], sharding
         args.extend(extra);
         args.extend(sharding);
         let o = trri(&args);
-        assert!(o.status.success(), "shard {spec}: {}", stderr(&o));
+        assert!(o.status.code() == code || o.status.success(), "shard {spec}: {}", stderr(&o));
         shards.push(out);
     }
     let merged = dir.join("merged");
@@ -110,6 +114,18 @@ fn shards_on_one_thread_equal_the_whole_job_bit_for_bit() {
     shard_and_merge("shards-one-thread-run", inv.to_str().unwrap(), 3, &["--threads", "1"], &[]);
     let demo = repo_path("datasets/demo-network.parquet");
     shard_and_merge("shards-one-thread-demo", demo.to_str().unwrap(), 3, &["--threads", "1"], &[]);
+}
+
+/// A shard decodes only its own runs of a wide inventory (the others' pages
+/// are skipped) and reads a long one whole: both merge into the whole job,
+/// with a run whose samples are bad failing the same way in its shard.
+#[test]
+fn shards_of_wide_and_long_inventories_with_a_failing_run_merge_into_the_single_machine_result() {
+    for (name, file) in
+        [("shards-long", "long.parquet"), ("shards-wide", "wide.parquet"), ("shards-bad-run", "duplicate_stations_long.parquet")]
+    {
+        shard_and_merge(name, &fx(file), 3, &["--interval", "100"], &[]);
+    }
 }
 
 #[test]
