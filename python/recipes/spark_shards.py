@@ -18,7 +18,6 @@ Here: ``local[2]``. In production: ``spark-submit --master yarn|k8s://…``
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -28,22 +27,12 @@ from typing import Any, Dict, Optional, Sequence
 import pyarrow as pa
 
 import trri
+from trri.shards import ShardFailed, argument_parser, job_options, merge_shards, options_of, report, shard_dir
+
+__all__ = ["run_sharded", "session", "ShardFailed", "shard_dir"]
 
 # One row per shard back from the executors.
 RESULT_SCHEMA = "shard int, out_dir string, runs long, failed_runs long, seconds double, error string"
-
-
-class ShardFailed(RuntimeError):
-    """One or more shards failed; ``failures`` maps shard k to its error text."""
-
-    def __init__(self, failures: Dict[int, str], n: int):
-        self.failures = failures
-        lines = "\n".join(f"  shard {k}/{n}: {why}" for k, why in sorted(failures.items()))
-        super().__init__(f"{len(failures)} of {n} shards failed (nothing was merged):\n{lines}")
-
-
-def shard_dir(work_dir: str, k: int, n: int) -> str:
-    return os.path.join(work_dir, f"shard-{k}-of-{n}")
 
 
 def _compute_shard(group: pa.Table) -> pa.Table:
@@ -91,21 +80,17 @@ def run_sharded(
         raise ValueError("n_shards must be ≥ 1")
     start = time.perf_counter()
     inventories = [os.path.abspath(os.fspath(p)) for p in inventories]
-    options = dict(options, threads=threads_per_shard)
-    rows = [
-        (k, n_shards, json.dumps(inventories), shard_dir(os.path.abspath(work_dir), k, n_shards), json.dumps(options))
-        for k in range(1, n_shards + 1)
-    ]
+    work_dir = os.path.abspath(work_dir)
+    options = job_options(options, threads_per_shard)
+    rows = [(k, n_shards, json.dumps(inventories), shard_dir(work_dir, k, n_shards), json.dumps(options)) for k in range(1, n_shards + 1)]
     # Executors import this module for _compute_shard (the trri wheel itself must be installed there).
     spark.sparkContext.addPyFile(os.path.abspath(__file__))
     table = spark.createDataFrame(rows, "shard int, n int, inventories string, out_dir string, options string")
     result = table.groupBy("shard").applyInArrow(_compute_shard, schema=RESULT_SCHEMA).collect()
     got = {r["shard"]: r.asDict() for r in result}
     failures = {k: r["error"] for k, r in got.items() if r["error"]}
-    failures.update({k: "no result came back from Spark" for k in range(1, n_shards + 1) if k not in got})
-    if failures:
-        raise ShardFailed(failures, n_shards)
-    merged = trri.merge([got[k]["out_dir"] for k in sorted(got)], out_dir, overwrite=overwrite)
+    summaries = {k: r for k, r in got.items() if not r["error"]}
+    merged = merge_shards(summaries, failures, n_shards, work_dir, out_dir, overwrite)
     return {"shards": [got[k] for k in sorted(got)], "merge": merged, "seconds": time.perf_counter() - start}
 
 
@@ -126,29 +111,18 @@ def session(master: str = "local[2]") -> Any:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("inventories", nargs="+")
-    ap.add_argument("-o", "--output", required=True)
-    ap.add_argument("--shards", type=int, default=3)
-    ap.add_argument("--work-dir", required=True, help="where the shards' result sets go (shared storage on a cluster)")
+    ap = argument_parser(__doc__)
     ap.add_argument("--master", default="local[2]")
-    ap.add_argument("--threads-per-shard", type=int, default=1)
-    ap.add_argument("--fleet")
-    ap.add_argument("--interval-m", type=float)
-    ap.add_argument("--partition-by")
-    ap.add_argument("--overwrite", action="store_true")
     a = ap.parse_args(argv)
     spark = session(a.master)
-    options = {k: v for k, v in {"fleet": a.fleet, "interval_m": a.interval_m, "partition_by": a.partition_by}.items() if v is not None}
     try:
-        r = run_sharded(spark, a.inventories, a.output, a.shards, a.work_dir, a.threads_per_shard, a.overwrite, **options)
+        r = run_sharded(spark, a.inventories, a.output, a.shards, a.work_dir, a.threads_per_shard, a.overwrite, **options_of(a))
     except (ShardFailed, trri.TrriError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     finally:
         spark.stop()
-    m = r["merge"]
-    print(f"spark: {a.shards} shards, {m['runs']} runs, {m['interval_rows']} interval rows, {m['response_rows']} response rows in {r['seconds']:.2f} s → {a.output}")
+    print(report("spark", a.shards, r, a.output))
     return 0
 
 
