@@ -401,17 +401,16 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     // others are read as ids and passthrough values, and dropped below.
     if let Some(shard) = &cfg.shard {
         for r in &mut readers {
+            // `None`: keyed by run id; `Some(None)`: this inventory lacks the
+            // column, so its runs' key is null, i.e. "" (as in the filter below).
             let file_key = match &shard.key {
                 crate::shard::ShardKey::RunId => None,
-                crate::shard::ShardKey::Column(c) => match r.passthrough_fields().iter().position(|f| f.name() == c) {
-                    Some(k) => Some(k),
-                    // This inventory lacks the column: its runs' key is null, which the filter below decides.
-                    None => continue,
-                },
+                crate::shard::ShardKey::Column(c) => Some(r.passthrough_fields().iter().position(|f| f.name() == c)),
             };
             r.select_runs(&|run_id, passthrough| match file_key {
                 None => shard.holds(run_id),
-                Some(k) => crate::shard::key_of(&passthrough[k]).map_or(true, |key| shard.holds(&key)),
+                Some(None) => shard.holds(""),
+                Some(Some(k)) => crate::shard::key_of(&passthrough[k]).map_or(true, |key| shard.holds(&key)),
             })?;
         }
     }

@@ -128,6 +128,25 @@ fn shards_of_wide_and_long_inventories_with_a_failing_run_merge_into_the_single_
     }
 }
 
+/// Sharded by a column one of the job's inventories lacks: that inventory's
+/// runs have a null key and go to one shard, in the reader's selection as in
+/// the job's filter.
+#[test]
+fn shards_by_a_column_one_inventory_lacks_merge_into_the_single_machine_result() {
+    let dir = outdir("shards-lacking");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    let o = trri(&["synth", "-o", inv.to_str().unwrap(), "--lane-km", "12", "--dx", "0.25", "--routes", "3", "--seed", "4"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Imported profiles: no passthrough column at all.
+    let other = dir.join("imported.parquet");
+    let files = ["basic.erd", "Test_Run1.PRO"].map(|f| repo_path(&format!("datasets/real/{f}")).display().to_string());
+    let o = trri(&["import", &files[0], &files[1], "-o", other.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let other = other.display().to_string();
+    shard_and_merge("shards-lacking-run", inv.to_str().unwrap(), 3, &[&other, "--interval", "100"], &["--partition-by", "route"]);
+}
+
 #[test]
 fn merging_incomplete_or_foreign_shards_is_an_error_naming_the_shard() {
     let inv = repo_path("datasets/demo-network.parquet");
