@@ -158,3 +158,21 @@ def test_ctrl_c_stops_the_job_and_leaves_no_result(tmp_path, network200):
     assert not (out / "manifest.json").exists()
     left = sorted(str(f.relative_to(out)) for f in out.rglob("*")) if out.exists() else []
     assert left in ([], ["sets"]), left
+
+
+def test_a_failing_run_is_a_warning_and_listed_while_the_others_are_written(tmp_path, bundled):
+    import pyarrow as pa
+
+    t = pq.read_table(bundled)
+    rows = t.to_pylist()
+    rows[1]["left_elev"] = rows[1]["right_elev"] = None
+    broken = tmp_path / "one-bad-run.parquet"
+    pq.write_table(pa.Table.from_pylist(rows, schema=t.schema), broken)
+    out = tmp_path / "out"
+    with pytest.warns(trri.RunsFailedWarning, match="1 runs failed"):
+        s = trri.run(broken, out, interval_m=500, threads=1)
+    assert [run for run, _ in s["failed"]] == [rows[1]["run_id"]]
+    assert "both left_elev and right_elev are null" in s["failed"][0][1]
+    r = trri.read_results(out)
+    status = {(row["run_id"], row["status"].split(":")[0]) for row in r.intervals.select(["run_id", "status"]).to_pylist()}
+    assert (rows[1]["run_id"], "failed") in status and s["runs"] == 5
