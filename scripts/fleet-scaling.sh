@@ -6,8 +6,9 @@
 #
 # Builds the release binary, writes a synthetic network to a temporary
 # directory, and prints one line per job: wall time, the time the writer
-# thread was busy (it overlaps the computation), result rows and peak
-# memory. The GPU rows use whatever adapter wgpu finds (here llvmpipe, a
+# thread was busy (it overlaps the computation; on 2 cores it includes
+# waiting for a core), writing's share of the job's CPU time (writer and
+# encoding threads, closing the files), result rows and peak memory. The GPU rows use whatever adapter wgpu finds (here llvmpipe, a
 # CPU rasteriser: it shows the path works, not GPU speed); they are skipped
 # when there is none.
 set -euo pipefail
@@ -36,7 +37,7 @@ fleet 1 1; sed -i 's/k1 = .*/k1 = 600/; s/speeds_kmh = .*/speeds_kmh = [80]/' "$
 fleet 4 4; fleet 16 4; fleet 64 4
 backends="cpu"
 if "$BIN" bench --list 2>/dev/null | grep -q .; then backends="cpu gpu"; fi
-printf '%-8s %-4s %8s %9s %9s %10s %8s\n' method back variants "wall s" "write s" "rows" "peak GB"
+printf '%-8s %-4s %8s %9s %9s %7s %10s %8s\n' method back variants "wall s" "write s" "write%" "rows" "peak GB"
 for backend in $backends; do
   for method in time spectral; do
     for v in 1 16 64 256; do
@@ -44,9 +45,10 @@ for backend in $backends; do
         --backend "$backend" --interval "$INTERVAL" --overwrite 2>&1 | grep '^trri run:')
       wall=$(sed -E 's/.* in ([0-9.]+) s .*/\1/' <<<"$line")
       write=$(sed -E 's/.*writing ([0-9.]+) s.*/\1/' <<<"$line")
+      share=$(sed -E "s/.*, ([0-9]+) % of the job's CPU time.*/\1/" <<<"$line")
       peak=$(sed -E 's/.*peak memory ([0-9.]+) GB.*/\1/' <<<"$line")
       rows=$(python3 -c "import pyarrow.parquet as pq; print(pq.ParquetFile('$WORK/out/responses.parquet').metadata.num_rows)" 2>/dev/null || echo "?")
-      printf '%-8s %-4s %8s %9s %9s %10s %8s\n' "$method" "$backend" "$v" "$wall" "$write" "$rows" "$peak"
+      printf '%-8s %-4s %8s %9s %9s %7s %10s %8s\n' "$method" "$backend" "$v" "$wall" "$write" "$share" "$rows" "$peak"
     done
   done
 done

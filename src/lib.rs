@@ -17,3 +17,4 @@ pub mod profile;
 pub mod shard;
 pub mod spectral;
 pub mod synth;
+pub mod usage;

@@ -76,6 +76,12 @@ pub fn shard_of(value: &str, n: u32) -> u32 {
     (h % u64::from(n.max(1))) as u32 + 1
 }
 
+/// Whether a column of this type can key shards ([`key_of`] reads it).
+pub fn is_key_type(t: &arrow_schema::DataType) -> bool {
+    use arrow_schema::DataType::*;
+    matches!(t, Utf8 | LargeUtf8 | Int8 | Int16 | Int32 | Int64 | UInt8 | UInt16 | UInt32 | UInt64)
+}
+
 /// The key of a run from a passthrough value (a length-1 array): strings
 /// as they are, integers in decimal, null as the empty string.
 pub fn key_of(value: &ArrayRef) -> Result<String, String> {

@@ -1,8 +1,8 @@
 """A TRRI job as N shards on Spark, merged into the set one machine writes.
 
 The driver builds a small table, one row per shard (shard, n, inventory
-paths, output directory), and runs ``groupBy("shard").applyInArrow``: each
-group's Python worker calls ``trri.run(..., shard=(k, n))``, and the engine
+paths, output directory), repartitions it to one partition per shard and runs
+``mapInArrow``: each task's Python worker calls ``trri.run(..., shard=(k, n))``, and the engine
 reads the inventories itself from storage every executor sees. Only that
 table and one summary row per shard travel through Spark, never the samples.
 With ``--partition-by district`` every run of a district lands on one shard.
@@ -32,33 +32,33 @@ from trri.shards import ShardFailed, argument_parser, job_options, merge_shards,
 __all__ = ["run_sharded", "session", "ShardFailed", "shard_dir"]
 
 # One row per shard back from the executors.
-RESULT_SCHEMA = "shard int, out_dir string, runs long, failed_runs long, seconds double, error string"
+RESULT_SCHEMA = "shard int, out_dir string, runs long, failed_runs long, seconds double, error string, task int"
 
 
-def _compute_shard(group: pa.Table) -> pa.Table:
-    """applyInArrow: one group = one shard's row; runs that shard on this executor."""
+def _run_shard_row(row: Dict[str, Any]) -> Dict[str, Any]:
+    """One shard, on this executor: the engine's summary, or its message."""
     import trri  # on the executor
+    from pyspark import TaskContext
 
-    row = group.slice(0, 1).to_pylist()[0]
     k, n = row["shard"], row["n"]
-    options = json.loads(row["options"])
     start = time.perf_counter()
     try:
-        s = trri.run(json.loads(row["inventories"]), row["out_dir"], shard=(k, n), overwrite=True, **options)
+        s = trri.run(json.loads(row["inventories"]), row["out_dir"], shard=(k, n), overwrite=True, **json.loads(row["options"]))
         out = {"runs": s["runs"], "failed_runs": len(s["failed"]), "error": None}
     except trri.TrriError as e:
         # The engine's message, for the driver to report by shard.
         out = {"runs": 0, "failed_runs": 0, "error": f"{type(e).__name__}: {e}"}
-    return pa.table(
-        {
-            "shard": pa.array([k], pa.int32()),
-            "out_dir": [row["out_dir"]],
-            "runs": pa.array([out["runs"]], pa.int64()),
-            "failed_runs": pa.array([out["failed_runs"]], pa.int64()),
-            "seconds": [time.perf_counter() - start],
-            "error": pa.array([out["error"]], pa.string()),
-        }
-    )
+    return dict(out, shard=k, out_dir=row["out_dir"], seconds=time.perf_counter() - start, task=TaskContext.get().partitionId())
+
+
+def _compute_shards(batches):
+    """mapInArrow: the shard rows of this task's partition (one each, see run_sharded)."""
+    for batch in batches:
+        rows = [_run_shard_row(r) for r in batch.to_pylist()]
+        yield pa.RecordBatch.from_pylist(rows, schema=pa.schema(
+            [("shard", pa.int32()), ("out_dir", pa.string()), ("runs", pa.int64()), ("failed_runs", pa.int64()),
+             ("seconds", pa.float64()), ("error", pa.string()), ("task", pa.int32())]
+        ))
 
 
 def run_sharded(
@@ -85,8 +85,12 @@ def run_sharded(
     rows = [(k, n_shards, json.dumps(inventories), shard_dir(work_dir, k, n_shards), json.dumps(options)) for k in range(1, n_shards + 1)]
     # Executors import this module for _compute_shard (the trri wheel itself must be installed there).
     spark.sparkContext.addPyFile(os.path.abspath(__file__))
-    table = spark.createDataFrame(rows, "shard int, n int, inventories string, out_dir string, options string")
-    result = table.groupBy("shard").applyInArrow(_compute_shard, schema=RESULT_SCHEMA).collect()
+    # One partition, hence one task, per shard, and no shuffle (a groupBy's
+    # small partitions can be merged by adaptive execution into one task that
+    # runs every shard in turn).
+    rdd = spark.sparkContext.parallelize(rows, n_shards)
+    table = spark.createDataFrame(rdd, "shard int, n int, inventories string, out_dir string, options string")
+    result = table.mapInArrow(_compute_shards, schema=RESULT_SCHEMA).collect()
     got = {r["shard"]: r.asDict() for r in result}
     failures = {k: r["error"] for k, r in got.items() if r["error"]}
     summaries = {k: r for k, r in got.items() if not r["error"]}

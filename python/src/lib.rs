@@ -25,22 +25,20 @@ create_exception!(
 create_exception!(_trri, OutputError, TrriError, "The results could not be written; nothing was published.");
 
 /// The Python exception for an engine error, with the message `trri` prints
-/// after `error: `.
-fn to_py(e: anyhow::Error, input_by_default: bool) -> PyErr {
+/// after `error: `. What stops a job before or while it reads is about its
+/// input (options, inventories, fleet and segment files, shards): an
+/// `InputError`; the results' files, an `OutputError`; the backend, a `TrriError`.
+fn to_py(e: anyhow::Error) -> PyErr {
     let msg = trri::io::printable_message(&format!("{e:#}"));
     if trri::interrupt::find(&e).is_some() {
         return PyKeyboardInterrupt::new_err(msg);
     }
-    let chain = || e.chain();
-    if chain().any(|c| c.is::<trri::io::results::OutputError>()) {
+    if e.chain().any(|c| c.is::<trri::io::results::OutputError>()) {
         OutputError::new_err(msg)
-    } else if input_by_default
-        || chain()
-            .any(|c| c.is::<trri::io::InputError>() || c.is::<trri::io::merge::MergeError>() || c.is::<trri::io::config::ConfigError>())
-    {
-        InputError::new_err(msg)
-    } else {
+    } else if e.chain().any(|c| c.is::<trri::engine::EngineError>() || c.is::<std::io::Error>()) {
         TrriError::new_err(msg)
+    } else {
+        InputError::new_err(msg)
     }
 }
 
@@ -84,7 +82,7 @@ fn run_interruptible<T: Send + 'static>(
             drop(r);
             Err(interrupted.expect("checked"))
         }
-        Ok(r) => r.map_err(|e| to_py(e, false)),
+        Ok(r) => r.map_err(to_py),
         Err(_panic) => Err(TrriError::new_err(
             "internal error (a bug in trri, please report it with the call and the message above); no result was written",
         )),
@@ -156,10 +154,15 @@ fn run<'py>(
     o.shard = shard;
     o.partition_by = partition_by;
     o.progress = progress;
-    let (cfg, mut warnings) = py.detach(|| o.to_config()).map_err(|e| to_py(e, true))?;
+    let (cfg, before) = py.detach(|| o.to_config()).map_err(to_py)?;
+    // Warnings about the options come before the job, as on the command line.
+    for w in before {
+        let text = std::ffi::CString::new(w).unwrap_or_default();
+        PyErr::warn(py, &py.get_type::<pyo3::exceptions::PyUserWarning>(), &text, 1)?;
+    }
     let (dx, method) = (cfg.dx, cfg.settings.method);
     let s = run_interruptible(py, "trri-job", move || run_job(&cfg))?;
-    warnings.extend(s.warnings(dx));
+    let warnings = s.warnings(dx);
     let d = PyDict::new(py);
     d.set_item("runs", s.runs)?;
     d.set_item("failed", s.failed.clone())?;
@@ -167,6 +170,8 @@ fn run<'py>(
     d.set_item("samples", s.samples)?;
     d.set_item("seconds", s.seconds)?;
     d.set_item("write_seconds", s.write_seconds)?;
+    d.set_item("write_cpu_seconds", s.write_cpu_seconds)?;
+    d.set_item("cpu_seconds", s.cpu_seconds)?;
     d.set_item("peak_memory_bytes", s.peak_memory_bytes)?;
     d.set_item("backend", &s.backend)?;
     d.set_item("backend_reason", &s.backend_reason)?;

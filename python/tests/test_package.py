@@ -72,7 +72,7 @@ def test_corrupt_inventory_raises_input_error_and_writes_nothing(tmp_path):
 )
 def test_bad_options_raise_the_cli_message(tmp_path, bundled, kwargs, flags, expected):
     out = tmp_path / "out"
-    with pytest.raises(trri.TrriError) as e:
+    with pytest.raises(trri.InputError) as e:
         trri.run(bundled, out, **kwargs)
     assert expected in str(e.value)
     assert str(e.value) == _cli_error("run", bundled, "-o", str(out), *flags)

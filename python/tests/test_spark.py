@@ -1,4 +1,5 @@
-"""The Spark recipe (python/recipes/spark_shards.py) on local[2]: 3 shards
+"""The Spark recipe (python/recipes/spark_shards.py) on local[2]: 3 shards,
+one task each
 (by run_id, and by a district-like passthrough column) merged equal one
 machine's run on every column, and a failed shard is reported by number,
 with nothing merged."""
@@ -34,6 +35,8 @@ def test_three_shards_on_spark_equal_one_machine(request, spark, tmp_path, inven
     options = {"partition_by": partition_by} if partition_by else {}
     r = spark_shards.run_sharded(spark, [inv], str(tmp_path / "merged"), 3, str(tmp_path / "shards"), **options)
     assert sum(s["runs"] for s in r["shards"]) == r["merge"]["runs"]
+    # Each shard in a task of its own.
+    assert sorted(s["task"] for s in r["shards"]) == [0, 1, 2]
     assert_same_results(tmp_path / "single", tmp_path / "merged")
     cfg = trri.read_results(tmp_path / "merged").config["merged"]
     assert cfg["n"] == 3 and len(cfg["shards"]) == 3

@@ -71,7 +71,8 @@ def run(
     left out, they take the command line's defaults.
 
     Returns the job's summary (runs, failed, intervals, samples, seconds,
-    write_seconds, peak_memory_bytes, backend, method, outputs, warnings, line).
+    write_seconds, write_cpu_seconds, cpu_seconds, peak_memory_bytes, backend,
+    method, outputs, warnings, line).
     Raises ``InputError`` (bad options or input, nothing written),
     ``OutputError`` and ``KeyboardInterrupt`` (Ctrl-C: the job stops and leaves
     no result behind). Runs that fail on their own are listed in ``failed``

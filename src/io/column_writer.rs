@@ -27,6 +27,11 @@ fn pool() -> &'static rayon::ThreadPool {
     })
 }
 
+/// CPU time the encoding threads have used so far [s] (every writer of the process).
+pub fn encode_cpu_seconds() -> f64 {
+    pool().broadcast(|_| crate::usage::thread_cpu_seconds()).into_iter().sum()
+}
+
 pub struct ParallelWriter {
     file: SerializedFileWriter<File>,
     schema: SchemaRef,

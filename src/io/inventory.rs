@@ -127,6 +127,8 @@ pub struct InventoryReader {
     selection: Option<VecDeque<(String, Vec<ArrayRef>, bool)>>,
     /// File row of the next run of `selection`.
     next_row: u64,
+    /// The run id the row being decoded must have.
+    expected: Option<String>,
 }
 
 /// The run of an item [`InventoryReader::select_runs`] left undecoded.
@@ -408,6 +410,7 @@ impl InventoryReader {
             roots: keep,
             selection: None,
             next_row: 0,
+            expected: None,
         })
     }
 
@@ -647,9 +650,10 @@ impl Iterator for InventoryReader {
                         return Some(Ok(item));
                     }
                     // The next selected row is this run: decoded below.
-                    Some((_, _, true)) => {
+                    Some((run_id, _, true)) => {
                         self.rows_read = self.next_row;
                         self.next_row += 1;
+                        self.expected = Some(run_id);
                     }
                 }
             }
@@ -661,10 +665,16 @@ impl Iterator for InventoryReader {
                 }
                 Ok(Some(Ok(batch))) => {
                     self.rows_read = if self.selection.is_some() { self.next_row } else { self.rows_read + batch.num_rows() as u64 };
-                    let r = match self.layout {
+                    let mut r = match self.layout {
                         Layout::Wide => self.wide_batch(&batch),
                         Layout::Long => self.long_batch(&batch),
                     };
+                    // A selected row is the run its id said (else the page index misled the reader).
+                    if let (Ok(()), Some(id)) = (&r, self.expected.take()) {
+                        if self.pending.back().is_none_or(|item| item.run_id != id && !id.is_empty()) {
+                            r = Err(self.corrupt(&format!("the row read for run '{}' is another run's", super::printable(&id))));
+                        }
+                    }
                     if let Err(e) = r {
                         self.done = true;
                         return Some(Err(e));

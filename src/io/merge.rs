@@ -76,6 +76,10 @@ struct RunCursor {
     reader: ParquetRecordBatchReader,
     batch: Option<RecordBatch>,
     offset: usize,
+    /// intervals.parquet's `interval_index`: a row with 0 or null there
+    /// starts a run, so that a run and the failed duplicate of its id that
+    /// follows it stay two runs.
+    index_col: Option<usize>,
 }
 
 impl RunCursor {
@@ -84,7 +88,8 @@ impl RunCursor {
         let builder = super::inventory::builder_of(path, file)?;
         let schema = builder.schema().clone();
         let reader = builder.with_batch_size(65_536).build().map_err(|e| super::InputError::file(path, e.to_string()))?;
-        Ok((RunCursor { path: path.to_path_buf(), reader, batch: None, offset: 0 }, schema))
+        let index_col = if path.file_name().is_some_and(|n| n == INTERVALS_FILE) { schema.index_of("interval_index").ok() } else { None };
+        Ok((RunCursor { path: path.to_path_buf(), reader, batch: None, offset: 0, index_col }, schema))
     }
 
     fn fill(&mut self) -> Result<bool, MergeError> {
@@ -121,13 +126,18 @@ impl RunCursor {
     /// The next run's rows, as slices of the file's batches.
     fn take_run(&mut self, run_id: &str) -> Result<Vec<RecordBatch>, MergeError> {
         let mut out = Vec::new();
+        let mut rows = 0usize;
         while self.fill()? {
             let b = self.batch.as_ref().expect("filled").clone();
             let ids = b.column(0).as_any().downcast_ref::<StringArray>().expect("checked in peek");
+            // Looked at from this run's second row on only.
+            let index = self.index_col.and_then(|k| b.column(k).as_any().downcast_ref::<arrow_array::UInt32Array>().cloned());
+            let starts_run = |i: usize| index.as_ref().is_some_and(|a| a.is_null(i) || a.value(i) == 0);
             let start = self.offset;
             let mut end = start;
-            while end < b.num_rows() && ids.value(end) == run_id {
+            while end < b.num_rows() && ids.value(end) == run_id && !(rows > 0 && starts_run(end)) {
                 end += 1;
+                rows += 1;
             }
             if end > start {
                 out.push(b.slice(start, end - start));

@@ -1,6 +1,7 @@
 //! `trri run`: streams inventories, computes every run in bounded-memory
 //! groups on all cores, and writes the result files.
 
+use std::collections::HashSet;
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -73,6 +74,10 @@ pub struct JobSummary {
     /// Time spent encoding and writing result rows [s] (on the writer thread,
     /// overlapping the computation, and closing the files).
     pub write_seconds: f64,
+    /// CPU time of that writing [s]: the writer thread, the encoding threads
+    /// and closing the files; and of the whole job, every thread [s].
+    pub write_cpu_seconds: f64,
+    pub cpu_seconds: f64,
     /// Peak resident memory of the process [bytes] (Linux; `None` elsewhere).
     pub peak_memory_bytes: Option<u64>,
     /// Per computed run, in output order: its position among the job's runs (for `trri merge`).
@@ -110,7 +115,7 @@ impl JobSummary {
     /// The one-line account of the job `trri run` prints at the end.
     pub fn line(&self, method: crate::indices::FleetMethod) -> String {
         format!(
-            "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s; writing {:.2} s), method {}, backend {}, peak memory {}; wrote {}",
+            "trri run: {} runs ({} failed), {} intervals{}, {:.1} M samples in {:.2} s ({:.1} M samples/s; writing {:.2} s, {:.0} % of the job's CPU time), method {}, backend {}, peak memory {}; wrote {}",
             self.runs,
             self.failed.len(),
             self.intervals,
@@ -119,6 +124,7 @@ impl JobSummary {
             self.seconds,
             self.samples as f64 / 1e6 / self.seconds.max(1e-9),
             self.write_seconds,
+            100.0 * self.write_cpu_seconds / self.cpu_seconds.max(1e-9),
             method.as_str(),
             self.backend,
             self.peak_memory_bytes.map_or("unknown".to_string(), |b| format!("{:.2} GB", b as f64 / 1e9)),
@@ -346,6 +352,7 @@ pub fn run_job(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
 
 fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     let start = Instant::now();
+    let (cpu_start, encode_cpu_start) = (crate::usage::process_cpu_seconds(), crate::io::column_writer::encode_cpu_seconds());
     if cfg.inputs.is_empty() {
         bail!("no inventory given");
     }
@@ -389,6 +396,11 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     // The partition column of a shard key is a passthrough column of the job.
     let key_column = match cfg.shard.as_ref().map(|s| &s.key) {
         Some(crate::shard::ShardKey::Column(c)) => match passthrough.iter().position(|f| f.name() == c) {
+            Some(k) if !crate::shard::is_key_type(passthrough[k].data_type()) => bail!(
+                "--partition-by {c}: the column is {} in {}; a partition column must hold strings or integers (cast it, or shard by run_id)",
+                passthrough[k].data_type(),
+                origin[k].display()
+            ),
             Some(k) => Some(k),
             None => bail!(
                 "--partition-by {c}: no passthrough column of that name in the inventories (they have: {})",
@@ -462,6 +474,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         scope.spawn(move || {
             let job_fields = &passthrough;
             let mut next_ordinal: u64 = 0;
+            // Every run id of the job, before a shard drops any: a run id in
+            // two inventories is the same duplicate on every shard as in the whole job.
+            let mut ids_so_far: HashSet<String> = HashSet::new();
             for (reader, columns) in readers.into_iter().zip(&columns_of) {
                 // This inventory's passthrough values in the job's columns.
                 let to_job = |mut item: RunItem| {
@@ -479,12 +494,16 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                 // Every run gets its position in the job's input order; a shard keeps its own runs.
                 let shard = cfg.shard.as_ref();
                 let ordinal = &mut next_ordinal;
+                let ids = &mut ids_so_far;
                 let mut reader = reader
                     .map(move |r| r.map(to_job))
                     .map(move |r| {
                         r.map(|mut item| {
                             item.ordinal = *ordinal;
                             *ordinal += 1;
+                            if !ids.insert(item.run_id.clone()) && item.run.is_ok() {
+                                item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
+                            }
                             item
                         })
                     })
@@ -536,8 +555,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         // group computes (a queue of two slices bounds the memory).
         let (wtx, wrx) = std::sync::mpsc::sync_channel::<WriteJob>(2);
         // Named, so that profilers (perf --sort comm) tell writing from computing.
-        let writer =
-            std::thread::Builder::new().name("trri-writer".into()).spawn_scoped(scope, move || -> anyhow::Result<(ResultSink, f64)> {
+        let writer = std::thread::Builder::new().name("trri-writer".into()).spawn_scoped(
+            scope,
+            move || -> anyhow::Result<(ResultSink, f64, f64)> {
                 let mut busy = 0.0;
                 for job in wrx {
                     let t = Instant::now();
@@ -545,8 +565,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                         .with_context(|| format!("run '{}'", crate::io::printable(&job.run_id)))?;
                     busy += t.elapsed().as_secs_f64();
                 }
-                Ok((sink, busy))
-            })?;
+                Ok((sink, busy, crate::usage::thread_cpu_seconds()))
+            },
+        )?;
         let computed = (|| -> anyhow::Result<()> {
             for group in rx {
                 crate::interrupt::check()?;
@@ -613,8 +634,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
         let written = match (written, computed) {
             (Err(e), _) => return Err(e),
             (Ok(_), Err(e)) => return Err(e),
-            (Ok((sink, busy)), Ok(())) => {
+            (Ok((sink, busy, cpu)), Ok(())) => {
                 summary.write_seconds = busy;
+                summary.write_cpu_seconds = cpu;
                 sink
             }
         };
@@ -636,8 +658,12 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     }
     let config = config_json(cfg, &summary, &dx_seen, &backend);
     let closing = Instant::now();
+    let closing_cpu = crate::usage::thread_cpu_seconds();
     summary.outputs = sink.finish(&config, cfg.overwrite)?;
     summary.write_seconds += closing.elapsed().as_secs_f64();
+    summary.write_cpu_seconds += crate::usage::thread_cpu_seconds() - closing_cpu;
+    summary.write_cpu_seconds += crate::io::column_writer::encode_cpu_seconds() - encode_cpu_start;
+    summary.cpu_seconds = crate::usage::process_cpu_seconds() - cpu_start;
     summary.seconds = start.elapsed().as_secs_f64();
     summary.peak_memory_bytes = peak_memory_bytes();
     Ok(summary)

@@ -147,6 +147,28 @@ fn shards_by_a_column_one_inventory_lacks_merge_into_the_single_machine_result()
     shard_and_merge("shards-lacking-run", inv.to_str().unwrap(), 3, &[&other, "--interval", "100"], &["--partition-by", "route"]);
 }
 
+/// Regression: a run id in two inventories whose partition values hash to
+/// different shards was computed on both shards (each shard checked
+/// duplicates among its own runs only), while the whole job fails the second.
+#[test]
+fn a_run_id_in_two_inventories_is_the_same_duplicate_on_every_shard() {
+    let second = fx("wide_rerouted.parquet");
+    let dir = shard_and_merge("shards-duplicates", &fx("wide.parquet"), 3, &[&second, "--interval", "100"], &["--partition-by", "route"]);
+    let info = trri(&["info", dir.join("merged/intervals.parquet").to_str().unwrap()]);
+    assert!(stderr(&info).is_empty() || info.status.success(), "{}", stderr(&info));
+}
+
+#[test]
+fn a_partition_column_that_is_not_strings_or_integers_is_refused_before_any_work() {
+    let dir = outdir("shards-float-key");
+    let out = dir.join("out");
+    let o = trri(&["run", &fx("wide_rerouted.parquet"), "-o", out.to_str().unwrap(), "--shard", "1/2", "--partition-by", "district_code"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("--partition-by district_code: the column is Float64") && e.contains("strings or integers"), "{e}");
+    assert!(!out.join("intervals.parquet").exists());
+}
+
 #[test]
 fn merging_incomplete_or_foreign_shards_is_an_error_naming_the_shard() {
     let inv = repo_path("datasets/demo-network.parquet");

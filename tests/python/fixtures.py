@@ -83,6 +83,11 @@ def main(out):
     pq.write_table(wide_table(rs), out / "wide.parquet")
     pq.write_table(wide_table(rs, unit="m", scale=1e-3), out / "wide_m.parquet")
     pq.write_table(long_table(rs), out / "long.parquet")
+    # The same run ids on other routes (duplicates across inventories), and a float passthrough column.
+    t = wide_table(rs)
+    t = t.set_column(1, "route", pa.array([f"Q{k}" for k in range(len(rs))]))
+    t = t.append_column("district_code", pa.array([1.5 * k for k in range(len(rs))], pa.float64()))
+    pq.write_table(t, out / "wide_rerouted.parquet")
     # Irregular stations in the wide layout: station_m lists, no dx_m.
     t = wide_table(rs[:1])
     st = [j * DX for j in range(rs[0][2])]
