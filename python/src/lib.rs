@@ -78,9 +78,10 @@ fn run_interruptible<T: Send + 'static>(
             Ok(v)
         }
         Ok(r) if interrupted.is_some() => {
-            // Stopped: raise the KeyboardInterrupt (the engine removed what it had written).
+            // Stopped: a KeyboardInterrupt that says so (the engine removed what it had written).
             drop(r);
-            Err(interrupted.expect("checked"))
+            drop(interrupted);
+            Err(PyKeyboardInterrupt::new_err("interrupted by SIGINT; no result written"))
         }
         Ok(r) => r.map_err(to_py),
         Err(_panic) => Err(TrriError::new_err(

@@ -138,8 +138,8 @@ def test_ctrl_c_stops_the_job_and_leaves_no_result(tmp_path, network200):
         import sys, trri
         try:
             trri.run({network200!r}, {str(out)!r}, fleet={str(fleet)!r}, interval_m=10, dx_m=0.03, threads=1)
-        except KeyboardInterrupt:
-            print("interrupted", flush=True)
+        except KeyboardInterrupt as e:
+            print("interrupted:", e, flush=True)
             sys.exit(130)
         print("finished", flush=True)
         """
@@ -153,7 +153,7 @@ def test_ctrl_c_stops_the_job_and_leaves_no_result(tmp_path, network200):
     time.sleep(0.3)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
-    assert (p.returncode, stdout) == (130, "interrupted\n"), stderr
+    assert (p.returncode, stdout) == (130, "interrupted: interrupted by SIGINT; no result written\n"), stderr
     # Nothing published, nothing partial left.
     assert not (out / "manifest.json").exists()
     left = sorted(str(f.relative_to(out)) for f in out.rglob("*")) if out.exists() else []
