@@ -310,6 +310,7 @@ impl RunArgs {
             shard: self.shard,
             partition_by: self.partition_by,
             progress: crate::job::progress_wanted(),
+            announce_backend: true,
         }
     }
 }

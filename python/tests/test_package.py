@@ -84,11 +84,13 @@ def test_unknown_option_is_a_type_error(tmp_path, bundled):
         trri.run(bundled, tmp_path / "out", intervall_m=100)
 
 
-def test_run_equals_the_command_line(tmp_path, bundled):
+def test_run_equals_the_command_line(tmp_path, bundled, capfd):
     py_out, cli_out = tmp_path / "py", tmp_path / "cli"
     s = trri.run(bundled, py_out, interval_m=100, threads=1)
     assert s["runs"] == 5 and s["failed"] == [] and s["intervals"] > 0
-    assert s["method"] == "time" and s["backend"].startswith("cpu")
+    assert s["method"] == "time" and s["backend"].startswith("cpu") and "auto:" in s["backend_reason"]
+    # A library call prints nothing; what ran is in the summary.
+    assert capfd.readouterr().err == ""
     o = cli("run", bundled, "-o", str(cli_out), "--interval", "100", "--threads", "1")
     assert o.returncode == 0, o.stderr
     assert_same_results(cli_out, py_out)

@@ -45,6 +45,8 @@ pub struct JobConfig {
     /// Memory for profiles in flight [bytes].
     pub memory_budget: u64,
     pub progress: bool,
+    /// Print the chosen backend and why on stderr.
+    pub announce_backend: bool,
     /// Where the vehicle simulations run (resolved once the inputs are open).
     pub backend: BackendChoice,
     /// Per-run size limits (the memory bound is added from `memory_budget`).
@@ -456,7 +458,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     };
     let input_bytes: u64 = cfg.inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
     let (backend, reason) = crate::engine::select(&cfg.backend, input_bytes)?;
-    eprintln!("backend: {} ({reason})", backend.describe());
+    if cfg.announce_backend {
+        eprintln!("backend: {} ({reason})", backend.describe());
+    }
     summary.backend = backend.describe();
     summary.backend_reason = reason;
     // One group is computed while the next is read and decoded on its own

@@ -65,6 +65,9 @@ pub struct RunOptions {
     pub shard: Option<String>,
     pub partition_by: Option<String>,
     pub progress: bool,
+    /// Say on stderr which backend runs the job, and why (the command line;
+    /// a library caller finds it in the summary).
+    pub announce_backend: bool,
 }
 
 /// Default memory for profiles in flight [GB].
@@ -99,6 +102,7 @@ impl RunOptions {
             shard: None,
             partition_by: None,
             progress: false,
+            announce_backend: false,
         }
     }
 
@@ -197,6 +201,7 @@ impl RunOptions {
             overwrite: self.overwrite,
             memory_budget: (self.memory_gb * 1e9) as u64,
             progress: self.progress,
+            announce_backend: self.announce_backend,
             backend,
             limits: Limits {
                 max_run_samples: self.max_run_samples,
