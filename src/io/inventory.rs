@@ -129,6 +129,11 @@ pub struct InventoryReader {
     next_row: u64,
     /// The run id the row being decoded must have.
     expected: Option<String>,
+    /// After [`InventoryReader::select_runs`] (long layout): every run's id,
+    /// passthrough values and whether it is decoded, in file order, and the
+    /// file rows of the decoded runs (to name a row group in errors).
+    long_runs: Option<VecDeque<(String, Vec<ArrayRef>, bool)>>,
+    long_ranges: Vec<std::ops::Range<u64>>,
 }
 
 /// The run of an item [`InventoryReader::select_runs`] left undecoded.
@@ -411,6 +416,8 @@ impl InventoryReader {
             selection: None,
             next_row: 0,
             expected: None,
+            long_runs: None,
+            long_ranges: Vec::new(),
         })
     }
 
@@ -421,15 +428,16 @@ impl InventoryReader {
     /// that positions and duplicate checks are those of the whole file. The
     /// long layout (runs spread over rows) is read whole: `Ok(false)`.
     pub fn select_runs(&mut self, keep: &dyn Fn(&str, &[ArrayRef]) -> bool) -> Result<bool, InputError> {
-        if self.layout != Layout::Wide || self.rows_read > 0 || self.selection.is_some() {
+        if self.rows_read > 0 || self.selection.is_some() || self.long_runs.is_some() {
             return Ok(false);
         }
-        let open = |roots: &[usize], batch: usize, selection: Option<RowSelection>| match &self.source {
+        let (path, source) = (self.path.clone(), self.source.clone());
+        let open = move |roots: &[usize], batch: usize, selection: Option<RowSelection>| match &source {
             Source::File => {
-                let file = File::open(&self.path).map_err(|e| InputError::file(&self.path, format!("cannot open: {e}")))?;
-                reader_of(&self.path, file, roots, batch, selection)
+                let file = File::open(&path).map_err(|e| InputError::file(&path, format!("cannot open: {e}")))?;
+                reader_of(&path, file, roots, batch, selection)
             }
-            Source::Bytes(b) => reader_of(&self.path, b.clone(), roots, batch, selection),
+            Source::Bytes(b) => reader_of(&path, b.clone(), roots, batch, selection),
         };
         // Pass 1: ids and passthrough values (small: one value per run).
         let id_root = self.roots[self.cols.run_id];
@@ -438,6 +446,9 @@ impl InventoryReader {
         small.sort_unstable();
         let pos = |i: usize| small.iter().position(|&k| k == i).expect("projected");
         let reader = open(&small, 65_536, None)?;
+        if self.layout == Layout::Long {
+            return self.select_long_runs(reader, keep, pos(id_root), pass_roots.iter().map(|&r| pos(r)).collect(), open);
+        }
         let mut runs = VecDeque::new();
         for batch in guarded_batches(&self.path, reader) {
             let b = batch?;
@@ -477,6 +488,113 @@ impl InventoryReader {
         Ok(true)
     }
 
+    /// [`InventoryReader::select_runs`] for the long layout: runs are the
+    /// stretches of rows of one run id (pass 1 reads the ids and passthrough
+    /// columns of every row); the selection keeps the rows of the chosen
+    /// runs. Runs that are not contiguous are left to the whole read, which
+    /// reports them.
+    fn select_long_runs(
+        &mut self,
+        reader: ParquetRecordBatchReader,
+        keep: &dyn Fn(&str, &[ArrayRef]) -> bool,
+        id_col: usize,
+        pass_cols: Vec<usize>,
+        open: impl Fn(&[usize], usize, Option<RowSelection>) -> Result<ParquetRecordBatchReader, InputError>,
+    ) -> Result<bool, InputError> {
+        let mut runs: VecDeque<(String, Vec<ArrayRef>, bool)> = VecDeque::new();
+        let mut spans: Vec<std::ops::Range<u64>> = Vec::new();
+        let mut ids: HashSet<String> = HashSet::new();
+        let mut row = 0u64;
+        for batch in guarded_batches(&self.path, reader) {
+            let b = batch?;
+            let id_strings =
+                Strings::of(b.column(id_col).as_ref()).ok_or_else(|| InputError::column(&self.path, "run_id", "is not a string column"))?;
+            for i in 0..b.num_rows() {
+                // A null id ends up in a run of its own name "", kept: decoding reports it.
+                let id = id_strings.get(i);
+                let same = runs.back().is_some_and(|(last, _, _)| id == Some(last.as_str()));
+                if same {
+                    spans.last_mut().expect("a run per entry").end = row + 1;
+                } else {
+                    let passthrough: Vec<ArrayRef> = pass_cols.iter().map(|&k| b.column(k).slice(i, 1)).collect();
+                    let (id, kept) = match id.map(str::to_string) {
+                        Some(id) => {
+                            if !ids.insert(id.clone()) {
+                                return Ok(false); // not contiguous: the whole read says so
+                            }
+                            let k = keep(&id, &passthrough);
+                            (id, k)
+                        }
+                        None => (String::new(), true),
+                    };
+                    runs.push_back((id, passthrough, kept));
+                    spans.push(row..row + 1);
+                }
+                row += 1;
+            }
+        }
+        if row != self.rows {
+            return Err(InputError::file(
+                &self.path,
+                format!("{row} rows read of the {} the footer lists; the file is damaged", self.rows),
+            ));
+        }
+        let mut ranges: Vec<std::ops::Range<u64>> = Vec::new();
+        for ((_, _, kept), span) in runs.iter().zip(&spans) {
+            if *kept {
+                match ranges.last_mut() {
+                    Some(r) if r.end == span.start => r.end = span.end,
+                    _ => ranges.push(span.clone()),
+                }
+            }
+        }
+        let selection = RowSelection::from_consecutive_ranges(ranges.iter().map(|r| r.start as usize..r.end as usize), row as usize);
+        self.reader = open(&self.roots, 65_536, Some(selection))?;
+        self.long_runs = Some(runs);
+        self.long_ranges = ranges;
+        Ok(true)
+    }
+
+    /// The file row of the `decoded`-th row read (rows of other shards' runs are skipped).
+    fn file_row(&self, decoded: u64) -> u64 {
+        if self.long_runs.is_none() {
+            return decoded;
+        }
+        let mut left = decoded;
+        for r in &self.long_ranges {
+            let n = r.end - r.start;
+            if left < n {
+                return r.start + left;
+            }
+            left -= n;
+        }
+        self.rows
+    }
+
+    /// Before a decoded long-layout run: the placeholders of the runs
+    /// skipped before it, then its own entry (`None`: the end of the file,
+    /// every remaining run skipped).
+    fn place_long_run(&mut self, run_id: Option<&str>) {
+        let Some(runs) = self.long_runs.as_mut() else { return };
+        let mut placeholders = Vec::new();
+        while let Some((id, _, kept)) = runs.front() {
+            if *kept && run_id.is_some_and(|r| r == id) {
+                runs.pop_front();
+                break;
+            }
+            if *kept {
+                // A selected run the decoder did not deliver here: stop placing; the row counts will not add up.
+                break;
+            }
+            let (id, passthrough, _) = runs.pop_front().expect("peeked");
+            placeholders.push(RunItem { run_id: id, ordinal: 0, run: Err(NOT_SELECTED.into()), passthrough });
+        }
+        for mut item in placeholders {
+            self.check_unique(&mut item);
+            self.pending.push_back(item);
+        }
+    }
+
     /// Fields passed through to the results.
     pub fn passthrough_fields(&self) -> &[FieldRef] {
         &self.passthrough_fields
@@ -490,9 +608,10 @@ impl InventoryReader {
     /// read and, found by decoding each column of it alone, the column.
     fn corrupt(&self, why: &str) -> InputError {
         let mut first = 0u64;
+        let row = self.file_row(self.rows_read);
         let group = self.row_group_rows.iter().position(|&n| {
             first += n;
-            self.rows_read < first
+            row < first
         });
         let Some(group) = group else {
             return InputError::file(&self.path, format!("corrupt or truncated Parquet data ({why})"));
@@ -556,6 +675,7 @@ impl InventoryReader {
 
     fn finish_long(&mut self) {
         let Some(r) = self.long.take() else { return };
+        self.place_long_run(Some(&r.run_id));
         let n = r.stations.len();
         let sorted = r.stations.windows(2).all(|w| w[0] <= w[1]);
         let (x, left, right) = if sorted {
@@ -694,6 +814,7 @@ impl Iterator for InventoryReader {
                 Ok(None) => {
                     self.done = true;
                     self.finish_long();
+                    self.place_long_run(None);
                 }
             }
         }

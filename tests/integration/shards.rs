@@ -169,6 +169,48 @@ fn a_partition_column_that_is_not_strings_or_integers_is_refused_before_any_work
     assert!(!out.join("intervals.parquet").exists());
 }
 
+/// A long-layout inventory (one row per sample): a shard reads every row's
+/// run id, then decodes its own runs' rows only; merged, the shards equal the
+/// whole job. Runs that are not contiguous are read whole and refused as the
+/// whole job refuses them.
+#[test]
+fn shards_of_a_long_inventory_decode_their_own_runs_and_merge_into_the_single_machine_result() {
+    let dir = outdir("shards-long-synth");
+    std::fs::create_dir_all(&dir).unwrap();
+    let wide = dir.join("wide.parquet");
+    let o = trri(&["synth", "-o", wide.to_str().unwrap(), "--lane-km", "24", "--dx", "0.25", "--routes", "3", "--seed", "8"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (long, mixed) = (dir.join("long.parquet"), dir.join("mixed.parquet"));
+    let script = r#"
+import sys, pyarrow as pa, pyarrow.parquet as pq, pyarrow.compute as pc
+t = pq.read_table(sys.argv[1])
+cols = {"run_id": [], "route": [], "station_m": [], "left_elev": [], "right_elev": []}
+for r in t.to_pylist():
+    n = len(r["left_elev"])
+    cols["run_id"] += [r["run_id"]] * n
+    cols["route"] += [r["route"]] * n
+    cols["station_m"] += [r["start_station_m"] + j * r["dx_m"] for j in range(n)]
+    cols["left_elev"] += r["left_elev"]
+    cols["right_elev"] += r["right_elev"]
+elev = lambda name: pa.field(name, pa.float64(), metadata=t.schema.field(name).metadata)
+schema = pa.schema([pa.field("run_id", pa.string()), pa.field("route", pa.string()), pa.field("station_m", pa.float64()), elev("left_elev"), elev("right_elev")])
+long = pa.table(cols, schema=schema)
+pq.write_table(long, sys.argv[2], row_group_size=100_000)
+# The first run's last rows moved to the end: not contiguous.
+first = long.slice(0, 10)
+pq.write_table(pa.concat_tables([long.slice(10), first]), sys.argv[3])
+"#;
+    let o = crate::cli::python(&["-c", script, wide.to_str().unwrap(), long.to_str().unwrap(), mixed.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    shard_and_merge("shards-long-synth-id", long.to_str().unwrap(), 3, &["--interval", "100"], &[]);
+    shard_and_merge("shards-long-synth-route", long.to_str().unwrap(), 3, &["--interval", "100"], &["--partition-by", "route"]);
+    let whole = trri(&["run", mixed.to_str().unwrap(), "-o", dir.join("mixed-whole").to_str().unwrap()]);
+    let shard = trri(&["run", mixed.to_str().unwrap(), "-o", dir.join("mixed-shard").to_str().unwrap(), "--shard", "2/3"]);
+    assert_eq!(whole.status.code(), Some(2), "{}", stderr(&whole));
+    assert_eq!(shard.status.code(), Some(2), "{}", stderr(&shard));
+    assert!(stderr(&shard).contains("not contiguous") && stderr(&whole).contains("not contiguous"), "{}", stderr(&shard));
+}
+
 #[test]
 fn merging_incomplete_or_foreign_shards_is_an_error_naming_the_shard() {
     let inv = repo_path("datasets/demo-network.parquet");
