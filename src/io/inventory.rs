@@ -77,7 +77,7 @@ fn reader_of<T: ChunkReader + 'static>(
     bytes: T,
     roots: &[usize],
     batch: usize,
-    selection: Option<RowSelection>,
+    selection: Option<(Vec<usize>, RowSelection)>,
 ) -> Result<ParquetRecordBatchReader, InputError> {
     let policy = if selection.is_some() { PageIndexPolicy::Optional } else { PageIndexPolicy::Skip };
     let options = ArrowReaderOptions::new().with_page_index_policy(policy);
@@ -90,7 +90,7 @@ fn reader_of<T: ChunkReader + 'static>(
     let mask = ProjectionMask::roots(builder.parquet_schema(), roots.iter().copied());
     let builder = builder.with_projection(mask).with_batch_size(batch);
     let builder = match selection {
-        Some(s) => builder.with_row_selection(s),
+        Some((groups, s)) => builder.with_row_groups(groups).with_row_selection(s),
         None => builder,
     };
     match super::guard::decode(|| builder.build()) {
@@ -98,6 +98,32 @@ fn reader_of<T: ChunkReader + 'static>(
         Ok(Err(e)) => Err(InputError::file(path, format!("cannot read: {e}"))),
         Err(_) => Err(damaged()),
     }
+}
+
+/// The row groups holding any of `ranges` (file rows, sorted, disjoint), and
+/// the selection of those rows within them: a row group no selected row is
+/// in is not opened at all (nor are its pages, damaged or not, decoded).
+fn select_in_groups(group_rows: &[u64], ranges: &[std::ops::Range<u64>]) -> (Vec<usize>, RowSelection) {
+    let (mut groups, mut local) = (Vec::new(), Vec::new());
+    let (mut start, mut kept_rows, mut next) = (0u64, 0u64, 0usize);
+    for (g, &n) in group_rows.iter().enumerate() {
+        let end = start + n;
+        let first = next;
+        // Ranges that touch this group; one may run on into the next.
+        while next < ranges.len() && ranges[next].end <= end {
+            next += 1;
+        }
+        let touching = ranges[first..(next + 1).min(ranges.len())].iter().filter(|r| r.start < end && r.end > start);
+        let inside: Vec<std::ops::Range<usize>> =
+            touching.map(|r| (r.start.max(start) - start + kept_rows) as usize..(r.end.min(end) - start + kept_rows) as usize).collect();
+        if !inside.is_empty() {
+            groups.push(g);
+            local.extend(inside);
+            kept_rows += n;
+        }
+        start = end;
+    }
+    (groups, RowSelection::from_consecutive_ranges(local.into_iter(), kept_rows as usize))
 }
 
 /// Streaming reader of one inventory file.
@@ -426,13 +452,16 @@ impl InventoryReader {
     /// of those rows alone, skipping the other runs' pages. Every run is
     /// still returned in order, the others with `run = Err(NOT_SELECTED)`, so
     /// that positions and duplicate checks are those of the whole file. The
-    /// long layout (runs spread over rows) is read whole: `Ok(false)`.
+    /// long layout is selected by runs (stretches of rows of one id). Where
+    /// selection cannot be used (runs not contiguous, data or a page index
+    /// the first pass cannot read), the file is read whole, whose errors name
+    /// the row group and column: `Ok(false)`.
     pub fn select_runs(&mut self, keep: &dyn Fn(&str, &[ArrayRef]) -> bool) -> Result<bool, InputError> {
         if self.rows_read > 0 || self.selection.is_some() || self.long_runs.is_some() {
             return Ok(false);
         }
         let (path, source) = (self.path.clone(), self.source.clone());
-        let open = move |roots: &[usize], batch: usize, selection: Option<RowSelection>| match &source {
+        let open = move |roots: &[usize], batch: usize, selection: Option<(Vec<usize>, RowSelection)>| match &source {
             Source::File => {
                 let file = File::open(&path).map_err(|e| InputError::file(&path, format!("cannot open: {e}")))?;
                 reader_of(&path, file, roots, batch, selection)
@@ -451,7 +480,8 @@ impl InventoryReader {
         }
         let mut runs = VecDeque::new();
         for batch in guarded_batches(&self.path, reader) {
-            let b = batch?;
+            // Data pass 1 cannot read: the whole read reports it, naming the row group and column.
+            let Ok(b) = batch else { return Ok(false) };
             for i in 0..b.num_rows() {
                 let passthrough: Vec<ArrayRef> = pass_roots.iter().map(|&r| b.column(pos(r)).slice(i, 1)).collect();
                 // A null id is kept: decoding the run reports it.
@@ -466,10 +496,7 @@ impl InventoryReader {
             }
         }
         if runs.len() as u64 != self.rows {
-            return Err(InputError::file(
-                &self.path,
-                format!("{} rows read of the {} the footer lists; the file is damaged", runs.len(), self.rows),
-            ));
+            return Ok(false); // the whole read reports the damage
         }
         // Pass 2: the selected rows, with the page index to skip whole pages of the others.
         let mut ranges: Vec<std::ops::Range<usize>> = Vec::new();
@@ -481,8 +508,10 @@ impl InventoryReader {
                 }
             }
         }
-        let selection = RowSelection::from_consecutive_ranges(ranges.into_iter(), runs.len());
-        let reader = open(&self.roots, 1, Some(selection))?;
+        let ranges: Vec<std::ops::Range<u64>> = ranges.into_iter().map(|r| r.start as u64..r.end as u64).collect();
+        let selection = select_in_groups(&self.row_group_rows, &ranges);
+        // A page index the reader cannot use: read the file whole instead.
+        let Ok(reader) = open(&self.roots, 1, Some(selection)) else { return Ok(false) };
         self.reader = reader;
         self.selection = Some(runs);
         Ok(true)
@@ -499,14 +528,15 @@ impl InventoryReader {
         keep: &dyn Fn(&str, &[ArrayRef]) -> bool,
         id_col: usize,
         pass_cols: Vec<usize>,
-        open: impl Fn(&[usize], usize, Option<RowSelection>) -> Result<ParquetRecordBatchReader, InputError>,
+        open: impl Fn(&[usize], usize, Option<(Vec<usize>, RowSelection)>) -> Result<ParquetRecordBatchReader, InputError>,
     ) -> Result<bool, InputError> {
         let mut runs: VecDeque<(String, Vec<ArrayRef>, bool)> = VecDeque::new();
         let mut spans: Vec<std::ops::Range<u64>> = Vec::new();
         let mut ids: HashSet<String> = HashSet::new();
         let mut row = 0u64;
         for batch in guarded_batches(&self.path, reader) {
-            let b = batch?;
+            // Data pass 1 cannot read: the whole read reports it, naming the row group and column.
+            let Ok(b) = batch else { return Ok(false) };
             let id_strings =
                 Strings::of(b.column(id_col).as_ref()).ok_or_else(|| InputError::column(&self.path, "run_id", "is not a string column"))?;
             for i in 0..b.num_rows() {
@@ -534,10 +564,7 @@ impl InventoryReader {
             }
         }
         if row != self.rows {
-            return Err(InputError::file(
-                &self.path,
-                format!("{row} rows read of the {} the footer lists; the file is damaged", self.rows),
-            ));
+            return Ok(false); // the whole read reports the damage
         }
         let mut ranges: Vec<std::ops::Range<u64>> = Vec::new();
         for ((_, _, kept), span) in runs.iter().zip(&spans) {
@@ -548,8 +575,9 @@ impl InventoryReader {
                 }
             }
         }
-        let selection = RowSelection::from_consecutive_ranges(ranges.iter().map(|r| r.start as usize..r.end as usize), row as usize);
-        self.reader = open(&self.roots, 65_536, Some(selection))?;
+        let selection = select_in_groups(&self.row_group_rows, &ranges);
+        let Ok(reader) = open(&self.roots, 65_536, Some(selection)) else { return Ok(false) };
+        self.reader = reader;
         self.long_runs = Some(runs);
         self.long_ranges = ranges;
         Ok(true)
@@ -844,4 +872,32 @@ pub fn describe(path: &Path) -> Result<String, InputError> {
 /// Any scalar as a string (segment ids may be numbers).
 pub(crate) fn value_string(a: &dyn Array, i: usize) -> String {
     string_at(a, i).or_else(|| to_f64(&a.slice(i, 1)).map(|v| format!("{}", v[0]))).unwrap_or_default()
+}
+
+#[cfg(test)]
+mod selection_tests {
+    use super::select_in_groups;
+
+    #[test]
+    fn row_groups_without_a_selected_row_are_not_opened() {
+        // Groups of 3, 3, 3, 3 rows; rows 1, 4..8 and 11 selected (one range across groups 1 and 2).
+        let (groups, sel) = select_in_groups(&[3, 3, 3, 3], &[1..2, 4..8, 11..12]);
+        assert_eq!(groups, vec![0, 1, 2, 3]);
+        assert_eq!(sel.row_count(), 6);
+        let (groups, sel) = select_in_groups(&[3, 3, 3, 3], &[4..5, 7..9]);
+        assert_eq!(groups, vec![1, 2]);
+        // Within groups 1 and 2 (6 rows): rows 1 and 4..6.
+        let kept: Vec<std::ops::Range<usize>> = sel
+            .iter()
+            .scan(0, |at, s| {
+                let r = *at..*at + s.row_count;
+                *at += s.row_count;
+                Some((!s.skip).then_some(r))
+            })
+            .flatten()
+            .collect();
+        assert_eq!(kept, vec![1..2, 4..6]);
+        let (groups, sel) = select_in_groups(&[3, 3], &[]);
+        assert!(groups.is_empty() && sel.row_count() == 0);
+    }
 }

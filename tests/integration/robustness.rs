@@ -111,6 +111,23 @@ fn a_decoder_panic_on_a_corrupt_page_is_an_error_naming_file_and_column() {
     let o = trri(&["info", file.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_no_panic_text(&stderr(&o));
+    // Shards read only their own runs' pages: the shard whose data is damaged
+    // reports it as the whole job does (file, row group, column), and leaves nothing.
+    let mut failed = 0;
+    for k in 1..=2 {
+        let out = dir.join(format!("shard-{k}"));
+        let o = trri(&["run", file.to_str().unwrap(), "-o", out.to_str().unwrap(), "--shard", &format!("{k}/2")]);
+        let err = stderr(&o);
+        assert_no_panic_text(&err);
+        if o.status.code() == Some(2) {
+            failed += 1;
+            assert!(err.contains("corrupt Parquet") && err.contains("row group") && err.contains("column '"), "{err}");
+            assert!(!out.exists(), "{:?}", names(&out));
+        } else {
+            assert!(o.status.success(), "{err}");
+        }
+    }
+    assert!(failed >= 1, "the damage is reported by a shard");
 }
 
 /// A network and a 16-entry fleet that take about a second to run here.
