@@ -576,12 +576,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
             for group in rx {
                 crate::interrupt::check()?;
                 let mut group = group?;
-                // Run ids are unique across all inventories of a job, not only within one.
-                for item in &mut group {
-                    if !seen.insert(item.run_id.clone()) && item.run.is_ok() {
-                        item.run = Err(format!("duplicate run_id '{}': an earlier inventory of this job has it too", item.run_id));
-                    }
-                }
+                // The computed runs' ids, for the segment table's unmatched rows
+                // (duplicates were failed in the reader thread, before a shard's filter).
+                seen.extend(group.iter().map(|item| item.run_id.clone()));
                 let runs =
                     group.iter_mut().map(|item| (item.run_id.clone(), std::mem::replace(&mut item.run, Err(String::new())))).collect();
                 let group = &group;
