@@ -320,17 +320,18 @@ fn plan_trri(
 fn trri_spectral(t: &TrriPlan, loc: &Locator, n_slots: usize, settings: &Settings) -> Vec<Option<f64>> {
     let mut trri = vec![None; n_slots];
     let mut trri_piece = vec![0usize; n_slots];
-    let mut weights = TrriWeights::new(settings.trri_dt_s);
-    for (d, d_x0) in &t.pieces {
-        let whole = [SubRun { start: 0, end: d.len() }];
-        for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), *d_x0, DX_REF_M)).into_iter().enumerate() {
-            // An interval split by a long gap: TRRI of its longest piece.
-            if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
-                trri_piece[slot] = e - s;
-                trri[slot] = weights.trri(&d[s..e]);
+    TrriWeights::with_cached(settings.trri_dt_s, |weights| {
+        for (d, d_x0) in &t.pieces {
+            let whole = [SubRun { start: 0, end: d.len() }];
+            for (slot, piece) in longest_pieces(&whole, &loc.index_ranges(d.len(), *d_x0, DX_REF_M)).into_iter().enumerate() {
+                // An interval split by a long gap: TRRI of its longest piece.
+                if let Some((s, e)) = piece.filter(|(s, e)| e - s > trri_piece[slot]) {
+                    trri_piece[slot] = e - s;
+                    trri[slot] = weights.trri(&d[s..e]);
+                }
             }
         }
-    }
+    });
     trri
 }
 
@@ -356,11 +357,8 @@ fn profile_stats(p: &PathSeries, dx: f64, bases: &[usize], grid: &[std::ops::Ran
             v
         })
         .collect();
-    let mut welch_cache = std::collections::HashMap::new();
-    let gd = longest_pieces(&p.drop.sub_runs, grid)
-        .into_iter()
-        .map(|piece| piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx, &mut welch_cache)))
-        .collect();
+    let gd =
+        longest_pieces(&p.drop.sub_runs, grid).into_iter().map(|piece| piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx))).collect();
     (va, gd)
 }
 
@@ -690,7 +688,6 @@ fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings) -> RunSpe
     let grid = FrequencyGrid::new(dx, node_ratio);
     let n_slots = run.intervals.len();
     let loc = Locator::new(&run.intervals);
-    let mut planner = rustfft::FftPlanner::new();
     let mut out = RunSpectra { dx, row_of: vec![None; run.paths.len() * n_slots], n_slots, power: Vec::new() };
     for (i, (kind, _)) in run.paths.iter().enumerate() {
         let p = match kind {
@@ -705,7 +702,7 @@ fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings) -> RunSpe
             let (series, ibase) = kernel_slopes(y, dx, settings.enveloping_base_m, mean_grade(y, dx));
             let first = run.x0 + (r.start as f64 + ibase as f64 / 2.0) * dx;
             for (slot, range) in loc.index_ranges(series.len(), first, dx).into_iter().enumerate() {
-                per_slot[slot].add(&series[range], &mut planner);
+                per_slot[slot].add(&series[range]);
             }
         }
         for (slot, bp) in per_slot.into_iter().enumerate() {

@@ -3,9 +3,8 @@
 //! `Gd(n0)·(n/n0)⁻²` (n0 = 0.1 cycles/m) by least squares in log space with
 //! the exponent fixed at 2.
 
-use std::collections::HashMap;
-
-use crate::spectral::{Detrend, Welch};
+use crate::spectral::plans::with_welch;
+use crate::spectral::Detrend;
 
 pub const N0: f64 = 0.1;
 pub const N_MIN: f64 = 0.011;
@@ -30,13 +29,12 @@ pub fn class(gd_n0: f64) -> &'static str {
 /// Estimates Gd(n0) [m³] of a contiguous uniform elevation series. Segment
 /// length: the largest power of two that fits (at most 2¹⁶). `None` when the
 /// series resolves no band of the fit range.
-/// `cache` keeps one Welch estimator (FFT plan, window) per segment length.
-pub fn gd_n0(y: &[f64], dx: f64, cache: &mut HashMap<usize, Welch>) -> Option<f64> {
+pub fn gd_n0(y: &[f64], dx: f64) -> Option<f64> {
     if y.len() < 64 {
         return None;
     }
     let nfft = (1usize << (usize::BITS - 1 - y.len().leading_zeros())).min(1 << 16);
-    let psd = cache.entry(nfft).or_insert_with(|| Welch::new(nfft)).psd(y, 1.0 / dx, Detrend::Linear)?;
+    let psd = with_welch(nfft, |w| w.psd(y, 1.0 / dx, Detrend::Linear))?;
     let dn = 1.0 / (nfft as f64 * dx);
     // Third-octave bands centred on n0·2^(j/3): bin n is in band round(3·log2(n/n0)).
     // Only bands lying wholly inside the fit range count.

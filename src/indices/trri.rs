@@ -98,6 +98,28 @@ impl TrriWeights {
         TrriWeights { weights, welch: Welch::new(NFFT), fs }
     }
 
+    /// Runs `f` with this thread's weights for `dt_ref`, computed once per
+    /// thread (a vehicle gain per bin and an FFT plan: more work than a run's TRRI).
+    pub fn with_cached<R>(dt_ref: f64, f: impl FnOnce(&mut TrriWeights) -> R) -> R {
+        thread_local! {
+            static CACHE: std::cell::RefCell<Vec<(u64, TrriWeights)>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        CACHE.with_borrow_mut(|cache| {
+            let i = match cache.iter().position(|(k, _)| *k == dt_ref.to_bits()) {
+                Some(i) => i,
+                None => {
+                    // A job has one reference time step; keep a few for a process running several jobs.
+                    if cache.len() >= 4 {
+                        cache.clear();
+                    }
+                    cache.push((dt_ref.to_bits(), TrriWeights::new(dt_ref)));
+                    cache.len() - 1
+                }
+            };
+            f(&mut cache[i].1)
+        })
+    }
+
     /// TRRI [m/s²] of the differences `d` of one interval; `None` below
     /// [`NFFT`] samples.
     pub fn trri(&mut self, d: &[f64]) -> Option<f64> {

@@ -11,7 +11,6 @@
 //! only what a spectrum cannot hold (see the README's "Spectral method").
 
 use rustfft::num_complex::Complex;
-use rustfft::FftPlanner;
 
 use crate::model::{Discrete, FleetEntry};
 
@@ -123,11 +122,18 @@ impl FrequencyGrid {
         self.nodes.is_empty()
     }
 
+    /// The frequencies [cycles/m] at which [`Self::node_means`] evaluates,
+    /// in its order: [`GAIN_POINTS`] midpoints per step between nodes.
+    pub fn gain_points(&self) -> impl Iterator<Item = f64> + '_ {
+        self.nodes.windows(2).flat_map(|w| (0..GAIN_POINTS).map(move |i| w[0] + (i as f64 + 0.5) / GAIN_POINTS as f64 * (w[1] - w[0])))
+    }
+
     /// Per node, the mean of `f` weighted by the node's hat function: a
     /// flat spectrum's power at node j times this mean is its exact share of
     /// `∫ f·G dn`, so that no resonance between nodes is lost, and a smooth
-    /// `f` is weighed at each frequency to second order.
-    pub fn node_means<const Q: usize>(&self, f: impl Fn(f64) -> [f64; Q]) -> Vec<[f64; Q]> {
+    /// `f` is weighed at each frequency to second order. `f(k, n)` gets the
+    /// k-th of [`Self::gain_points`] and its frequency.
+    pub fn node_means<const Q: usize>(&self, f: impl Fn(usize, f64) -> [f64; Q]) -> Vec<[f64; Q]> {
         let mut num = vec![[0.0; Q]; self.len()];
         let mut den = vec![0.0; self.len()];
         for j in 0..self.len() - 1 {
@@ -135,7 +141,7 @@ impl FrequencyGrid {
             for i in 0..GAIN_POINTS {
                 let t = (i as f64 + 0.5) / GAIN_POINTS as f64;
                 let (n, dn) = (a + t * (b - a), (b - a) / GAIN_POINTS as f64);
-                let v = f(n);
+                let v = f(j * GAIN_POINTS + i, n);
                 for (node, share) in [(j, 1.0 - t), (j + 1, t)] {
                     den[node] += share * dn;
                     for q in 0..Q {
@@ -202,18 +208,20 @@ impl<'a> NodePower<'a> {
     /// Adds one contiguous piece of the slope series: its periodogram (mean
     /// removed, no window: by Parseval the bins sum to the piece's variance)
     /// shared between the grid's nodes.
-    pub fn add(&mut self, slopes: &[f32], planner: &mut FftPlanner<f64>) {
+    pub fn add(&mut self, slopes: &[f32]) {
         let n = slopes.len();
         if n < 2 {
             return;
         }
         let mean = slopes.iter().map(|&s| s as f64).sum::<f64>() / n as f64;
-        let mut buf: Vec<Complex<f64>> = slopes.iter().map(|&s| Complex::new(s as f64 - mean, 0.0)).collect();
-        planner.plan_fft_forward(n).process(&mut buf);
+        let fft = super::plans::real_fft(n);
+        let mut input: Vec<f64> = slopes.iter().map(|&s| s as f64 - mean).collect();
+        let mut spectrum = fft.make_output_vec();
+        fft.process(&mut input, &mut spectrum).expect("buffers made by the plan have its lengths");
         let nn = (n * n) as f64;
         let mut step = 0;
-        // One-sided: bins 1..n/2 carry both signs of frequency, except Nyquist (n even).
-        for (k, c) in buf.iter().enumerate().take(n / 2 + 1).skip(1) {
+        // One-sided: bins 1..=n/2 carry both signs of frequency, except Nyquist (n even).
+        for (k, c) in spectrum.iter().enumerate().skip(1) {
             let two_sided = if 2 * k == n { 1.0 } else { 2.0 };
             let p = two_sided * c.norm_sqr() / nn;
             let freq = k as f64 / (n as f64 * self.dx);
@@ -239,9 +247,8 @@ impl<'a> NodePower<'a> {
 }
 
 /// Steady-state response of the discrete recursion to a unit slope
-/// sinusoid `s_n = e^{jθn}`: `Z = (I − ST·e^{−jθ})⁻¹·PR`.
-fn discrete_state_gain(d: &Discrete, theta: f64) -> [Complex<f64>; 4] {
-    let e = Complex::from_polar(1.0, -theta);
+/// sinusoid `s_n = e^{jθn}`: `Z = (I − ST·e^{−jθ})⁻¹·PR`, given `e = e^{−jθ}`.
+fn discrete_state_gain(d: &Discrete, e: Complex<f64>) -> [Complex<f64>; 4] {
     let mut m = [[Complex::new(0.0, 0.0); 5]; 4];
     for i in 0..4 {
         for j in 0..4 {
@@ -275,7 +282,12 @@ fn discrete_state_gain(d: &Discrete, theta: f64) -> [Complex<f64>; 4] {
 
 /// Squared gains |a_s|², |f|², |z3 − z1|² per unit slope amplitude at `theta` [rad/sample].
 pub fn squared_gains(d: &Discrete, mu: f64, theta: f64) -> [f64; QUANTITIES] {
-    let z = discrete_state_gain(d, theta);
+    squared_gains_at(d, mu, Complex::from_polar(1.0, -theta))
+}
+
+/// [`squared_gains`] given the phasor `e^{−jθ}`, which a fleet's entries share.
+fn squared_gains_at(d: &Discrete, mu: f64, e: Complex<f64>) -> [f64; QUANTITIES] {
+    let z = discrete_state_gain(d, e);
     let mut g = [0.0; QUANTITIES];
     g[Q_ACCEL] = (z[1] * d.v).norm_sqr();
     g[Q_LOAD] = ((z[1] + z[3] * mu) * d.v).norm_sqr();
@@ -297,11 +309,14 @@ pub struct ResponseWeights {
 impl ResponseWeights {
     pub fn new(grid: &FrequencyGrid, dx: f64, fleet: &[FleetEntry]) -> Self {
         use rayon::prelude::*;
+        // One phasor per frequency for every entry (a sine and a cosine each).
+        let phasors: Vec<Complex<f64>> =
+            grid.gain_points().map(|n| Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * n * dx)).collect();
         let per_entry: Vec<Vec<[f64; QUANTITIES]>> = fleet
             .par_iter()
             .map(|e| {
                 let d = Discrete::new(&e.vehicle, e.speed_m_s(), dx);
-                grid.node_means(|n| squared_gains(&d, e.vehicle.mu, 2.0 * std::f64::consts::PI * n * dx))
+                grid.node_means(|k, _| squared_gains_at(&d, e.vehicle.mu, phasors[k]))
             })
             .collect();
         let cols = fleet.len() * QUANTITIES;
@@ -416,10 +431,9 @@ mod tests {
             let m = x.iter().map(|&v| v as f64).sum::<f64>() / x.len() as f64;
             x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / x.len() as f64
         };
-        let mut planner = FftPlanner::new();
         let mut p = NodePower::new(&grid, 0.25);
-        p.add(&a, &mut planner);
-        p.add(&b, &mut planner);
+        p.add(&a);
+        p.add(&b);
         let total: f64 = p.finish().unwrap().iter().sum();
         let expect = (var(&a) * 401.0 + var(&b) * 160.0) / 561.0;
         assert!((total / expect - 1.0).abs() < 1e-9, "{total} vs {expect}");
