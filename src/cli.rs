@@ -154,7 +154,7 @@ enum Command {
         /// A preset (golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck), or a vehicle name from --fleet.
         #[arg(long)]
         vehicle: String,
-        /// Fleet file (TOML) holding the vehicle, for a custom one.
+        /// Fleet file (TOML, or a CSV/Parquet variants table) holding the vehicle, for a custom one.
         #[arg(long)]
         fleet: Option<PathBuf>,
         /// Speed [km/h]: adds the wavelength of each frequency (the gains per unit elevation do not depend on it).
@@ -216,7 +216,7 @@ struct RunArgs {
     /// Segment table (Parquet or CSV: run_id, from_m, to_m [m], segment_id; other columns pass through to the results).
     #[arg(long)]
     segments: Option<PathBuf>,
-    /// Fleet file (TOML; presets golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck, or k1 k2 c mu); default: golden_car and trri_truck at 80 km/h.
+    /// Fleet file: TOML (presets golden_car, hsri_car, bpr_car, quarter_truck, trri_truck, todd_truck, or k1 k2 c mu, with sweeps), or a CSV/Parquet variants table (name, preset or k1 k2 c mu, ms_kg, speed_kmh: one fleet entry per row); default: golden_car and trri_truck at 80 km/h.
     #[arg(long)]
     fleet: Option<PathBuf>,
     /// Where the vehicle simulations run.

@@ -58,7 +58,7 @@ def run(
 ) -> Dict[str, Any]:
     """Runs a job, exactly as ``trri run INVENTORIES -o OUT_DIR`` does.
 
-    ``fleet``: a fleet TOML file (default: golden_car and trri_truck at 80 km/h).
+    ``fleet``: a fleet TOML file, or a CSV or Parquet variants table (default: golden_car and trri_truck at 80 km/h).
     ``interval_m``: reporting interval [m] (default 0.1 mi); or ``segments=`` a table.
     ``backend``: "auto", "cpu" or "gpu" (with ``adapter=``).
     ``shard``: ``(k, n)`` or ``"k/n"``: only that shard's runs (with

@@ -47,6 +47,19 @@ impl InputError {
     }
 }
 
+/// Every batch of a small Parquet table (a segment or variants table), its
+/// decoder guarded like an inventory's.
+pub(crate) fn read_small_parquet(
+    path: &Path,
+    bytes: bytes::Bytes,
+) -> Result<(arrow_schema::SchemaRef, Vec<arrow_array::RecordBatch>), InputError> {
+    let builder = inventory::builder_of(path, bytes)?;
+    let schema = builder.schema().clone();
+    let reader = builder.build().map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
+    let batches = inventory::guarded_batches(path, reader).collect::<Result<_, _>>()?;
+    Ok((schema, batches))
+}
+
 /// `s` with its control characters (newline, carriage return, escape, …)
 /// written as escapes, so that an input value echoed in a message cannot
 /// forge lines or send terminal codes.

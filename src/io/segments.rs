@@ -58,10 +58,7 @@ pub fn parse_segments(path: &Path, bytes: bytes::Bytes) -> Result<SegmentTable, 
 }
 
 fn read_parquet(path: &Path, bytes: bytes::Bytes) -> Result<RecordBatch, InputError> {
-    let builder = super::inventory::builder_of(path, bytes)?;
-    let schema = builder.schema().clone();
-    let reader = builder.build().map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
-    let batches: Vec<RecordBatch> = super::inventory::guarded_batches(path, reader).collect::<Result<_, _>>()?;
+    let (schema, batches) = super::read_small_parquet(path, bytes)?;
     arrow_select::concat::concat_batches(&schema, &batches).map_err(|e| InputError::file(path, e.to_string()))
 }
 

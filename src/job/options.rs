@@ -43,7 +43,7 @@ pub struct RunOptions {
     /// Reporting interval [m]; `None`: [`DEFAULT_INTERVAL_M`] (0.1 mi), unless `segments`.
     pub interval_m: Option<f64>,
     pub segments: Option<PathBuf>,
-    /// Fleet file (TOML); `None`: the default fleet.
+    /// Fleet file (TOML, or a CSV/Parquet variants table); `None`: the default fleet.
     pub fleet: Option<PathBuf>,
     pub backend: BackendName,
     pub adapter: Option<String>,

@@ -1046,3 +1046,61 @@ fn fleet_sweeps_expand_to_named_variants_that_join_back_to_their_parameters() {
         assert!(!dir.join("bad-out").exists());
     }
 }
+
+/// Issue 10 (variants tables): a CSV or Parquet table with one fleet entry
+/// per row gives the very results of the TOML fleet it spells out, names and
+/// parameters included; a bad row is an error naming its line.
+#[test]
+fn fleet_variants_tables_in_csv_and_parquet_give_the_results_of_the_same_toml_fleet() {
+    let dir = outdir("variants-table");
+    std::fs::create_dir_all(&dir).unwrap();
+    let toml = dir.join("fleet.toml");
+    std::fs::write(
+        &toml,
+        "[[vehicle]]\nname = \"truck\"\nk1 = { from = 300, to = 900, steps = 2 }\nk2 = 118\nc = 4.7\nmu = 0.146\nms_kg = 4536\n\
+         speeds_kmh = [60, 100]\n\n[[vehicle]]\nname = \"car\"\npreset = \"golden_car\"\n",
+    )
+    .unwrap();
+    let csv = dir.join("variants.csv");
+    std::fs::write(
+        &csv,
+        "name,preset,k1,k2,c,mu,ms_kg,speed_kmh\ntruck/k1=300,,300,118,4.7,0.146,4536,60\ntruck/k1=300,,300,118,4.7,0.146,4536,100\n\
+         truck/k1=900,,900,118,4.7,0.146,4536,60\ntruck/k1=900,,900,118,4.7,0.146,4536,100\ncar,golden_car,,,,,,\n",
+    )
+    .unwrap();
+    let parquet = dir.join("variants.parquet");
+    let p = python(&[
+        "-c",
+        &format!(
+            "import pyarrow.csv as c, pyarrow.parquet as pq\npq.write_table(c.read_csv('{}'), '{}')",
+            csv.display(),
+            parquet.display()
+        ),
+    ]);
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    let outs: Vec<PathBuf> = ["toml", "csv", "parquet"].iter().map(|k| dir.join(format!("out-{k}"))).collect();
+    for (fleet, out) in [&toml, &csv, &parquet].into_iter().zip(&outs) {
+        let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--fleet", fleet.to_str().unwrap()]);
+        assert!(o.status.success(), "{}: {}", fleet.display(), stderr(&o));
+    }
+    // Same rows, and the same fleet records (names, parameters, speeds) in trri.config.
+    let code = format!(
+        "import json, pyarrow.parquet as pq\nts = [pq.read_table(d + '/responses.parquet') for d in {:?}]\n\
+         cfg = [json.loads(t.schema.metadata[b'trri.config'])['fleet'] for t in ts]\n\
+         print(ts[0].num_rows, all(t.replace_schema_metadata(None).equals(ts[0].replace_schema_metadata(None)) for t in ts), cfg[1] == cfg[0] == cfg[2])",
+        outs.iter().map(|o| o.display().to_string()).collect::<Vec<_>>()
+    );
+    let p = python(&["-c", &code]);
+    assert!(p.status.success(), "{}", String::from_utf8_lossy(&p.stderr));
+    let text = String::from_utf8_lossy(&p.stdout).into_owned();
+    let fields: Vec<&str> = text.split_whitespace().collect();
+    assert!(fields[0].parse::<usize>().unwrap() > 0 && fields[1..] == ["True", "True"], "{text}");
+    // A row that gives one name two sets of parameters is refused, naming its line; nothing is written.
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "name,k1,k2,c,mu\nt,600,118,4.7,0.146\nt,650,118,4.7,0.146\n").unwrap();
+    let out = dir.join("bad-out");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--fleet", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("bad.csv: line 3 ('t'): gives other parameters than line 2"), "{}", stderr(&o));
+    assert!(!out.exists());
+}

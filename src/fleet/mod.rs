@@ -1,10 +1,14 @@
-//! Fleet files (SPEC §6): TOML lists of vehicles with their speeds.
+//! Fleet files (SPEC §6): TOML lists of vehicles with their speeds and
+//! sweeps, or variants tables ([`table`]), one fleet entry per row.
+
+pub mod table;
 
 use std::path::Path;
 
 use serde::Deserialize;
 use thiserror::Error;
 
+use crate::io::InputError;
 use crate::model::vehicle::{validate_speed_kmh, DEFAULT_MS_KG};
 use crate::model::FleetEntry;
 use crate::model::Vehicle;
@@ -217,9 +221,27 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> {
     Ok(out)
 }
 
-/// Reads and parses a fleet file.
+/// Reads and parses a fleet file: a variants table when it is Parquet (by
+/// its first bytes) or named `.csv`, else TOML.
 pub fn read(path: &Path) -> Result<Vec<FleetEntry>, FleetError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| FleetError { path: path.display().to_string(), msg: format!("cannot read: {e}") })?;
-    parse(&text, &path.display().to_string())
+    let name = path.display().to_string();
+    let err = |msg: String| FleetError { path: name.clone(), msg };
+    let bytes = std::fs::read(path).map_err(|e| err(format!("cannot read: {e}")))?;
+    if bytes.starts_with(b"PAR1") {
+        let (_, batches) = crate::io::read_small_parquet(path, bytes::Bytes::from(bytes)).map_err(|e| {
+            // The message without the path, which FleetError names.
+            err(match e {
+                InputError::File { msg, .. } => msg,
+                InputError::Column { column, msg, .. } => format!("column '{column}': {msg}"),
+                e @ InputError::Run { .. } => e.to_string(),
+            })
+        })?;
+        return table::from_batches(&batches, &name);
+    }
+    let text = String::from_utf8(bytes).map_err(|e| err(format!("cannot read (not Parquet, nor UTF-8 text: {e})")))?;
+    if path.extension().is_some_and(|x| x.eq_ignore_ascii_case("csv")) {
+        table::parse_csv(&text, &name)
+    } else {
+        parse(&text, &name)
+    }
 }
