@@ -3,6 +3,7 @@
 # both fleet methods on both backends (README, "Fleets at scale").
 #
 #   scripts/fleet-scaling.sh [LANE_KM] [DX_M] [INTERVAL_M]   (defaults 200 0.25 160.9344)
+#   BACKENDS=cpu scripts/fleet-scaling.sh ...                (one backend only)
 #
 # Builds the release binary, writes a synthetic network to a temporary
 # directory, and prints one line per job: wall time, the time the writer
@@ -37,6 +38,7 @@ fleet 1 1; sed -i 's/k1 = .*/k1 = 600/; s/speeds_kmh = .*/speeds_kmh = [80]/' "$
 fleet 4 4; fleet 16 4; fleet 64 4
 backends="cpu"
 if "$BIN" bench --list 2>/dev/null | grep -q .; then backends="cpu gpu"; fi
+backends=${BACKENDS:-$backends}
 printf '%-8s %-4s %8s %9s %9s %7s %10s %8s\n' method back variants "wall s" "write s" "write%" "rows" "peak GB"
 for backend in $backends; do
   for method in time spectral; do
