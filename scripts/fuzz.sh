@@ -4,7 +4,7 @@
 # libFuzzer reports. A crash is copied into fuzz/regressions/<target>/ (which
 # `cargo test` replays on stable) and makes the script exit 1.
 #
-#   scripts/fuzz.sh [SECONDS] [TARGET...]     targets: erd text inventory fleet segments
+#   scripts/fuzz.sh [SECONDS] [TARGET...]     targets: erd text inventory fleet fleet_table segments
 #
 # Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`).
 set -uo pipefail
@@ -12,7 +12,7 @@ cd "$(dirname "$0")/../fuzz"
 seconds="${1:-600}"
 shift || true
 targets=("$@")
-[ ${#targets[@]} -eq 0 ] && targets=(erd text inventory fleet segments)
+[ ${#targets[@]} -eq 0 ] && targets=(erd text inventory fleet fleet_table segments)
 export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$HOME/.cache/trri-fuzz-target}"
 mkdir -p logs
 status=0

@@ -64,8 +64,29 @@ pub fn inventory(data: &[u8]) {
 /// A fleet TOML file: every accepted vehicle has a finite, stable discrete model.
 pub fn fleet(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    let Ok(entries) = crate::fleet::parse(text, "fuzz.toml") else { return };
-    for e in &entries {
+    if let Ok(entries) = crate::fleet::parse(text, "fuzz.toml") {
+        check_fleet(&entries);
+    }
+}
+
+/// A variants table, Parquet (by its first bytes) or CSV: as [`fleet`].
+pub fn fleet_table(data: &[u8]) {
+    let entries = if data.starts_with(b"PAR1") {
+        let Ok((_, batches)) = crate::io::read_small_parquet(Path::new("fuzz.parquet"), bytes::Bytes::copy_from_slice(data)) else {
+            return;
+        };
+        crate::fleet::table::from_batches(&batches, "fuzz.parquet")
+    } else {
+        let Ok(text) = std::str::from_utf8(data) else { return };
+        crate::fleet::table::parse_csv(text, "fuzz.csv")
+    };
+    if let Ok(entries) = entries {
+        check_fleet(&entries);
+    }
+}
+
+fn check_fleet(entries: &[crate::model::FleetEntry]) {
+    for e in entries {
         assert!(e.speed_kmh.is_finite() && e.speed_kmh > 0.0, "accepted speed {}", e.speed_kmh);
         let d = crate::model::discrete::Discrete::new(&e.vehicle, e.speed_m_s(), 0.25);
         let coefficients = format!("{d:?}");

@@ -176,6 +176,32 @@ fn solve<const N: usize>(mut a: [[f64; N]; N], mut b: [[f64; N]; N]) -> [[f64; N
 mod tests {
     use super::*;
 
+    /// Regression (fuzzing, `fuzz/regressions/fleet_table/`): a k1 of 4e91
+    /// passed the checks and gave NaN coefficients. Every corner of the
+    /// vehicle limits, at the extreme sample intervals and speeds, is finite.
+    #[test]
+    fn every_corner_of_the_vehicle_limits_gives_a_finite_model() {
+        use crate::model::vehicle::LIMITS;
+        let l = LIMITS;
+        for k1 in [1e-6, l.stiffness.1] {
+            for k2 in [1e-6, l.stiffness.1] {
+                for c in [l.damping.0, l.damping.1] {
+                    for mu in [l.mass_ratio.0, l.mass_ratio.1] {
+                        for kmh in [l.speed_kmh.0, l.speed_kmh.1] {
+                            for dx in [1e-4, 10.0] {
+                                let v = Vehicle::new("corner", k1, k2, c, mu, 1000.0).unwrap();
+                                let d = Discrete::new(&v, kmh / 3.6, dx);
+                                let finite = d.st.iter().flatten().chain(&d.pr).all(|x| x.is_finite());
+                                assert!(finite, "k1 {k1} k2 {k2} c {c} mu {mu} {kmh} km/h dx {dx}: {d:?}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(Vehicle::new("t", 4.1e91, 63.3, 6.0, 0.15, 250.0).unwrap_err().to_string().contains("k1 = 41"));
+    }
+
     #[test]
     fn expm_of_rotation_generator_is_rotation() {
         let t = 2.7;

@@ -88,7 +88,7 @@ impl Vehicle {
     }
 
     /// Rejects parameters no physical vehicle has (and that would make the
-    /// model singular or unstable).
+    /// model singular, unstable or overflow): see [`LIMITS`].
     pub fn validate(&self) -> Result<(), VehicleError> {
         let bad = |key, value: f64, why| VehicleError::Impossible { vehicle: self.name.clone(), key, value, why };
         for (key, value) in [("k1", self.k1), ("k2", self.k2), ("mu", self.mu), ("ms_kg", self.ms_kg)] {
@@ -98,6 +98,17 @@ impl Vehicle {
         }
         if !self.c.is_finite() || self.c < 0.0 {
             return Err(bad("c", self.c, "damping must be a finite number >= 0"));
+        }
+        for (key, value, (lo, hi), why) in [
+            ("k1", self.k1, LIMITS.stiffness, "stiffnesses per sprung mass lie in (0, 1e6] 1/s²; road vehicles have 60–800"),
+            ("k2", self.k2, LIMITS.stiffness, "stiffnesses per sprung mass lie in (0, 1e6] 1/s²; road vehicles have 60–800"),
+            ("c", self.c, LIMITS.damping, "damping per sprung mass lies in [0, 1e4] 1/s; road vehicles have 0.5–10"),
+            ("mu", self.mu, LIMITS.mass_ratio, "the unsprung/sprung mass ratio lies in [0.001, 10]; road vehicles have 0.1–0.2"),
+            ("ms_kg", self.ms_kg, LIMITS.sprung_mass_kg, "the sprung mass lies in (0, 1e6] kg; check the unit (kg)"),
+        ] {
+            if !(lo..=hi).contains(&value) {
+                return Err(bad(key, value, why));
+            }
         }
         Ok(())
     }
@@ -117,13 +128,35 @@ impl Vehicle {
 
 /// Checks a speed [km/h] for use in a simulation.
 pub fn validate_speed_kmh(vehicle: &str, kmh: f64) -> Result<(), VehicleError> {
+    let bad = |why| VehicleError::Impossible { vehicle: vehicle.to_string(), key: "speeds_kmh", value: kmh, why };
     if !kmh.is_finite() || kmh <= 0.0 {
-        return Err(VehicleError::Impossible {
-            vehicle: vehicle.to_string(),
-            key: "speeds_kmh",
-            value: kmh,
-            why: "speed must be > 0 km/h",
-        });
+        return Err(bad("speed must be > 0 km/h"));
+    }
+    if !(LIMITS.speed_kmh.0..=LIMITS.speed_kmh.1).contains(&kmh) {
+        return Err(bad("speeds lie in [1, 500] km/h; check the unit (km/h)"));
     }
     Ok(())
 }
+
+/// Plausibility limits of a vehicle's parameters, each given as (lowest,
+/// highest) allowed: far beyond any road vehicle's, yet within them the
+/// discrete model stays finite at every sample interval the inventory
+/// limits allow (0.1 mm – 10 m; a fuzzed k1 of 4e91 gave NaN coefficients).
+pub struct VehicleLimits {
+    /// k1 and k2 [1/s²].
+    pub stiffness: (f64, f64),
+    /// c [1/s].
+    pub damping: (f64, f64),
+    /// mu.
+    pub mass_ratio: (f64, f64),
+    pub sprung_mass_kg: (f64, f64),
+    pub speed_kmh: (f64, f64),
+}
+
+pub const LIMITS: VehicleLimits = VehicleLimits {
+    stiffness: (f64::MIN_POSITIVE, 1e6),
+    damping: (0.0, 1e4),
+    mass_ratio: (1e-3, 10.0),
+    sprung_mass_kg: (f64::MIN_POSITIVE, 1e6),
+    speed_kmh: (1.0, 500.0),
+};

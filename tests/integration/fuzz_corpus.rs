@@ -9,11 +9,12 @@ use crate::common::repo_path;
 
 type Target = fn(&[u8]);
 
-const TARGETS: [(&str, Target); 5] = [
+const TARGETS: [(&str, Target); 6] = [
     ("erd", trri::fuzz::erd),
     ("text", trri::fuzz::text),
     ("inventory", trri::fuzz::inventory),
     ("fleet", trri::fuzz::fleet),
+    ("fleet_table", trri::fuzz::fleet_table),
     ("segments", trri::fuzz::segments),
 ];
 

@@ -1,0 +1,6 @@
+#![no_main]
+//! Fuzz target: see `trri::fuzz::fleet_table`.
+#[macro_use]
+#[path = "common.rs"]
+mod common;
+fuzz_target_of!(fleet_table);
