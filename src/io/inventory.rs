@@ -64,7 +64,7 @@ struct LongRun {
 
 /// Where an inventory's bytes are: a file, or bytes in memory (fuzzing, tests).
 #[derive(Clone)]
-enum Source {
+pub(crate) enum Source {
     File,
     Bytes(bytes::Bytes),
 }
@@ -210,7 +210,7 @@ pub(crate) fn guarded_batches(
 
 /// Checks every page header of the columns that will be read, so that a
 /// corrupt header cannot make the decoder allocate what it claims.
-fn check_pages(
+pub(crate) fn check_pages(
     path: &Path,
     source: &Source,
     metadata: &parquet::file::metadata::ParquetMetaData,

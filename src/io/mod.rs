@@ -48,12 +48,15 @@ impl InputError {
 }
 
 /// Every batch of a small Parquet table (a segment or variants table), its
-/// decoder guarded like an inventory's.
+/// page headers checked and its decoder guarded like an inventory's (a
+/// corrupt header would make the decoder allocate what it claims).
 pub(crate) fn read_small_parquet(
     path: &Path,
     bytes: bytes::Bytes,
 ) -> Result<(arrow_schema::SchemaRef, Vec<arrow_array::RecordBatch>), InputError> {
-    let builder = inventory::builder_of(path, bytes)?;
+    let builder = inventory::builder_of(path, bytes.clone())?;
+    let roots: Vec<usize> = (0..builder.parquet_schema().root_schema().get_fields().len()).collect();
+    inventory::check_pages(path, &inventory::Source::Bytes(bytes), builder.metadata(), &roots)?;
     let schema = builder.schema().clone();
     let reader = builder.build().map_err(|e| InputError::file(path, format!("cannot read: {e}")))?;
     let batches = inventory::guarded_batches(path, reader).collect::<Result<_, _>>()?;

@@ -199,7 +199,7 @@ mod tests {
                 }
             }
         }
-        assert!(Vehicle::new("t", 4.1e91, 63.3, 6.0, 0.15, 250.0).unwrap_err().to_string().contains("k1 = 41"));
+        assert!(Vehicle::new("t", 4.1e91, 63.3, 6.0, 0.15, 250.0).unwrap_err().to_string().contains("k1 = 4.1e91 is impossible"));
     }
 
     #[test]

@@ -35,8 +35,17 @@ pub struct Vehicle {
 pub enum VehicleError {
     #[error("unknown vehicle preset '{0}' (known presets: {known})", known = preset_names())]
     UnknownPreset(String),
-    #[error("vehicle '{vehicle}': {key} = {value} is impossible ({why})")]
+    #[error("vehicle '{vehicle}': {key} = {} is impossible ({why})", readable(*.value))]
     Impossible { vehicle: String, key: &'static str, value: f64, why: &'static str },
+}
+
+/// A value as written, or in exponent form when that is far shorter (4.1e91, not 92 digits).
+fn readable(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// (name, k1, k2, c, mu, ms_kg) of each preset: parameters from the report
