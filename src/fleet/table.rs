@@ -155,9 +155,10 @@ fn entries(cells: Cells, err: &dyn Fn(String) -> FleetError) -> Result<Vec<Fleet
         if let Some(m) = ms[row] {
             vehicle.ms_kg = m;
         }
-        vehicle.validate().map_err(|e| rerr(e.to_string()))?;
+        // Vehicle errors name the vehicle themselves.
+        vehicle.validate().map_err(|e| err(format!("{label}: {e}")))?;
         let speed_kmh = speed[row].unwrap_or(DEFAULT_SPEED_KMH);
-        validate_speed_kmh(name, speed_kmh).map_err(|e| rerr(e.to_string()))?;
+        validate_speed_kmh(name, speed_kmh).map_err(|e| err(format!("{label}: {e}")))?;
         let entry = FleetEntry { vehicle, speed_kmh };
         // One name is one vehicle: its rows may differ only in speed.
         if let Some(&r) = first_of.get(name) {
@@ -209,8 +210,10 @@ mod tests {
             ("name,k1,k2,c,mu\n,600,118,4.7,0.1\n", "line 2: no name"),
             ("name,preset,k1\nx,golden_car,600\n", "gives both preset 'golden_car' and k1"),
             ("name,preset\nx,no_such\n", "line 2 ('x'): unknown"),
-            ("name,k1,k2,c,mu\nx,-600,118,4.7,0.1\n", "line 2 ('x'): "),
-            ("name,preset,speed_kmh\nx,golden_car,0\n", "line 2 ('x'): "),
+            ("name,k1,k2,c,mu\nx,-600,118,4.7,0.1\n", "line 2: vehicle 'x': k1 = -600 is impossible"),
+            ("name,k1,k2,c,mu\nx,4.1e91,118,4.7,0.1\n", "line 2: vehicle 'x': k1 = 4.1e91 is impossible"),
+            ("name,preset,speed_kmh\nx,golden_car,0\n", "line 2: vehicle 'x': speeds_kmh = 0 is impossible"),
+            ("name,preset,speed_kmh\nx,golden_car,900\n", "speeds lie in [1, 500] km/h"),
             ("name,preset,speed_kmh\nx,golden_car,80\n\nx,golden_car,80\n", "line 4 ('x'): repeats line 2 (80 km/h)"),
             ("name,preset,speed_kmh\nx,golden_car,80\nx,bpr_car,60\n", "line 3 ('x'): gives other parameters than line 2"),
         ] {
