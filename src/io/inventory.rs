@@ -177,10 +177,34 @@ pub(crate) fn builder_of<T: ChunkReader + 'static>(path: &Path, bytes: T) -> Res
         InputError::file(path, format!("not a readable Parquet file ({why}); inventories are Parquet files, see `trri import` for ERD/CSV"))
     };
     match super::guard::decode(|| ParquetRecordBatchReaderBuilder::try_new(bytes)) {
-        Ok(Ok(b)) => Ok(b),
+        Ok(Ok(b)) => {
+            check_row_counts(b.metadata()).map_err(|why| not_parquet(format!("corrupt footer metadata: {why}")))?;
+            Ok(b)
+        }
         Ok(Err(e)) => Err(not_parquet(e.to_string())),
         Err(_panic) => Err(not_parquet("corrupt footer metadata: the decoder could not read it".to_string())),
     }
+}
+
+/// The footer's row counts agree: no row group or column chunk claims a
+/// negative count, and the row groups add up to the file's rows. (Fuzzing:
+/// a row group of -1 rows made the decoder ask for 5.4 GB.)
+fn check_row_counts(metadata: &parquet::file::metadata::ParquetMetaData) -> Result<(), String> {
+    let mut total = 0i64;
+    for (g, group) in metadata.row_groups().iter().enumerate() {
+        if group.num_rows() < 0 {
+            return Err(format!("row group {g} claims {} rows", group.num_rows()));
+        }
+        if let Some(c) = group.columns().iter().find(|c| c.num_values() < 0) {
+            return Err(format!("row group {g} claims {} values in column {}", c.num_values(), c.column_path()));
+        }
+        total = total.saturating_add(group.num_rows());
+    }
+    let claimed = metadata.file_metadata().num_rows();
+    if total != claimed {
+        return Err(format!("its row groups hold {total} rows, the file claims {claimed}"));
+    }
+    Ok(())
 }
 
 /// Record batches of a reader, a decoder panic ending them with an error naming the file.

@@ -329,3 +329,28 @@ fn a_full_disk_is_an_error_naming_the_file_and_leaves_nothing() {
     assert!(stderr(&o).contains(out.to_str().unwrap()) && stderr(&o).contains("File too large"), "{}", stderr(&o));
     assert!(names(&dir).is_empty(), "left behind: {:?} {:?}", names(&dir), names(&out));
 }
+
+/// Regression (fuzzing, `fuzz/regressions/segments/crash-313ab…`): a segment
+/// table whose row group claims -1 rows made the decoder ask for 5.4 GB, and
+/// a variants table's corrupt page header for 8.5 GB. Both are refused
+/// before anything is decoded, naming the file and what is wrong; the same
+/// footer check guards inventories (`builder_of`).
+#[test]
+fn small_tables_with_impossible_footers_or_page_headers_are_refused_before_decoding() {
+    let crash = |target: &str, prefix: &str| -> Vec<u8> {
+        let dir = repo_path(&format!("fuzz/regressions/{target}"));
+        let file = std::fs::read_dir(&dir).unwrap().flatten().find(|e| e.file_name().to_string_lossy().starts_with(prefix)).unwrap();
+        std::fs::read(file.path()).unwrap()
+    };
+    let e = trri::io::segments::parse_segments(Path::new("segs.parquet"), crash("segments", "crash-313ab").into()).unwrap_err().to_string();
+    assert!(e.starts_with("segs.parquet: ") && e.contains("row group 0 claims -1 rows"), "{e}");
+    let dir = outdir("bad-variants-parquet");
+    std::fs::create_dir_all(&dir).unwrap();
+    let fleet = dir.join("variants.parquet");
+    std::fs::write(&fleet, crash("fleet_table", "crash-6ee56")).unwrap();
+    let o = trri(&["run", &fx("wide.parquet"), "-o", dir.join("out").to_str().unwrap(), "--fleet", fleet.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("variants.parquet: column 'preset': corrupt Parquet data in row group 0: page header"), "{}", stderr(&o));
+    assert_no_panic_text(&stderr(&o));
+    assert!(!dir.join("out").exists());
+}
