@@ -41,7 +41,8 @@ fn column_of(name: &str, err: &dyn Fn(String) -> FleetError) -> Result<usize, Fl
 }
 
 /// Parses a CSV variants table: a header line, then one fleet entry per line
-/// (`,` or `;` between fields; blank lines and `#` comments skipped).
+/// (`,` or `;` between fields, which may be quoted; blank lines and `#`
+/// comments skipped).
 ///
 /// ```
 /// let text = "name,k1,k2,c,mu,speed_kmh\ntruck-a,600,118,4.7,0.146,80\ntruck-a,600,118,4.7,0.146,100\ncar,preset-free,1,1,1,80\n";
@@ -57,7 +58,8 @@ pub fn parse_csv(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> 
         return Err(err(format!("empty: a variants table has a header line naming its columns ({})", COLUMNS.join(", "))));
     };
     let sep = if header.contains(';') { ';' } else { ',' };
-    let cols: Vec<usize> = header.split(sep).map(|h| column_of(h.trim(), &err)).collect::<Result<_, _>>()?;
+    let header = fields_of(header, sep).map_err(|why| err(format!("header line: {why}")))?;
+    let cols: Vec<usize> = header.iter().map(|h| column_of(h, &err)).collect::<Result<_, _>>()?;
     let lines: Vec<(usize, &str)> = lines.collect();
     if lines.len() > MAX_FLEET_ENTRIES {
         return Err(err(format!("{} rows, more than the {MAX_FLEET_ENTRIES} fleet entries a job takes", lines.len())));
@@ -65,11 +67,12 @@ pub fn parse_csv(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> 
     let mut cells = Cells::new(lines.len());
     for (row, (i, line)) in lines.into_iter().enumerate() {
         let label = format!("line {}", i + 1);
-        let fields: Vec<&str> = line.split(sep).map(str::trim).collect();
+        let fields = fields_of(line, sep).map_err(|why| err(format!("{label}: {why}")))?;
         if fields.len() != cols.len() {
             return Err(err(format!("{label}: {} fields where the header names {}", fields.len(), cols.len())));
         }
-        for (&c, v) in cols.iter().zip(fields) {
+        for (&c, v) in cols.iter().zip(&fields) {
+            let v = v.as_str();
             if v.is_empty() {
                 continue;
             }
@@ -83,6 +86,48 @@ pub fn parse_csv(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> 
         cells.labels.push(label);
     }
     entries(cells, &err)
+}
+
+/// The fields of one CSV line, trimmed; a field may be quoted (`"truck/k1=500,c=6"`,
+/// `""` for a quote inside), as spreadsheets write names holding the separator.
+fn fields_of(line: &str, sep: char) -> Result<Vec<String>, String> {
+    let mut fields = Vec::new();
+    let mut chars = line.chars().peekable();
+    loop {
+        while chars.peek().is_some_and(|c| *c != sep && c.is_whitespace()) {
+            chars.next();
+        }
+        let mut field = String::new();
+        if chars.peek() == Some(&'"') {
+            chars.next();
+            loop {
+                match chars.next() {
+                    Some('"') if chars.peek() == Some(&'"') => {
+                        chars.next();
+                        field.push('"');
+                    }
+                    Some('"') => break,
+                    Some(c) => field.push(c),
+                    None => return Err("a quoted field has no closing quote (fields may not span lines)".into()),
+                }
+            }
+            while chars.peek().is_some_and(|c| *c != sep) {
+                let c = chars.next().expect("peeked");
+                if !c.is_whitespace() {
+                    return Err(format!("'{c}' after a quoted field; put the whole field in quotes"));
+                }
+            }
+        } else {
+            while chars.peek().is_some_and(|c| *c != sep) {
+                field.push(chars.next().expect("peeked"));
+            }
+            field = field.trim().to_string();
+        }
+        fields.push(field);
+        if chars.next().is_none() {
+            return Ok(fields);
+        }
+    }
 }
 
 /// Reads a variants table from record batches (a Parquet file's).
@@ -197,6 +242,16 @@ mod tests {
         assert_eq!((f[1].vehicle.ms_kg, f[1].vehicle.c, f[1].speed_kmh), (5000.0, 4.7, 95.0));
         let golden = Vehicle::golden_car();
         assert_eq!(f[0].vehicle.ms_kg, golden.ms_kg, "a preset row without ms_kg keeps the preset's mass");
+    }
+
+    #[test]
+    fn quoted_fields_may_hold_the_separator_and_quotes() {
+        let f = csv("\"name\",k1,k2,c,mu\n\"truck/k1=500,c=6\", 500 ,118,4.7,0.146\n\"the \"\"b\"\" truck\",600,118,4.7,0.146\n").unwrap();
+        assert_eq!((f[0].vehicle.name.as_str(), f[0].vehicle.k1), ("truck/k1=500,c=6", 500.0));
+        assert_eq!(f[1].vehicle.name, "the \"b\" truck");
+        assert_eq!(fields_of("a,,b", ',').unwrap(), ["a", "", "b"]);
+        assert!(csv("name,k1\n\"open,1\n").unwrap_err().contains("line 2: a quoted field has no closing quote"));
+        assert!(csv("name,k1\n\"a\"b,1\n").unwrap_err().contains("line 2: 'b' after a quoted field"));
     }
 
     #[test]
