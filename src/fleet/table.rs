@@ -58,7 +58,7 @@ pub fn parse_csv(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> 
         return Err(err(format!("empty: a variants table has a header line naming its columns ({})", COLUMNS.join(", "))));
     };
     let sep = if header.contains(';') { ';' } else { ',' };
-    let header = fields_of(header, sep).map_err(|why| err(format!("header line: {why}")))?;
+    let header = crate::io::csv_fields(header, sep).map_err(|why| err(format!("header line: {why}")))?;
     let cols: Vec<usize> = header.iter().map(|h| column_of(h, &err)).collect::<Result<_, _>>()?;
     let lines: Vec<(usize, &str)> = lines.collect();
     if lines.len() > MAX_FLEET_ENTRIES {
@@ -67,7 +67,7 @@ pub fn parse_csv(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> 
     let mut cells = Cells::new(lines.len());
     for (row, (i, line)) in lines.into_iter().enumerate() {
         let label = format!("line {}", i + 1);
-        let fields = fields_of(line, sep).map_err(|why| err(format!("{label}: {why}")))?;
+        let fields = crate::io::csv_fields(line, sep).map_err(|why| err(format!("{label}: {why}")))?;
         if fields.len() != cols.len() {
             return Err(err(format!("{label}: {} fields where the header names {}", fields.len(), cols.len())));
         }
@@ -86,48 +86,6 @@ pub fn parse_csv(text: &str, path: &str) -> Result<Vec<FleetEntry>, FleetError> 
         cells.labels.push(label);
     }
     entries(cells, &err)
-}
-
-/// The fields of one CSV line, trimmed; a field may be quoted (`"truck/k1=500,c=6"`,
-/// `""` for a quote inside), as spreadsheets write names holding the separator.
-fn fields_of(line: &str, sep: char) -> Result<Vec<String>, String> {
-    let mut fields = Vec::new();
-    let mut chars = line.chars().peekable();
-    loop {
-        while chars.peek().is_some_and(|c| *c != sep && c.is_whitespace()) {
-            chars.next();
-        }
-        let mut field = String::new();
-        if chars.peek() == Some(&'"') {
-            chars.next();
-            loop {
-                match chars.next() {
-                    Some('"') if chars.peek() == Some(&'"') => {
-                        chars.next();
-                        field.push('"');
-                    }
-                    Some('"') => break,
-                    Some(c) => field.push(c),
-                    None => return Err("a quoted field has no closing quote (fields may not span lines)".into()),
-                }
-            }
-            while chars.peek().is_some_and(|c| *c != sep) {
-                let c = chars.next().expect("peeked");
-                if !c.is_whitespace() {
-                    return Err(format!("'{c}' after a quoted field; put the whole field in quotes"));
-                }
-            }
-        } else {
-            while chars.peek().is_some_and(|c| *c != sep) {
-                field.push(chars.next().expect("peeked"));
-            }
-            field = field.trim().to_string();
-        }
-        fields.push(field);
-        if chars.next().is_none() {
-            return Ok(fields);
-        }
-    }
 }
 
 /// Reads a variants table from record batches (a Parquet file's).
@@ -249,7 +207,7 @@ mod tests {
         let f = csv("\"name\",k1,k2,c,mu\n\"truck/k1=500,c=6\", 500 ,118,4.7,0.146\n\"the \"\"b\"\" truck\",600,118,4.7,0.146\n").unwrap();
         assert_eq!((f[0].vehicle.name.as_str(), f[0].vehicle.k1), ("truck/k1=500,c=6", 500.0));
         assert_eq!(f[1].vehicle.name, "the \"b\" truck");
-        assert_eq!(fields_of("a,,b", ',').unwrap(), ["a", "", "b"]);
+        assert_eq!(crate::io::csv_fields("a,,b", ',').unwrap(), ["a", "", "b"]);
         assert!(csv("name,k1\n\"open,1\n").unwrap_err().contains("line 2: a quoted field has no closing quote"));
         assert!(csv("name,k1\n\"a\"b,1\n").unwrap_err().contains("line 2: 'b' after a quoted field"));
     }

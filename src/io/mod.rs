@@ -47,6 +47,49 @@ impl InputError {
     }
 }
 
+/// The fields of one line of a CSV table (segment or variants table),
+/// trimmed; a field may be quoted (`"truck/k1=500,c=6"`, `""` for a quote
+/// inside), as spreadsheets write values holding the separator.
+pub(crate) fn csv_fields(line: &str, sep: char) -> Result<Vec<String>, String> {
+    let mut fields = Vec::new();
+    let mut chars = line.chars().peekable();
+    loop {
+        while chars.peek().is_some_and(|c| *c != sep && c.is_whitespace()) {
+            chars.next();
+        }
+        let mut field = String::new();
+        if chars.peek() == Some(&'"') {
+            chars.next();
+            loop {
+                match chars.next() {
+                    Some('"') if chars.peek() == Some(&'"') => {
+                        chars.next();
+                        field.push('"');
+                    }
+                    Some('"') => break,
+                    Some(c) => field.push(c),
+                    None => return Err("a quoted field has no closing quote (fields may not span lines)".into()),
+                }
+            }
+            while chars.peek().is_some_and(|c| *c != sep) {
+                let c = chars.next().expect("peeked");
+                if !c.is_whitespace() {
+                    return Err(format!("'{c}' after a quoted field; put the whole field in quotes"));
+                }
+            }
+        } else {
+            while chars.peek().is_some_and(|c| *c != sep) {
+                field.push(chars.next().expect("peeked"));
+            }
+            field = field.trim().to_string();
+        }
+        fields.push(field);
+        if chars.next().is_none() {
+            return Ok(fields);
+        }
+    }
+}
+
 /// Every batch of a small Parquet table (a segment or variants table), its
 /// page headers checked and its decoder guarded like an inventory's (a
 /// corrupt header would make the decoder allocate what it claims).

@@ -70,15 +70,15 @@ fn read_csv(path: &Path, text: &str) -> Result<RecordBatch, InputError> {
         return Err(InputError::file(path, "empty: a segment table has a header line run_id,from_m,to_m[,segment_id,…]"));
     };
     let sep = if header.contains(';') { ';' } else { ',' };
-    let names: Vec<String> = header.split(sep).map(|h| h.trim().to_string()).collect();
+    let names = super::csv_fields(header, sep).map_err(|why| InputError::file(path, format!("header line: {why}")))?;
     let mut cols: Vec<Vec<String>> = vec![Vec::new(); names.len()];
     for (i, line) in lines {
-        let vals: Vec<&str> = line.split(sep).map(str::trim).collect();
+        let vals = super::csv_fields(line, sep).map_err(|why| InputError::file(path, format!("line {}: {why}", i + 1)))?;
         if vals.len() != names.len() {
             return Err(InputError::file(path, format!("line {}: {} fields where the header names {}", i + 1, vals.len(), names.len())));
         }
         for (c, v) in cols.iter_mut().zip(vals) {
-            c.push(v.to_string());
+            c.push(v);
         }
     }
     let mut fields = Vec::new();
@@ -164,6 +164,18 @@ fn from_batch(path: &Path, b: &RecordBatch) -> Result<SegmentTable, InputError> 
 
 #[cfg(test)]
 mod tests {
+    /// Regression: quoted fields kept their quotes, so a quoted run id matched no run.
+    #[test]
+    fn quoted_csv_fields_lose_their_quotes_and_may_hold_the_separator() {
+        use arrow_array::Array;
+        let text = "\"run_id\",from_m,to_m,surface\n\"R001-NB\",0,100,\"chip seal, 2019\"\n";
+        let t = super::parse_segments(std::path::Path::new("s.csv"), bytes::Bytes::from(text)).unwrap();
+        let surface = t.extra["R001-NB"][0].as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
+        assert_eq!(surface.value(0), "chip seal, 2019");
+        let e = super::parse_segments(std::path::Path::new("s.csv"), bytes::Bytes::from("run_id,from_m,to_m\n\"A,0,1\n")).unwrap_err();
+        assert!(e.to_string().contains("s.csv: line 2: a quoted field has no closing quote"), "{e}");
+    }
+
     #[test]
     fn extra_values_follow_their_segment_after_sorting() {
         use arrow_array::Array;
