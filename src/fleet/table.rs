@@ -203,6 +203,15 @@ mod tests {
     }
 
     #[test]
+    fn the_bundled_example_table_reads_as_readme_describes_it() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("datasets/fleets/variants-example.csv");
+        let f = crate::fleet::read(&path).unwrap();
+        let got: Vec<(&str, f64)> = f.iter().map(|e| (e.vehicle.name.as_str(), e.speed_kmh)).collect();
+        assert_eq!(got, [("truck-a", 80.0), ("truck-a", 100.0), ("truck-b", 90.0), ("car", 80.0)]);
+        assert_eq!((f[2].vehicle.k1, f[2].vehicle.ms_kg, f[3].vehicle.k1), (780.0, 4990.0, 653.0));
+    }
+
+    #[test]
     fn quoted_fields_may_hold_the_separator_and_quotes() {
         let f = csv("\"name\",k1,k2,c,mu\n\"truck/k1=500,c=6\", 500 ,118,4.7,0.146\n\"the \"\"b\"\" truck\",600,118,4.7,0.146\n").unwrap();
         assert_eq!((f[0].vehicle.name.as_str(), f[0].vehicle.k1), ("truck/k1=500,c=6", 500.0));
