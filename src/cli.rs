@@ -349,6 +349,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
     crate::io::guard::install_panic_hook();
     crate::interrupt::install_handlers();
     let cli = Cli::parse();
+    // `run` and `merge` poll the stop flag and clean up on their way out; every other command stops at the first signal.
+    if !matches!(cli.command, Command::Run(_) | Command::Merge { .. }) {
+        crate::interrupt::stop_at_once();
+    }
     match cli.command {
         Command::Import { files, output, elev_unit, station_unit, overwrite } => {
             import(&files, &output, UnitFlags { elev: elev_unit, station: station_unit }, overwrite)
@@ -357,16 +361,16 @@ pub fn run() -> anyhow::Result<ExitCode> {
             let opts = args.into_options();
             let (cfg, warnings) = opts.to_config()?;
             for w in warnings {
-                eprintln!("warning: {w}");
+                crate::diagln!("warning: {w}");
             }
             let s = run_job(&cfg)?;
             for (run, why) in &s.failed {
-                eprintln!("run '{}' failed: {}", printable(run), printable(why));
+                crate::diagln!("run '{}' failed: {}", printable(run), printable(why));
             }
             for w in s.warnings(cfg.dx) {
-                eprintln!("warning: {w}");
+                crate::diagln!("warning: {w}");
             }
-            eprintln!("{}", s.line(cfg.settings.method));
+            crate::diagln!("{}", s.line(cfg.settings.method));
             Ok(if s.failed.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Synth { output, lane_km, dx, seed, routes, dropouts, overwrite } => {
@@ -375,7 +379,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             }
             let cfg = crate::synth::SynthConfig { lane_km, dx_m: dx, seed, routes, dropouts_per_km: dropouts };
             let s = crate::synth::write_network(&output, &cfg).map_err(anyhow::Error::msg)?;
-            eprintln!(
+            crate::diagln!(
                 "trri synth: {} runs, {:.1} lane-km, {} samples per wheel path at {dx} m → {}",
                 s.runs,
                 lane_km,
@@ -387,7 +391,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Info { file, elev_unit, station_unit } => info(&file, UnitFlags { elev: elev_unit, station: station_unit }),
         Command::Merge { shards, output, overwrite } => {
             let m = crate::io::merge::merge(&shards, &output, overwrite)?;
-            eprintln!(
+            crate::diagln!(
                 "trri merge: {} shards, {} runs, {} interval rows, {} response rows → {}",
                 m.shards,
                 m.runs,
@@ -636,7 +640,7 @@ fn import(files: &[PathBuf], output: &Path, units: UnitFlags, overwrite: bool) -
     ];
     let batch = RecordBatch::try_new(schema.clone(), cols)?;
     write_parquet(output, schema, &batch)?;
-    eprintln!("trri import: {} runs → {}", runs.len(), output.display());
+    crate::diagln!("trri import: {} runs → {}", runs.len(), output.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -645,16 +649,17 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
     if path.is_dir() {
         let v = crate::io::publish::verify(path)?.expect("a directory's set has a manifest");
         outln!(
-            "{}: result set {} ({}), every file matches its manifest (rows, bytes, CRC32, configuration)",
+            "{}: result set {}, every file matches its manifest (rows, bytes, CRC32, configuration)",
             path.display(),
             v.manifest.set_id,
-            v.dir.display()
         );
-        for f in &v.manifest.files {
-            let p = v.dir.join(&f.name);
+        for f in v.manifest.files.iter().filter(|f| f.name.ends_with(".parquet")) {
+            let p = v.file(&f.name);
             let config = crate::io::describe::result_config(&p)?
                 .ok_or_else(|| anyhow::anyhow!("{}: has no trri.config, though its manifest lists it: the set is damaged", p.display()))?;
-            out!("{}", crate::io::describe::describe_results(&p, &config)?);
+            // Shown under the name the user reads it by, not the set's internal path.
+            let text = crate::io::describe::describe_results(&p, &config)?;
+            out!("{}", text.replace(&p.display().to_string(), &path.join(&f.name).display().to_string()));
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -679,8 +684,8 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
     }
     if let Some(config) = crate::io::describe::result_config(path)? {
         match crate::io::publish::verify(path)? {
-            Some(v) => outln!("verified against {} (set {})", v.dir.join(crate::io::publish::MANIFEST_FILE).display(), v.manifest.set_id),
-            None => eprintln!(
+            Some(v) => outln!("verified against the manifest of result set {}", v.manifest.set_id),
+            None => crate::diagln!(
                 "note: {}: no manifest.json beside it, so it is not verified (a copied file, or one an older trri wrote)",
                 path.display()
             ),
@@ -781,10 +786,10 @@ fn transfer(
     } else {
         write_parquet(output, schema, &batch)?;
     }
-    eprintln!("trri transfer: {name}, 0.1–50 Hz → {}", output.display());
+    crate::diagln!("trri transfer: {name}, 0.1–50 Hz → {}", output.display());
     if let Some(p) = plot {
         crate::analysis::plot::write(&crate::analysis::charts::transfer(&v, &freqs), p)?;
-        eprintln!("trri transfer: plot → {}", p.display());
+        crate::diagln!("trri transfer: plot → {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -4,7 +4,7 @@
 //! temporary file is removed, and the binary exits 130 (SIGINT) or 143
 //! (SIGTERM). A second signal while stopping ends the process at once.
 
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicPtr, Ordering};
 
 use thiserror::Error;
 
@@ -44,10 +44,15 @@ pub fn check() -> Result<(), Interrupted> {
 /// The stop request behind an error, if that is what ended the work.
 pub fn find(e: &anyhow::Error) -> Option<&Interrupted> {
     e.chain().find_map(|c| {
-        c.downcast_ref::<Interrupted>().or(match c.downcast_ref::<crate::engine::EngineError>() {
-            Some(crate::engine::EngineError::Interrupted(i)) => Some(i),
-            _ => None,
-        })
+        c.downcast_ref::<Interrupted>()
+            .or(match c.downcast_ref::<crate::engine::EngineError>() {
+                Some(crate::engine::EngineError::Interrupted(i)) => Some(i),
+                _ => None,
+            })
+            .or(match c.downcast_ref::<crate::io::merge::MergeError>() {
+                Some(crate::io::merge::MergeError::Interrupted(i)) => Some(i),
+                _ => None,
+            })
     })
 }
 
@@ -62,8 +67,58 @@ pub fn clear() {
     SIGNAL.store(0, Ordering::Relaxed);
 }
 
+/// Whether a signal ends the process at once (commands that never poll the flag).
+static AT_ONCE: AtomicBool = AtomicBool::new(false);
+/// The temporary file being written, as a leaked C string (null: none), removed by a signal that ends the process.
+static TEMP_FILE: AtomicPtr<libc::c_char> = AtomicPtr::new(std::ptr::null_mut());
+
+/// For commands that do not poll [`check`] (the analysis commands, import,
+/// info): the first SIGINT/SIGTERM removes the temporary file being written
+/// (see [`TempFileGuard`]) and exits 130/143 at once.
+pub fn stop_at_once() {
+    AT_ONCE.store(true, Ordering::SeqCst);
+}
+
+/// Registers a temporary file for removal should a signal end the process
+/// while it is written; dropping the guard forgets it.
+pub struct TempFileGuard(());
+
+impl TempFileGuard {
+    pub fn new(path: &std::path::Path) -> Self {
+        use std::os::unix::ffi::OsStrExt;
+        let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap_or_default();
+        let old = TEMP_FILE.swap(c.into_raw(), Ordering::SeqCst);
+        if !old.is_null() {
+            // SAFETY: every pointer stored here came from CString::into_raw.
+            drop(unsafe { std::ffi::CString::from_raw(old) });
+        }
+        TempFileGuard(())
+    }
+}
+
+impl Drop for TempFileGuard {
+    fn drop(&mut self) {
+        let old = TEMP_FILE.swap(std::ptr::null_mut(), Ordering::SeqCst);
+        if !old.is_null() {
+            // SAFETY: as above.
+            drop(unsafe { std::ffi::CString::from_raw(old) });
+        }
+    }
+}
+
 extern "C" fn on_signal(signal: libc::c_int) {
-    // Only async-signal-safe work here: an atomic swap, and `_exit` on a second signal.
+    // Only async-signal-safe work here: atomics, `unlink` and `_exit`.
+    if AT_ONCE.load(Ordering::SeqCst) {
+        let tmp = TEMP_FILE.load(Ordering::SeqCst);
+        if !tmp.is_null() {
+            unsafe { libc::unlink(tmp) };
+        }
+        let msg: &[u8] = if signal == libc::SIGINT { b"trri: interrupted by SIGINT\n" } else { b"trri: interrupted by SIGTERM\n" };
+        unsafe {
+            libc::write(2, msg.as_ptr().cast(), msg.len());
+            libc::_exit(128 + signal)
+        };
+    }
     if SIGNAL.swap(signal, Ordering::Relaxed) != 0 {
         unsafe { libc::_exit(128 + signal) };
     }

@@ -12,17 +12,17 @@ fn main() -> ExitCode {
         // SIGINT/SIGTERM: the job cleaned up on its way out.
         Ok(Err(e)) if trri::interrupt::find(&e).is_some() => {
             let stop = trri::interrupt::find(&e).expect("found above");
-            eprintln!("trri: {stop}");
+            trri::diagln!("trri: {stop}");
             ExitCode::from(stop.exit_code())
         }
         Ok(Err(e)) => {
             // Messages echo input values (run ids, column names, file text): no control character gets through.
-            eprintln!("error: {}", trri::io::printable_message(&format!("{e:#}")));
+            trri::diagln!("error: {}", trri::io::printable_message(&format!("{e:#}")));
             ExitCode::from(2)
         }
         Err(_) => {
             // The panic hook printed where (trri::io::guard keeps it quiet only inside decoders).
-            eprintln!("error: internal error (a bug in trri, please report it with the command line and the message above); no result was written");
+            trri::diagln!("error: internal error (a bug in trri, please report it with the command line and the message above); no result was written");
             ExitCode::from(2)
         }
     }

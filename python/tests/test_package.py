@@ -149,7 +149,8 @@ def test_ctrl_c_stops_the_job_and_leaves_no_result(tmp_path, network200):
     p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # Once the job's partial set exists, it is computing.
     deadline = time.monotonic() + 30
-    while not list((out / "sets").glob(".*.partial")) if (out / "sets").exists() else True:
+    staging = out / ".trri" / "staging"
+    while not (staging.exists() and list(staging.iterdir())):
         assert time.monotonic() < deadline and p.poll() is None, "the job never started"
         time.sleep(0.02)
     time.sleep(0.3)
@@ -157,9 +158,9 @@ def test_ctrl_c_stops_the_job_and_leaves_no_result(tmp_path, network200):
     stdout, stderr = p.communicate(timeout=60)
     assert (p.returncode, stdout) == (130, "interrupted: interrupted by SIGINT; no result written\n"), stderr
     # Nothing published, nothing partial left.
-    assert not (out / "manifest.json").exists()
+    assert not (out / "intervals.parquet").exists()
     left = sorted(str(f.relative_to(out)) for f in out.rglob("*")) if out.exists() else []
-    assert left in ([], ["sets"]), left
+    assert left == [], left
 
 
 def test_a_failing_run_is_a_warning_and_listed_while_the_others_are_written(tmp_path, bundled):

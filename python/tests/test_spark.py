@@ -62,3 +62,16 @@ def test_a_failed_shard_is_reported_and_nothing_is_merged(spark, tmp_path, bundl
     assert list(e.value.failures) == [3]
     assert "InputError" in e.value.failures[3] and "names a file" in e.value.failures[3]
     assert not (tmp_path / "merged").exists()
+
+
+def test_spark_reads_each_row_of_a_result_directory_once(spark, tmp_path, bundled):
+    """spark.read.parquet on the output directory skips `.trri/` (earlier and
+    staging sets) and the `_` files; on one file it reads that table."""
+    out = tmp_path / "out"
+    trri.run(bundled, out, interval_m=500, threads=1)
+    trri.run(bundled, out, interval_m=250, threads=1, overwrite=True)  # the replaced set stays in .trri/ for its grace period
+    r = trri.read_results(out)
+    iv, resp = r.intervals.num_rows, r.responses.num_rows
+    assert spark.read.parquet(str(out / "intervals.parquet")).count() == iv
+    assert spark.read.parquet(str(out / "responses.parquet")).count() == resp
+    assert spark.read.parquet(str(out)).count() == iv + resp

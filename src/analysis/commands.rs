@@ -196,7 +196,7 @@ fn show(t: &Table, units: DisplayUnits) -> anyhow::Result<()> {
 
 fn notes(notes: &[String]) {
     for n in notes {
-        eprintln!("note: {n}");
+        crate::diagln!("note: {n}");
     }
 }
 
@@ -207,15 +207,27 @@ fn sibling(path: &Path, suffix: &str) -> PathBuf {
     path.with_file_name(format!("{stem}-{suffix}.{ext}"))
 }
 
-fn save(t: &Table, path: &Path, units: DisplayUnits) -> anyhow::Result<()> {
-    t.in_units(units).write(path)?;
-    eprintln!("wrote {} ({} rows)", path.display(), t.rows());
+/// Writes a table as a file keyed like the result files (SI units and
+/// `trri.config` of `sets`, the later season first), whatever the display units.
+fn save(t: &Table, path: &Path, units: DisplayUnits, sets: &[&ResultSet]) -> anyhow::Result<()> {
+    let mut t = t.clone();
+    for (k, set) in sets.iter().enumerate() {
+        t = t.with_metadata(if k == 0 { crate::io::results::CONFIG_KEY } else { "trri.config.earlier" }, set.config.to_json());
+    }
+    t.write(path)?;
+    if units != DisplayUnits::Si {
+        crate::diagln!(
+            "note: {} keeps the result files' column names and SI units, so that it joins back to them; --units changes what is shown only",
+            path.display()
+        );
+    }
+    crate::diagln!("wrote {} ({} rows)", path.display(), t.rows());
     Ok(())
 }
 
 fn save_plot(chart: &plot::Chart, path: &Path) -> anyhow::Result<()> {
     plot::write(chart, path)?;
-    eprintln!("wrote {}", path.display());
+    crate::diagln!("wrote {}", path.display());
     Ok(())
 }
 
@@ -232,9 +244,9 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
     }
     show(&r.worst_intervals, u)?;
     if let Some(path) = &a.display.output {
-        save(&r.worst_intervals, path, u)?;
+        save(&r.worst_intervals, path, u, &[&set])?;
         if let Some(g) = &r.worst_groups {
-            save(g, &sibling(path, "groups"), u)?;
+            save(g, &sibling(path, "groups"), u, &[&set])?;
         }
     }
     if let Some(path) = &a.plot {
@@ -256,9 +268,9 @@ pub fn run_compare(a: &CompareArgs) -> anyhow::Result<ExitCode> {
     show(&c.deteriorations, u)?;
     show(&c.only_one_season, u)?;
     if let Some(path) = &a.display.output {
-        save(&c.deteriorations, path, u)?;
+        save(&c.deteriorations, path, u, &[&sb, &sa])?;
         if let Some(g) = &c.groups {
-            save(g, &sibling(path, "groups"), u)?;
+            save(g, &sibling(path, "groups"), u, &[&sb, &sa])?;
         }
     }
     if let Some(path) = &a.plot {
@@ -290,7 +302,7 @@ pub fn run_truck_car(a: &TruckCarArgs) -> anyhow::Result<ExitCode> {
     }
     show(&t.disagreements, u)?;
     if let Some(path) = &a.display.output {
-        save(&t.disagreements, path, u)?;
+        save(&t.disagreements, path, u, &[&set])?;
     }
     if let Some(path) = &a.plot {
         save_plot(&charts::scatter(&set, &a.car, &a.truck, u)?, path)?;
@@ -302,11 +314,13 @@ pub fn run_fleet(a: &FleetArgs) -> anyhow::Result<ExitCode> {
     let set = ResultSet::open(&a.outdir)?;
     let u = a.display.units;
     let f = fleet_view(&set, &FleetOptions { by: a.by.clone(), top: a.display.top })?;
-    show(&f.distributions, u)?;
-    show(&f.sensitive, u)?;
+    let (shown, shortened) = f.summarised(&a.by, a.display.top);
+    notes(&shortened.into_iter().collect::<Vec<_>>());
+    show(&shown.distributions, u)?;
+    show(&shown.sensitive, u)?;
     if let Some(path) = &a.display.output {
-        save(&f.distributions, path, u)?;
-        save(&f.sensitive, &sibling(path, "sections"), u)?;
+        save(&f.distributions, path, u, &[&set])?;
+        save(&f.sensitive, &sibling(path, "sections"), u, &[&set])?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -317,7 +331,7 @@ pub fn run_report(a: &ReportArgs) -> anyhow::Result<ExitCode> {
     let opts = ReportOptions { top: a.top, group_by: a.group_by.clone(), units: a.units, previous: a.compare.clone() };
     let html = report(&set, &opts, &table)?;
     super::report::write(&html, &a.output)?;
-    eprintln!("trri report: {} → {} ({} KB, self-contained)", a.outdir.display(), a.output.display(), html.len() / 1024);
+    crate::diagln!("trri report: {} → {} ({} KB, self-contained)", a.outdir.display(), a.output.display(), html.len() / 1024);
     Ok(ExitCode::SUCCESS)
 }
 

@@ -27,6 +27,8 @@ pub const DEFAULT_MIN_OVERLAP: f64 = 0.5;
 #[derive(Debug, Clone, PartialEq)]
 pub struct Valued {
     pub run_id: String,
+    /// Its row's `interval_index` (the key it joins back to its result file by).
+    pub interval_index: Option<i64>,
     pub group: Option<String>,
     pub from_m: f64,
     pub to_m: f64,
@@ -66,7 +68,7 @@ pub struct Matching {
 /// ```
 /// use trri::analysis::compare::{match_by_overlap, Valued};
 /// use trri::io::schema::Combine;
-/// let v = |from: f64, to: f64, value: f64| Valued { run_id: "r".into(), group: None, from_m: from, to_m: to, value };
+/// let v = |from: f64, to: f64, value: f64| Valued { run_id: "r".into(), interval_index: None, group: None, from_m: from, to_m: to, value };
 /// // A in 100 m intervals, B in one 200 m interval: A's mean over B's stations.
 /// let m = match_by_overlap(&[v(0.0, 100.0, 1.0), v(100.0, 200.0, 3.0)], &[v(0.0, 200.0, 2.5)], 0.5, Combine::Mean);
 /// assert_eq!(m.matched.len(), 1);
@@ -160,7 +162,7 @@ pub struct Comparison {
 /// Reads the intervals with a value of `by`, sorted by run and station.
 pub fn valued_intervals(set: &ResultSet, by: &str, group: Option<&str>) -> Result<Vec<Valued>, AnalysisError> {
     let p = &set.intervals;
-    let mut names = vec!["run_id", "from_m", "to_m", by];
+    let mut names = vec!["run_id", "interval_index", "from_m", "to_m", by];
     names.extend(group);
     let select = super::distinct_columns(&names);
     let df = collect(
@@ -171,6 +173,7 @@ pub fn valued_intervals(set: &ResultSet, by: &str, group: Option<&str>) -> Resul
         p,
     )?;
     let (runs, from, to, v) = (texts(&df, "run_id", p)?, numbers(&df, "from_m", p)?, numbers(&df, "to_m", p)?, numbers(&df, by, p)?);
+    let index = numbers(&df, "interval_index", p)?;
     let groups = match group {
         Some(g) => texts(&df, g, p)?,
         None => vec![None; df.height()],
@@ -178,6 +181,7 @@ pub fn valued_intervals(set: &ResultSet, by: &str, group: Option<&str>) -> Resul
     Ok((0..df.height())
         .map(|i| Valued {
             run_id: runs[i].clone().unwrap_or_default(),
+            interval_index: index[i].map(|x| x as i64),
             group: groups[i].clone(),
             from_m: from[i].unwrap_or(f64::NAN),
             to_m: to[i].unwrap_or(f64::NAN),
@@ -223,6 +227,8 @@ pub fn compare(a: &ResultSet, b: &ResultSet, opts: &CompareOptions) -> Result<Co
     if let Some(g) = group {
         cols.push(TableColumn::text(g, order.iter().map(|&i| m.matched[i].b.group.clone()).collect()));
     }
+    // Season B's interval (the later season's key).
+    cols.push(TableColumn::int("interval_index", order.iter().map(|&i| m.matched[i].b.interval_index).collect()));
     cols.extend([
         TableColumn::number("from", "m", 1, pick(&|x| x.b.from_m)),
         TableColumn::number("to", "m", 1, pick(&|x| x.b.to_m)),

@@ -44,21 +44,42 @@ pub enum Chart {
 
 const PALETTE: [RGBColor; 4] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40), RGBColor(44, 160, 44), RGBColor(148, 103, 189)];
 
-fn span(values: impl Iterator<Item = f64>) -> (f64, f64) {
-    let (lo, hi) = values.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+/// The axis range of some values, padded; values that no axis can hold
+/// (infinite, or spanning more than f64 can subtract) are refused before
+/// drawing, since plotters' key points then never finish.
+fn span(values: impl Iterator<Item = f64>) -> Result<(f64, f64), String> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values {
+        if v.is_infinite() {
+            return Err(format!("the values include {v}, which no axis can show: the result was damaged or edited (`trri info OUTDIR` checks it)"));
+        }
+        if v.is_finite() {
+            (lo, hi) = (lo.min(v), hi.max(v));
+        }
+    }
     if !lo.is_finite() {
-        return (0.0, 1.0);
+        return Ok((0.0, 1.0));
     }
     let pad = if hi > lo { 0.05 * (hi - lo) } else { lo.abs().max(1.0) * 0.1 };
-    (lo - pad, hi + pad)
+    let (a, b) = (lo - pad, hi + pad);
+    if !(a.is_finite() && b.is_finite() && (b - a).is_finite()) {
+        return Err(format!("the values span {lo:e} to {hi:e}, more than an axis can show: the result holds implausible values"));
+    }
+    Ok((a, b))
+}
+
+/// Text drawn in a chart (titles name runs): control and bidirectional
+/// formatting characters shown as escapes, as in messages and tables.
+fn shown(text: &str) -> String {
+    crate::io::printable(text).into_owned()
 }
 
 fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Result<(), String> {
-    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| format!("{e:?}");
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| format!("{e}");
     root.fill(&WHITE).map_err(e)?;
     match chart {
         Chart::Histogram { title, x_label, y_label, values, limits, bins } => {
-            let (lo, hi) = span(values.iter().map(|v| v.0).chain(limits.iter().map(|l| l.0)));
+            let (lo, hi) = span(values.iter().map(|v| v.0).chain(limits.iter().map(|l| l.0)))?;
             let bins = (*bins).max(1);
             let w = (hi - lo) / bins as f64;
             let mut heights = vec![0.0; bins];
@@ -68,13 +89,13 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Resu
             }
             let top = heights.iter().cloned().fold(0.0, f64::max).max(1e-9) * 1.1;
             let mut c = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 20))
+                .caption(shown(title), ("sans-serif", 20))
                 .margin(12)
                 .x_label_area_size(44)
                 .y_label_area_size(64)
                 .build_cartesian_2d(lo..hi, 0.0..top)
                 .map_err(e)?;
-            c.configure_mesh().x_desc(x_label).y_desc(y_label).disable_x_mesh().draw().map_err(e)?;
+            c.configure_mesh().x_desc(shown(x_label)).y_desc(shown(y_label)).disable_x_mesh().draw().map_err(e)?;
             c.draw_series(heights.iter().enumerate().filter(|(_, h)| **h > 0.0).map(|(k, h)| {
                 let x0 = lo + k as f64 * w;
                 Rectangle::new([(x0, 0.0), (x0 + w, *h)], PALETTE[0].mix(0.7).filled())
@@ -84,36 +105,36 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Resu
                 c.draw_series(LineSeries::new([(*x, 0.0), (*x, top)], PALETTE[1].stroke_width(2))).map_err(e)?;
                 // Staggered, so that labels of close limits do not overlap.
                 let y = top * (0.97 - 0.06 * (k % 3) as f64);
-                c.draw_series(std::iter::once(Text::new(name.clone(), (*x, y), ("sans-serif", 14)))).map_err(e)?;
+                c.draw_series(std::iter::once(Text::new(shown(name), (*x, y), ("sans-serif", 14)))).map_err(e)?;
             }
         }
         Chart::Scatter { title, x_label, y_label, points } => {
-            let (x0, x1) = span(points.iter().map(|p| p.0));
-            let (y0, y1) = span(points.iter().map(|p| p.1));
+            let (x0, x1) = span(points.iter().map(|p| p.0))?;
+            let (y0, y1) = span(points.iter().map(|p| p.1))?;
             let mut c = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 20))
+                .caption(shown(title), ("sans-serif", 20))
                 .margin(12)
                 .x_label_area_size(44)
                 .y_label_area_size(64)
                 .build_cartesian_2d(x0..x1, y0..y1)
                 .map_err(e)?;
-            c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+            c.configure_mesh().x_desc(shown(x_label)).y_desc(shown(y_label)).draw().map_err(e)?;
             c.draw_series(points.iter().map(|&p| Circle::new(p, 3, PALETTE[0].mix(0.6).filled()))).map_err(e)?;
         }
         Chart::Strip { title, x_label, y_label, series } => {
             let all = || series.iter().flat_map(|s| s.intervals.iter());
-            let (x0, x1) = span(all().flat_map(|i| [i.0, i.1]));
-            let (y0, y1) = span(all().map(|i| i.2));
+            let (x0, x1) = span(all().flat_map(|i| [i.0, i.1]))?;
+            let (y0, y1) = span(all().map(|i| i.2))?;
             let mut c = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 20))
+                .caption(shown(title), ("sans-serif", 20))
                 .margin(12)
                 .x_label_area_size(44)
                 .y_label_area_size(64)
                 .build_cartesian_2d(x0..x1, y0.min(0.0)..y1)
                 .map_err(e)?;
-            c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
+            c.configure_mesh().x_desc(shown(x_label)).y_desc(shown(y_label)).draw().map_err(e)?;
             // Two points per interval: its value held from its start to its end.
-            let steps = series.iter().map(|s| (s.label.clone(), s.intervals.iter().flat_map(|&(a, b, v)| [(a, v), (b, v)]).collect()));
+            let steps = series.iter().map(|s| (shown(&s.label), s.intervals.iter().flat_map(|&(a, b, v)| [(a, v), (b, v)]).collect()));
             lines_with_legend(&mut c, steps).map_err(e)?;
         }
         Chart::Transfer { title, x_label, y_label, series } => {
@@ -126,14 +147,14 @@ fn draw<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, chart: &Chart) -> Resu
                 return Err("no positive values to plot on logarithmic axes".into());
             }
             let mut c = ChartBuilder::on(&root)
-                .caption(title, ("sans-serif", 20))
+                .caption(shown(title), ("sans-serif", 20))
                 .margin(12)
                 .x_label_area_size(44)
                 .y_label_area_size(64)
                 .build_cartesian_2d((x0..x1).log_scale(), (y0 * 0.8..y1 * 1.25).log_scale())
                 .map_err(e)?;
-            c.configure_mesh().x_desc(x_label).y_desc(y_label).draw().map_err(e)?;
-            let curves = series.iter().map(|(label, pts)| (label.clone(), pts.iter().copied().filter(|p| pos(p.0) && pos(p.1)).collect()));
+            c.configure_mesh().x_desc(shown(x_label)).y_desc(shown(y_label)).draw().map_err(e)?;
+            let curves = series.iter().map(|(label, pts)| (shown(label), pts.iter().copied().filter(|p| pos(p.0) && pos(p.1)).collect()));
             lines_with_legend(&mut c, curves).map_err(e)?;
         }
     }
@@ -172,13 +193,19 @@ pub fn write(chart: &Chart, path: &Path) -> Result<(), AnalysisError> {
         path.file_name().and_then(|n| n.to_str()).unwrap_or("plot"),
         ext.as_deref().unwrap_or("")
     ));
-    match ext.as_deref() {
-        Some("svg") => std::fs::write(&tmp, to_svg(chart)?).map_err(|e| fail(format!("cannot write: {e}")))?,
+    let _removed_on_signal = crate::interrupt::TempFileGuard::new(&tmp);
+    let written = match ext.as_deref() {
+        Some("svg") => to_svg(chart).and_then(|svg| std::fs::write(&tmp, svg).map_err(|e| fail(format!("cannot write: {e}")))),
         Some("png") => {
             register_font();
-            draw(BitMapBackend::new(&tmp, SIZE).into_drawing_area(), chart).map_err(|m| fail(format!("cannot draw: {m}")))?;
+            draw(BitMapBackend::new(&tmp, SIZE).into_drawing_area(), chart).map_err(|m| fail(format!("cannot draw: {m}")))
         }
         _ => return Err(fail("the plot format follows the extension: .svg or .png".into())),
+    };
+    // Nothing is left behind on failure (a full disk, say), not even the temporary file.
+    let published = written.and_then(|()| std::fs::rename(&tmp, path).map_err(|e| fail(format!("cannot write: {e}"))));
+    if published.is_err() {
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path).map_err(|e| fail(format!("cannot write: {e}")))
+    published
 }

@@ -108,7 +108,7 @@ pub fn rank(set: &ResultSet, opts: &RankOptions, table: &BandTable) -> Result<Ra
     let p = &set.intervals;
     let bands = table.for_column(by);
     let valued = set.computed_intervals()?.filter(col(by).is_not_null());
-    let mut notes = Vec::new();
+    let mut notes: Vec<String> = set.implausible_note()?.into_iter().collect();
 
     // Rows that cannot be ranked are counted, never dropped silently.
     let all = collect(ResultSet::scan(p)?.select([len().alias("rows")]), p)?;

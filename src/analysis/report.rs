@@ -25,28 +25,29 @@ pub struct ReportOptions {
     pub previous: Option<std::path::PathBuf>,
 }
 
-/// HTML-escapes text.
+/// HTML-escapes text; control and bidirectional formatting characters (from
+/// run ids, say) are shown as escapes, so that no cell can hide or reorder text.
 pub fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+    crate::io::printable(s).replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
 
 /// A table as HTML (already in display units), numbers rounded as in the terminal.
 pub fn html_table(t: &Table) -> String {
     let mut out = format!("<div class=\"wide\"><table>\n<caption>{}</caption>\n<thead><tr>", escape(&t.title));
-    for c in &t.columns {
+    for c in t.shown() {
         out += &format!("<th>{}</th>", escape(&Table::header(c)));
     }
     out += "</tr></thead>\n<tbody>\n";
     for i in 0..t.rows() {
         out += "<tr>";
-        for c in &t.columns {
+        for c in t.shown() {
             let class = if matches!(c.values, Values::Text(_)) { "" } else { " class=\"n\"" };
             out += &format!("<td{class}>{}</td>", escape(&c.values.cell(i)));
         }
         out += "</tr>\n";
     }
     if t.rows() == 0 {
-        out += &format!("<tr><td colspan=\"{}\">(none)</td></tr>\n", t.columns.len());
+        out += &format!("<tr><td colspan=\"{}\">(none)</td></tr>\n", t.shown().count());
     }
     out + "</tbody></table></div>\n"
 }
@@ -56,6 +57,16 @@ h1{font-size:1.6em}h2{font-size:1.25em;border-bottom:1px solid #ccc;margin-top:2
 table{border-collapse:collapse;margin:1em 0;font-size:.85em}caption{text-align:left;font-weight:bold;padding:.3em 0}\
 th,td{border:1px solid #ddd;padding:.2em .5em}th{background:#f3f3f3}td.n{text-align:right;font-variant-numeric:tabular-nums}\
 .note{color:#555;font-size:.9em}.wide{overflow-x:auto}figure{margin:1em 0}svg{max-width:100%;height:auto}";
+
+/// The fleet in words: every entry for a small fleet, a count and the first few for a large one.
+fn fleet_phrase(fleet: &[crate::io::config::FleetRecord]) -> String {
+    let named: Vec<String> = fleet.iter().take(12).map(|f| format!("{} at {} km/h", f.name, f.speed_kmh)).collect();
+    if fleet.len() <= named.len() {
+        named.join(", ")
+    } else {
+        format!("{} entries ({}, …)", fleet.len(), named.join(", "))
+    }
+}
 
 /// Builds the page.
 pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Result<String, AnalysisError> {
@@ -78,7 +89,7 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
         escape(&c.reporting_phrase()),
         c.settings.method.as_str(),
         escape(&c.backend_detail),
-        escape(&c.fleet.iter().map(|f| format!("{} at {} km/h", f.name, f.speed_kmh)).collect::<Vec<_>>().join(", ")),
+        escape(&fleet_phrase(&c.fleet)),
         if u == DisplayUnits::Us { "US customary" } else { "SI" },
         escape(&bands.origin),
     );
@@ -138,7 +149,8 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
     }
 
     body += "<h2>Fleet</h2>\n";
-    let fv = fleet_view(set, &FleetOptions::default())?;
+    let (fv, shortened) = fleet_view(set, &FleetOptions::default())?.summarised("road_stress_factor", opts.top);
+    body += &note(&shortened.into_iter().collect::<Vec<_>>());
     body += &html_table(&fv.distributions.in_units(u));
     body += &html_table(&fv.sensitive.in_units(u));
 
@@ -173,7 +185,5 @@ pub fn write(html: &str, path: &Path) -> Result<(), AnalysisError> {
     if !matches!(path.extension().and_then(|e| e.to_str()), Some("html" | "htm")) {
         return Err(fail("the report is an HTML page: name it .html".into()));
     }
-    let tmp = path.with_file_name(format!(".{}.tmp", path.file_name().and_then(|n| n.to_str()).unwrap_or("report")));
-    std::fs::write(&tmp, html).map_err(|e| fail(format!("cannot write: {e}")))?;
-    std::fs::rename(&tmp, path).map_err(|e| fail(format!("cannot write: {e}")))
+    super::write_whole(path, |tmp| std::fs::write(tmp, html).map_err(|e| fail(format!("cannot write: {e}"))))
 }

@@ -46,14 +46,30 @@ impl Default for TruckCarOptions {
     }
 }
 
-/// Interval rows with both the car's index and the truck's value (and the truck's label).
-fn both_sides(set: &ResultSet, opts: &TruckCarOptions) -> Result<(LazyFrame, String), AnalysisError> {
+/// The truck a comparison used: its label, and the vehicle, speed and wheel path where it is a fleet vehicle.
+struct Truck {
+    label: String,
+    vehicle: Option<(String, f64, String)>,
+}
+
+/// A speed as given matched to the one the job ran at: within 0.01 km/h, so
+/// that 66.67 finds a sweep's 66.666666667.
+fn match_speed(asked: f64, ran: &[f64]) -> Option<f64> {
+    let near: Vec<f64> = ran.iter().copied().filter(|s| (s - asked).abs() <= 0.01).collect();
+    match near.as_slice() {
+        [one] => Some(*one),
+        _ => ran.iter().copied().find(|s| *s == asked),
+    }
+}
+
+/// Interval rows with both the car's index and the truck's value (and which truck).
+fn both_sides(set: &ResultSet, opts: &TruckCarOptions) -> Result<(LazyFrame, Truck), AnalysisError> {
     let car = opts.car.as_str();
     let intervals = set.computed_intervals()?.filter(col(car).is_not_null());
     match &opts.truck {
         TruckSide::Index(truck) => {
             set.interval_index(truck)?;
-            Ok((intervals.filter(col(truck.as_str()).is_not_null()), truck.clone()))
+            Ok((intervals.filter(col(truck.as_str()).is_not_null()), Truck { label: truck.clone(), vehicle: None }))
         }
         TruckSide::Vehicle { name, speed_kmh, metric, wheel_path } => {
             set.response_index(metric)?;
@@ -67,7 +83,7 @@ fn both_sides(set: &ResultSet, opts: &TruckCarOptions) -> Result<(LazyFrame, Str
                 (_, []) => return Err(usage(format!("no vehicle '{name}' in this job's fleet ({})", fleet.join(", ")))),
                 (None, [one]) => *one,
                 (None, _) => return Err(usage(format!("'{name}' ran at several speeds ({speeds:?} km/h): choose one with --truck-speed"))),
-                (Some(s), _) if speeds.contains(s) => *s,
+                (Some(s), _) if match_speed(*s, &speeds).is_some() => match_speed(*s, &speeds).expect("checked"),
                 (Some(s), _) => return Err(usage(format!("'{name}' did not run at {s} km/h (it ran at {speeds:?})"))),
             };
             let truck = set
@@ -82,7 +98,8 @@ fn both_sides(set: &ResultSet, opts: &TruckCarOptions) -> Result<(LazyFrame, Str
                 .select([col("run_id"), col("interval_index"), col(metric.as_str())]);
             let keys = [col("run_id"), col("interval_index")];
             let joined = intervals.join(truck, keys.clone(), keys, JoinArgs::new(JoinType::Inner));
-            Ok((joined, format!("{name} at {speed} km/h, {wheel_path} path: {metric}")))
+            let label = format!("{name} at {speed} km/h, {wheel_path} path: {metric}");
+            Ok((joined, Truck { label, vehicle: Some((name.clone(), speed, wheel_path.clone())) }))
         }
     }
 }
@@ -110,7 +127,8 @@ pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar,
     if let Some(g) = &opts.group_by {
         set.interval_column(g)?;
     }
-    let (both, label) = both_sides(set, opts)?;
+    let (both, which) = both_sides(set, opts)?;
+    let label = which.label.clone();
     let (truck, car, p) = (opts.truck.column(), opts.car.as_str(), &set.intervals);
     let worst = RankOptions { method: RankMethod::Min, descending: true };
     if truck == car {
@@ -167,7 +185,23 @@ pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar,
                 })
             })
             .collect(),
-    ));
+    )
+    .keyed("truck_sees_it"));
+    // Which truck and car, on every row of the file (the terminal says it in the title).
+    let rows = df.height();
+    let repeat_text = |v: Option<String>| vec![v; rows];
+    let (vehicle, speed, path) = match &which.vehicle {
+        Some((v, s, p)) => (Some(v.clone()), Some(*s), Some(p.clone())),
+        None => (None, None, None),
+    };
+    cols.extend([
+        TableColumn::text("truck_index", repeat_text(Some(truck.to_string()))).in_files_only(),
+        TableColumn::text("truck_vehicle", repeat_text(vehicle.clone())).in_files_only(),
+        TableColumn::number("truck_speed_kmh", "km/h", 3, vec![speed; rows]).keyed("truck_speed_kmh").in_files_only(),
+        TableColumn::text("truck_wheel_path", repeat_text(path)).in_files_only(),
+        TableColumn::text("car_index", repeat_text(Some(car.to_string()))).in_files_only(),
+    ]);
+    cols.extend(super::vehicle_parameter_columns(set, &vec![vehicle; rows], &vec![speed; rows]));
     let disagreements = Table::new(
         format!("Intervals where the truck ({label}) and the car ({car}) disagree most (rank 1 = worst of {n} intervals; shift = car rank − truck rank)"),
         cols,

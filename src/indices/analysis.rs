@@ -57,11 +57,22 @@ impl FleetMethod {
     }
 }
 
+/// IRI (and HRI) above this [m/km] is beyond any drivable road (the World
+/// Bank scale ends near 24 m/km for eroded unpaved roads): the interval is
+/// flagged [`FLAG_IMPLAUSIBLE`].
+pub const IMPLAUSIBLE_IRI_M_PER_KM: f64 = 50.0;
+/// TRRI above this [m/s2] (a 3 g RMS truck body acceleration) likewise.
+pub const IMPLAUSIBLE_TRRI_M_S2: f64 = 30.0;
+/// The interval flag of indices beyond physical plausibility.
+pub const FLAG_IMPLAUSIBLE: &str = "implausible_roughness";
+/// Every flag an interval can have before [`FLAG_IMPLAUSIBLE`], in the order they are written.
+pub const INTERVAL_FLAGS: [&str; 3] = ["single_path", "lead_in_short", "trri_interpolated"];
+
 /// `flags` of a time-method response row.
 pub const FLAGS_TIME: &str = "time";
 /// `flags` of a spectral response row: ARS, ARV and the road stress factor
 /// come from the RMS values through Gaussian factors.
-pub const FLAGS_SPECTRAL: &str = "spectral,gaussian_ars_arv_road_stress_factor";
+pub const FLAGS_SPECTRAL: &str = "spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral";
 
 impl Default for Settings {
     fn default() -> Self {
@@ -579,8 +590,17 @@ fn finish_run(
         }
         r.trri = trri[slot];
         r.trri_td = trri_td[slot];
+
         if run.trri_path().is_some() && run.trri.interpolated {
             flags.push("trri_interpolated");
+        }
+        // No drivable road is this rough: a unit error or a broken profile,
+        // flagged (always the last flag) and left out of rankings, never shown as a rough road.
+        let beyond = |v: Option<f64>, max: f64| v.is_some_and(|v| !(v <= max));
+        if [r.iri_left, r.iri_right, r.hri].into_iter().any(|v| beyond(v, IMPLAUSIBLE_IRI_M_PER_KM))
+            || [r.trri, r.trri_td].into_iter().any(|v| beyond(v, IMPLAUSIBLE_TRRI_M_S2))
+        {
+            flags.push(FLAG_IMPLAUSIBLE);
         }
         if r.trri.is_none() {
             missing.push(MissingIndex::TrriShort);
@@ -658,7 +678,8 @@ fn finish_run(
                             dlc,
                             dyn_load_rms_kn: val(&|m| entry.vehicle.ms_kg * m.load_std / 1000.0),
                             road_stress_factor: dlc.map(gaussian_road_stress_factor),
-                            status: if m.is_some() { ResponseStatus::AccelPeakNotSpectral } else { ResponseStatus::NoData },
+                            // A peak is not a spectral quantity: null, said by the flags, and the row is still `ok`.
+                            status: if m.is_some() { ResponseStatus::Ok } else { ResponseStatus::NoData },
                             flags: FLAGS_SPECTRAL,
                         }
                     }

@@ -8,7 +8,7 @@ use crate::indices::{FleetMethod, Settings};
 use crate::profile::Limits;
 
 /// Version of the result layout (`format_version`); readers refuse other versions.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// One fleet entry: a vehicle at a speed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -59,6 +59,52 @@ pub struct SpectralRecord {
     pub gaussian_mean_abs_factor: f64,
 }
 
+/// What identifies an input file beyond its name: the same file however
+/// its path is spelled (or mounted on another node), and a file replaced
+/// under the same name told apart (`trri merge` compares these).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputRecord {
+    /// The canonical path where the job read it.
+    pub path: String,
+    pub bytes: u64,
+    /// CRC32 of the Parquet footer (schema, row groups, statistics and
+    /// offsets of every page: different data gives a different footer), or
+    /// of the whole file for another format; hexadecimal.
+    pub footer_crc32: String,
+}
+
+impl InputRecord {
+    /// Reads `path`'s identity.
+    pub fn of(path: &std::path::Path) -> std::io::Result<Self> {
+        use std::io::{Read, Seek, SeekFrom};
+        let canonical = std::fs::canonicalize(path)?;
+        let mut f = std::fs::File::open(&canonical)?;
+        let bytes = f.metadata()?.len();
+        let mut tail = [0u8; 8];
+        let footer_len = if bytes >= 12 {
+            f.seek(SeekFrom::End(-8))?;
+            f.read_exact(&mut tail)?;
+            (&tail[4..] == b"PAR1").then(|| u64::from(u32::from_le_bytes([tail[0], tail[1], tail[2], tail[3]])) + 8)
+        } else {
+            None
+        };
+        let take = footer_len.filter(|&n| n <= bytes).unwrap_or(bytes);
+        f.seek(SeekFrom::Start(bytes - take))?;
+        let mut h = crc32fast::Hasher::new();
+        let mut buf = vec![0u8; 1 << 16];
+        let mut left = take;
+        while left > 0 {
+            let k = f.read(&mut buf[..left.min(1 << 16) as usize])?;
+            if k == 0 {
+                break;
+            }
+            h.update(&buf[..k]);
+            left -= k as u64;
+        }
+        Ok(InputRecord { path: canonical.display().to_string(), bytes, footer_crc32: format!("{:08x}", h.finalize()) })
+    }
+}
+
 /// The job's configuration as recorded in `trri.config`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResultConfig {
@@ -66,6 +112,12 @@ pub struct ResultConfig {
     pub engine: String,
     pub version: String,
     pub inputs: Vec<String>,
+    /// Each input's identity, in the order of `inputs`.
+    #[serde(default)]
+    pub input_files: Vec<InputRecord>,
+    /// The segment table's identity, where the job had one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub segments_file: Option<InputRecord>,
     pub reporting: ReportingRecord,
     pub fleet_file: Option<String>,
     pub fleet: Vec<FleetRecord>,

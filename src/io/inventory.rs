@@ -165,8 +165,28 @@ pub struct InventoryReader {
 /// The run of an item [`InventoryReader::select_runs`] left undecoded.
 pub const NOT_SELECTED: &str = "not selected: this run belongs to another shard";
 
+/// The longest run id an inventory may hold (ids are shown in tables and
+/// messages, and repeated on every result row).
+pub const MAX_RUN_ID_CHARS: usize = 1024;
+
+fn check_run_id_length(path: &Path, id: &str) -> Result<(), InputError> {
+    let n = id.chars().count();
+    if n <= MAX_RUN_ID_CHARS {
+        return Ok(());
+    }
+    let head: String = id.chars().take(40).collect();
+    Err(InputError::column(
+        path,
+        "run_id",
+        format!(
+            "a run id of {n} characters ('{}…'); run ids are at most {MAX_RUN_ID_CHARS} characters: shorten them (keep long descriptions in another column, which results carry through)",
+            super::printable(&head)
+        ),
+    ))
+}
+
 pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
-    let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
+    let file = File::open(path).map_err(|e| super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| InputError::file(path, format!("cannot open: {e}"))))?;
     builder_of(path, file)
 }
 
@@ -181,7 +201,7 @@ pub(crate) fn builder_of<T: ChunkReader + 'static>(path: &Path, bytes: T) -> Res
             check_row_counts(b.metadata()).map_err(|why| not_parquet(format!("corrupt footer metadata: {why}")))?;
             Ok(b)
         }
-        Ok(Err(e)) => Err(not_parquet(e.to_string())),
+        Ok(Err(e)) => Err(super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| not_parquet(e.to_string()))),
         Err(_panic) => Err(not_parquet("corrupt footer metadata: the decoder could not read it".to_string())),
     }
 }
@@ -408,7 +428,7 @@ impl InventoryReader {
                 continue;
             }
             if f.data_type().is_nested() {
-                eprintln!(
+                crate::diagln!(
                     "note: {}: column '{}' ({}) is nested and is not passed through",
                     path.display(),
                     super::printable(f.name()),
@@ -698,6 +718,7 @@ impl InventoryReader {
         for i in 0..b.num_rows() {
             let run_id = string_at(b.column(c.run_id).as_ref(), i)
                 .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every run needs an id"))?;
+            check_run_id_length(&self.path, &run_id)?;
             let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
             let scale = |k: usize| self.units[k].map_or(1.0, LengthUnit::to_m);
             let elev = |col: Option<usize>, k: usize| {
@@ -766,6 +787,7 @@ impl InventoryReader {
         while i < n {
             // Rows i..j belong to one run.
             let id = ids.get(i).ok_or_else(null_id)?;
+            check_run_id_length(&path, id)?;
             let mut j = i + 1;
             while j < n && ids.get(j) == Some(id) {
                 j += 1;

@@ -30,6 +30,8 @@ pub enum MergeError {
     Input(#[from] super::InputError),
     #[error(transparent)]
     Output(#[from] super::results::OutputError),
+    #[error(transparent)]
+    Interrupted(#[from] crate::interrupt::Interrupted),
 }
 
 /// What a merge wrote.
@@ -44,7 +46,7 @@ pub struct Merged {
 /// One shard's published set.
 struct ShardSet {
     dir: PathBuf,
-    files: PathBuf,
+    files: super::publish::Verified,
     config: ResultConfig,
     record: ShardRecord,
 }
@@ -53,21 +55,71 @@ fn open_shard(dir: &Path) -> Result<ShardSet, MergeError> {
     let err = |msg: String| MergeError::Shard { dir: dir.to_path_buf(), msg };
     let verified = super::publish::verify(dir)?
         .ok_or_else(|| err("holds no result set: pass the output directories of `trri run --shard K/N`".into()))?;
-    let config = super::describe::result_config(&verified.dir.join(INTERVALS_FILE))?
+    let config = super::describe::result_config(&verified.file(INTERVALS_FILE))?
         .ok_or_else(|| err("its intervals.parquet has no trri.config: not written by trri run".into()))?;
     let record = config.shard.clone().ok_or_else(|| err("is not a shard (its job ran without --shard K/N)".into()))?;
-    Ok(ShardSet { dir: dir.to_path_buf(), files: verified.dir, config, record })
+    Ok(ShardSet { dir: dir.to_path_buf(), files: verified, config, record })
 }
 
-/// The configuration without what differs between shards of one job.
+/// The configuration without what differs between shards of one job: the
+/// run counts and backend, and where each file was read (a path spelled
+/// otherwise, or the same file mounted elsewhere on another node, is the
+/// same input; `input_files` says by size and footer whether it is).
 fn job_of(c: &ResultConfig) -> serde_json::Value {
     let mut c = c.clone();
+    c.inputs.clear();
+    c.fleet_file = None;
+    c.reporting.segments = c.reporting.segments.as_ref().map(|_| String::new());
+    for f in c.input_files.iter_mut().chain(c.segments_file.as_mut()) {
+        f.path.clear();
+    }
     (c.shard, c.runs, c.failed_runs) = (None, 0, 0);
     (c.backend, c.backend_detail, c.backend_reason, c.kernel_isa, c.block_len_steps) =
         (String::new(), String::new(), None, String::new(), 0);
     c.dx_m_used.clear();
     c.rmsva_bases_used.clear();
     serde_json::to_value(c).expect("a config serializes")
+}
+
+/// The first field (`settings.trri_dt_s`, `input_files[0].bytes`) where two configurations differ.
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            keys.into_iter().find_map(|k| {
+                let here = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                first_difference(x.get(k).unwrap_or(&Value::Null), y.get(k).unwrap_or(&Value::Null), &here)
+            })
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+            x.iter().zip(y).enumerate().find_map(|(i, (p, q))| first_difference(p, q, &format!("{at}[{i}]")))
+        }
+        _ => (a != b).then(|| at.to_string()),
+    }
+}
+
+/// Why shard `s` is not of `first`'s job, naming what differs.
+fn difference_message(field: &str, s: &ShardSet, first: &ShardSet) -> String {
+    let them = first.dir.display();
+    let input = |c: &ResultConfig, i: usize| {
+        c.input_files.get(i).map_or("no such input".to_string(), |f| format!("{} ({} bytes, footer CRC32 {})", f.path, f.bytes, f.footer_crc32))
+    };
+    if let Some(i) = field.strip_prefix("input_files[").and_then(|r| r.split(']').next()).and_then(|i| i.parse::<usize>().ok()) {
+        return format!(
+            "read another input {} than {them}: here {}, there {}; the file changed between the shards' runs (rerun every shard on the same file)",
+            i + 1,
+            input(&s.config, i),
+            input(&first.config, i)
+        );
+    }
+    if field.starts_with("input_files") {
+        return format!("read {} inputs, {them} read {}: not shards of one job", s.config.input_files.len(), first.config.input_files.len());
+    }
+    if field.starts_with("segments_file") {
+        return format!("used another segment table than {them} (its contents differ): rerun every shard with the same table");
+    }
+    format!("was computed with another configuration than {them}: `{field}` differs (see both sets' trri.config): not shards of one job")
 }
 
 /// Reads a file's rows run by run: each `next_run` is one run id's rows (contiguous in the file).
@@ -83,12 +135,13 @@ struct RunCursor {
 }
 
 impl RunCursor {
-    fn open(path: &Path) -> Result<(Self, SchemaRef), MergeError> {
-        let file = File::open(path).map_err(|e| super::InputError::file(path, format!("cannot open: {e}")))?;
+    fn open(path: &Path, intervals: bool) -> Result<(Self, SchemaRef), MergeError> {
+        let file = File::open(path)
+            .map_err(|e| super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| super::InputError::file(path, format!("cannot open: {e}"))))?;
         let builder = super::inventory::builder_of(path, file)?;
         let schema = builder.schema().clone();
         let reader = builder.with_batch_size(65_536).build().map_err(|e| super::InputError::file(path, e.to_string()))?;
-        let index_col = if path.file_name().is_some_and(|n| n == INTERVALS_FILE) { schema.index_of("interval_index").ok() } else { None };
+        let index_col = if intervals { schema.index_of("interval_index").ok() } else { None };
         Ok((RunCursor { path: path.to_path_buf(), reader, batch: None, offset: 0, index_col }, schema))
     }
 
@@ -153,6 +206,14 @@ impl RunCursor {
 
 /// Merges shards `dirs` into `outdir`.
 pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged, MergeError> {
+    if let Ok(out) = std::fs::canonicalize(outdir) {
+        if let Some(d) = dirs.iter().find(|d| std::fs::canonicalize(d).is_ok_and(|d| d == out)) {
+            return Err(MergeError::Shard {
+                dir: d.clone(),
+                msg: format!("is also the output directory ({}): a merge never replaces one of its shards; give another -o", outdir.display()),
+            });
+        }
+    }
     let shards: Vec<ShardSet> = dirs.iter().map(|d| open_shard(d)).collect::<Result<_, _>>()?;
     let first = &shards[0];
     let n = first.record.shard.n;
@@ -164,14 +225,8 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged,
                 msg: format!("is {here}, but {} is {}: shards of one job share N and key", first.dir.display(), first.record.shard),
             });
         }
-        if job_of(&s.config) != job_of(&first.config) {
-            return Err(MergeError::Shard {
-                dir: s.dir.clone(),
-                msg: format!(
-                    "was computed with another configuration than {} (inputs, fleet, settings or version): not shards of one job",
-                    first.dir.display()
-                ),
-            });
+        if let Some(field) = first_difference(&job_of(&s.config), &job_of(&first.config), "") {
+            return Err(MergeError::Shard { dir: s.dir.clone(), msg: difference_message(&field, s, first) });
         }
     }
     let mut seen = HashSet::new();
@@ -230,7 +285,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged,
         let mut cursors = Vec::new();
         let mut schema: Option<SchemaRef> = None;
         for s in &shards {
-            let (c, sc) = RunCursor::open(&s.files.join(name))?;
+            let (c, sc) = RunCursor::open(&s.files.file(name), name == INTERVALS_FILE)?;
             let plain = Arc::new(sc.as_ref().clone().with_metadata(std::collections::HashMap::new()));
             match &schema {
                 None => schema = Some(plain),
@@ -245,7 +300,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged,
             cursors.push(c);
         }
         let schema = schema.expect("at least one shard");
-        let tmp = staging.path(&format!(".{name}.raw"));
+        let tmp = staging.scratch(name);
         let file =
             File::create(&tmp).map_err(|e| super::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot write: {e}") })?;
         let fields: Vec<arrow_schema::Field> = schema.fields().iter().map(|f| f.as_ref().clone()).collect();
@@ -260,6 +315,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged,
         let mut taken = vec![0usize; shards.len()];
         let mut written = 0u64;
         for &(_, i) in &order {
+            crate::interrupt::check()?;
             let c = &mut cursors[i];
             let run = if name == INTERVALS_FILE {
                 let id = c.peek()?.ok_or_else(|| MergeError::Shard {

@@ -27,11 +27,11 @@ use crate::profile::LengthUnit;
 /// Bad input, always naming the file and, where known, the run and column.
 #[derive(Debug, Error)]
 pub enum InputError {
-    #[error("{path}: {msg}")]
+    #[error("{}: {msg}", publish::shown_path(path).display())]
     File { path: PathBuf, msg: String },
-    #[error("{path}: run '{}': {msg}", printable(run))]
+    #[error("{}: run '{}': {msg}", publish::shown_path(path).display(), printable(run))]
     Run { path: PathBuf, run: String, msg: String },
-    #[error("{path}: column '{}': {msg}", printable(column))]
+    #[error("{}: column '{}': {msg}", publish::shown_path(path).display(), printable(column))]
     Column { path: PathBuf, column: String, msg: String },
 }
 
@@ -45,6 +45,24 @@ impl InputError {
     pub fn column(path: &Path, column: &str, msg: impl Into<String>) -> Self {
         InputError::Column { path: path.to_path_buf(), column: column.to_string(), msg: msg.into() }
     }
+}
+
+/// The error for a file that could not be read because the process ran out
+/// of file descriptors (EMFILE: `os error 24`), saying so and how to fix it,
+/// where `msg` is such an error; the file itself is fine.
+pub(crate) fn too_many_open_files(path: &Path, msg: &str) -> Option<InputError> {
+    if !msg.contains("os error 24") && !msg.contains("Too many open files") {
+        return None;
+    }
+    let mut lim = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit writes the struct it is given.
+    let limit = if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } == 0 { format!("{}", lim.rlim_cur) } else { "?".into() };
+    Some(InputError::file(
+        path,
+        format!(
+            "cannot be read: this process may open only {limit} files at once (`ulimit -n`), and the job needs more; raise the limit (`ulimit -n 4096`) or give fewer inputs at a time"
+        ),
+    ))
 }
 
 /// The fields of one line of a CSV table (segment or variants table),
@@ -115,10 +133,30 @@ pub(crate) fn read_small_parquet(
 /// assert_eq!(trri::io::printable("I-35 N"), "I-35 N");
 /// ```
 pub fn printable(s: &str) -> std::borrow::Cow<'_, str> {
-    if !s.chars().any(char::is_control) {
+    let hidden = |c: char| c.is_control() || is_bidi_control(c);
+    if !s.chars().any(hidden) {
         return std::borrow::Cow::Borrowed(s);
     }
-    std::borrow::Cow::Owned(s.chars().map(|c| if c.is_control() { c.escape_debug().to_string() } else { c.to_string() }).collect())
+    std::borrow::Cow::Owned(
+        s.chars()
+            .map(|c| match c {
+                c if c.is_control() => c.escape_debug().to_string(),
+                c if is_bidi_control(c) => c.escape_unicode().to_string(),
+                c => c.to_string(),
+            })
+            .collect(),
+    )
+}
+
+/// Unicode's bidirectional formatting characters (U+202E RIGHT-TO-LEFT
+/// OVERRIDE and kin): invisible, they reorder what follows, so a run id
+/// holding one could make a table cell or message read as something else.
+///
+/// ```
+/// assert_eq!(trri::io::printable("R1\u{202e}2R"), "R1\\u{202e}2R");
+/// ```
+pub fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{061c}' | '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
 }
 
 /// [`printable`] for a whole message, which may span lines: its newlines are

@@ -1,32 +1,45 @@
-//! Crash-safe publication of a job's result set.
-//!
-//! A result directory holds complete sets only, and switches from one to the
-//! next in a single atomic step:
+//! Crash-safe, exclusive publication of a job's result set, in a layout that
+//! dataset readers (globs, pyarrow/polars/DuckDB/Spark directories) read as
+//! one copy of each row.
 //!
 //! ```text
 //! OUTDIR/
-//!   intervals.parquet -> current/intervals.parquet     (stable names for readers)
-//!   responses.parquet -> current/responses.parquet
-//!   manifest.json     -> current/manifest.json
-//!   current -> sets/20261214T190512Z-4242               (replaced by rename: atomic)
-//!   sets/20261214T190512Z-4242/{intervals,responses}.parquet, manifest.json
+//!   intervals.parquet -> .trri/current/intervals.parquet.set   (the only names readers see)
+//!   responses.parquet -> .trri/current/responses.parquet.set
+//!   _config.json      -> .trri/current/_config.json.set        (trri.config, for SQL)
+//!   _columns.csv      -> .trri/current/_columns.csv.set        (file, column, type, unit, description)
+//!   .trri/                                                     (hidden from every reader)
+//!     current -> sets/20261218T102227Z-host-3f9a01c2           (switched by one rename: atomic)
+//!     sets/<id>/manifest.json, <name>.set ...                  (the current set; replaced ones for a grace period)
+//!     staging/<id>/.owner, <name>.set ...                      (a running job's set; .owner locked while it runs)
+//!     replaced/<id>                                            (when set <id> stopped being current)
+//!     lock                                                     (held while a set is published)
 //! ```
 //!
-//! A job writes into `sets/.<id>.partial`, fsyncs, writes `manifest.json`
-//! last (rows, bytes and CRC32 of each file, CRC32 of the configuration), renames the
-//! directory to `sets/<id>` and then points `current` at it by renaming a new
-//! link over the old one. Killed at any moment, `OUTDIR` shows either the
-//! previous complete set or the new one, never a mix; what a killed job left
-//! (a partial directory, or a set it could not yet make current) is removed
-//! by the next job into that directory once its process is gone.
+//! Why this shape: DuckDB's and polars' `**` globs descend into `.` and `_`
+//! folders, so no file under `OUTDIR` but the visible links may end in
+//! `.parquet`; pyarrow and Spark skip `.`/`_` names, so `.trri/` and the
+//! `_` files are invisible to their directory readers.
 //!
-//! A reader checks [`verify`]: the manifest is there and of a known
-//! `format_version`, and each file has the rows, bytes and CRC32 it lists
-//! and carries the configuration the manifest hashes.
+//! A job writes into `staging/<id>` (its `.owner` file locked with `flock`,
+//! which the kernel or the NFS lock manager releases when the process dies,
+//! in whatever pid namespace), fsyncs, writes `manifest.json` last (rows,
+//! bytes and CRC32 of each file, CRC32 of the configuration), then takes
+//! `.trri/lock`, renames the directory to `sets/<id>` and points `current` at
+//! it. Without `--overwrite`, `current` is created only where none exists, so
+//! of two jobs racing into one new directory exactly one publishes and the
+//! other is told. Killed at any moment, `OUTDIR` shows the previous complete
+//! set or the new one, never a mix. A replaced set stays readable for
+//! [`REPLACED_GRACE`] (readers open the set they verified), then a later
+//! publication removes it. Clean-up touches only entries of `.trri/` with
+//! the exact names this module makes, never through a link.
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::io::Read;
+use std::os::unix::fs::OpenOptionsExt;
+use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
 
 use serde::{Deserialize, Serialize};
 
@@ -34,9 +47,28 @@ use super::results::{OutputError, CONFIG_KEY, FORMAT_VERSION, INTERVALS_FILE, RE
 use super::InputError;
 
 pub const MANIFEST_FILE: &str = "manifest.json";
+/// `trri.config` as a JSON file of the set (`select * from read_json('OUTDIR/_config.json')`).
+pub const CONFIG_FILE: &str = "_config.json";
+/// Every column of both files with its type, unit and description (`select * from 'OUTDIR/_columns.csv'`).
+pub const COLUMNS_FILE: &str = "_columns.csv";
+/// The files of every set, by the names readers see.
+pub const SET_FILES: [&str; 4] = [INTERVALS_FILE, RESPONSES_FILE, CONFIG_FILE, COLUMNS_FILE];
+/// The hidden directory of an output directory.
+pub const STORE: &str = ".trri";
+/// What a set's files are stored as: their visible name and this (so that no glob matches them).
+pub const STORED_SUFFIX: &str = ".set";
 const CURRENT: &str = "current";
 const SETS: &str = "sets";
-const PARTIAL_SUFFIX: &str = ".partial";
+const STAGING: &str = "staging";
+const REPLACED: &str = "replaced";
+const LOCK: &str = "lock";
+const OWNER: &str = ".owner";
+/// How long a replaced set stays readable for the readers that opened it.
+pub const REPLACED_GRACE: Duration = Duration::from_secs(600);
+/// How long a job waits for another's publication to finish.
+const LOCK_WAIT: Duration = Duration::from_secs(120);
+/// A staging directory without an owner file this old is debris (a job killed between two system calls).
+const OWNERLESS_AGE: Duration = Duration::from_secs(3600);
 
 /// One file of a result set, as the manifest lists it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -64,22 +96,104 @@ fn out_err(path: &Path, msg: impl Into<String>) -> OutputError {
     OutputError::Path { path: path.to_path_buf(), msg: msg.into() }
 }
 
-/// Whether a process of this id is running (a signal 0 probe; EPERM means it exists).
-fn process_alive(pid: u32) -> bool {
-    let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
-    // SAFETY: kill with signal 0 only checks that the process exists.
-    let r = unsafe { libc::kill(pid, 0) };
-    r == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+/// The stored name of a set's file.
+pub fn stored_name(name: &str) -> String {
+    format!("{name}{STORED_SUFFIX}")
 }
 
-/// The process id at the end of a set or partial name (`…-<pid>`).
-fn pid_of(name: &str) -> Option<u32> {
-    name.trim_end_matches(PARTIAL_SUFFIX).rsplit('-').next()?.parse().ok()
+/// The name a user reads a set's file by: `OUTDIR/intervals.parquet` for
+/// `OUTDIR/.trri/sets/<id>/intervals.parquet.set` (messages never name the
+/// internal path); other paths as they are.
+pub fn shown_path(path: &Path) -> PathBuf {
+    let (Some(name), Some(set)) = (path.file_name().and_then(|n| n.to_str()), path.parent()) else { return path.to_path_buf() };
+    let (Some(visible), Some(sets)) = (name.strip_suffix(STORED_SUFFIX), set.parent()) else { return path.to_path_buf() };
+    match (sets.parent(), set.file_name().and_then(|n| n.to_str())) {
+        (Some(store), Some(id)) if sets.ends_with(SETS) && store.ends_with(STORE) && is_set_id(id) => {
+            store.parent().map_or_else(|| path.to_path_buf(), |root| root.join(visible))
+        }
+        _ => path.to_path_buf(),
+    }
 }
 
-/// A set id: the UTC time and the process id, `20261214T190512Z-4242`.
+/// Whether the set holding `path` is gone (replaced by a newer job and removed after its grace period).
+pub fn set_was_removed(path: &Path) -> bool {
+    shown_path(path) != path && path.parent().is_some_and(|d| !d.exists())
+}
+
+/// `flock` on an open file, exclusive; `Ok(false)` where another process holds it.
+fn try_lock(f: &File) -> std::io::Result<bool> {
+    // SAFETY: flock on a descriptor this File owns.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        return Ok(true);
+    }
+    let e = std::io::Error::last_os_error();
+    if e.raw_os_error() == Some(libc::EWOULDBLOCK) {
+        Ok(false)
+    } else {
+        Err(e)
+    }
+}
+
+/// Opens a file for locking: never through a link.
+fn open_lock_file(path: &Path, create: bool) -> std::io::Result<File> {
+    OpenOptions::new().read(true).write(true).create(create).custom_flags(libc::O_NOFOLLOW | libc::O_CLOEXEC).open(path)
+}
+
+/// The output directory's publication lock, held until dropped.
+struct PublishLock(#[allow(dead_code)] File);
+
+impl PublishLock {
+    fn acquire(store: &Path) -> Result<Self, OutputError> {
+        let path = store.join(LOCK);
+        let f = open_lock_file(&path, true).map_err(|e| out_err(&path, format!("cannot open the publication lock: {e}")))?;
+        let start = std::time::Instant::now();
+        loop {
+            match try_lock(&f) {
+                Ok(true) => return Ok(PublishLock(f)),
+                Ok(false) if start.elapsed() < LOCK_WAIT => std::thread::sleep(Duration::from_millis(20)),
+                Ok(false) => {
+                    return Err(out_err(
+                        &path,
+                        format!("another job has held the publication lock for {} s; is it hung? (nothing was written)", LOCK_WAIT.as_secs()),
+                    ))
+                }
+                Err(e) => return Err(out_err(&path, format!("cannot take the publication lock: {e} (does this file system support locks?)"))),
+            }
+        }
+    }
+}
+
+/// This machine's name, as set ids carry it (letters, digits, `.` and `-` only).
+fn host_name() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is writable for its length.
+    let ok = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } == 0;
+    let raw = if ok { String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())]).into_owned() } else { String::new() };
+    let clean: String = raw.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '.' || *c == '-').take(64).collect();
+    if clean.is_empty() {
+        "host".into()
+    } else {
+        clean
+    }
+}
+
+/// 32 random bits (the kernel's, or a hash of time and process where that fails).
+fn random_u32() -> u32 {
+    let mut b = [0u8; 4];
+    if File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut b)).is_ok() {
+        return u32::from_le_bytes(b);
+    }
+    use std::hash::{BuildHasher, Hasher};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u128(SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
+    h.write_u32(std::process::id());
+    h.finish() as u32
+}
+
+/// A set id: UTC time, host and a random part, `20261218T102227Z-node7-3f9a01c2`
+/// (unique across hosts and pid namespaces, where every job may be pid 1).
 fn new_set_id() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let secs = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_secs());
     let (days, rem) = (secs / 86_400, secs % 86_400);
     // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
     let z = days as i64 + 719_468;
@@ -91,7 +205,21 @@ fn new_set_id() -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{}", rem / 3600, rem % 3600 / 60, rem % 60, std::process::id())
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{}-{:08x}", rem / 3600, rem % 3600 / 60, rem % 60, host_name(), random_u32())
+}
+
+/// Whether `name` is a set id this module makes (and so may be cleaned up).
+pub fn is_set_id(name: &str) -> bool {
+    let b = name.as_bytes();
+    let digits = |r: std::ops::Range<usize>| b.get(r).is_some_and(|s| s.iter().all(u8::is_ascii_digit));
+    if !(digits(0..8) && b.get(8) == Some(&b'T') && digits(9..15) && b.get(15..17) == Some(b"Z-")) {
+        return false;
+    }
+    let Some((host, random)) = name[17..].rsplit_once('-') else { return false };
+    !host.is_empty()
+        && host.bytes().all(|c| c.is_ascii_alphanumeric() || c == b'.' || c == b'-')
+        && random.len() == 8
+        && random.bytes().all(|c| c.is_ascii_digit() || (b'a'..=b'f').contains(&c))
 }
 
 /// CRC32 and length of a file.
@@ -112,41 +240,130 @@ pub fn file_crc32(path: &Path) -> std::io::Result<(u32, u64)> {
 }
 
 /// The set `current` points at, by name.
-fn current_set(root: &Path) -> Option<String> {
-    let target = std::fs::read_link(root.join(CURRENT)).ok()?;
+fn current_set(store: &Path) -> Option<String> {
+    let target = std::fs::read_link(store.join(CURRENT)).ok()?;
     Some(target.file_name()?.to_string_lossy().into_owned())
 }
 
-/// Whether `root` holds a result already (a current set, or result files of the older, unversioned layout).
-pub fn has_result(root: &Path) -> bool {
-    root.join(CURRENT).symlink_metadata().is_ok()
-        || [INTERVALS_FILE, RESPONSES_FILE].iter().any(|n| root.join(n).symlink_metadata().is_ok())
+/// A real directory (not a link to one).
+fn is_real_dir(p: &Path) -> bool {
+    p.symlink_metadata().is_ok_and(|m| m.is_dir())
 }
 
-/// Removes what jobs that no longer run left in `root`: partial sets, sets
-/// that never became current, and temporary files of the older layout.
-/// Returns how many entries were removed.
-pub fn remove_stale(root: &Path) -> usize {
+/// Whether `root` holds a result of the layout before format_version 5 (`current`, `sets/`, `manifest.json` at the top).
+pub fn has_previous_layout(root: &Path) -> bool {
+    root.join(CURRENT).symlink_metadata().is_ok_and(|m| m.file_type().is_symlink())
+        && root.join(MANIFEST_FILE).symlink_metadata().is_ok()
+}
+
+fn previous_layout_msg() -> String {
+    "holds a result of the layout before format_version 5 (`current`, `sets/` and `manifest.json` at the top, which dataset globs \
+     read two or three times); this trri does not read or replace it: rerun `trri run` into a new directory (the inputs and \
+     settings are in the old files' trri.config), then remove the old directory"
+        .into()
+}
+
+/// Whether `root` holds a published result already.
+pub fn has_result(root: &Path) -> bool {
+    root.join(STORE).join(CURRENT).symlink_metadata().is_ok() || has_previous_layout(root)
+}
+
+/// Checks that `root` may receive a result: a new or empty directory, or one holding a trri result set.
+fn check_root(root: &Path, overwrite: bool) -> Result<(), OutputError> {
+    let Ok(meta) = std::fs::metadata(root) else { return Ok(()) };
+    if !meta.is_dir() {
+        return Err(out_err(root, "exists and is not a directory; `trri run -o` names a directory"));
+    }
+    let store = root.join(STORE);
+    if store.symlink_metadata().is_ok() {
+        // Never clean up through a link: the store and its folders must be real directories.
+        for p in [store.clone(), store.join(SETS), store.join(STAGING), store.join(REPLACED)] {
+            if p.symlink_metadata().is_ok_and(|m| !m.is_dir()) {
+                return Err(out_err(&p, "is not a directory trri made (a link or a file); trri keeps its sets there: remove it, or give another output directory"));
+            }
+        }
+    } else if has_previous_layout(root) {
+        return Err(out_err(root, previous_layout_msg()));
+    } else {
+        let entries = std::fs::read_dir(root).map_err(|e| out_err(root, format!("cannot read the output directory: {e}")))?;
+        if let Some(e) = entries.flatten().next() {
+            return Err(out_err(
+                root,
+                format!(
+                    "is not empty (it holds '{}') and holds no trri result set; give a new or empty directory, so that readers of it see the result only (nothing was written)",
+                    super::printable(&e.file_name().to_string_lossy())
+                ),
+            ));
+        }
+    }
+    if has_result(root) && !overwrite {
+        return Err(out_err(root, "holds a result already; pass --overwrite to replace it (nothing was written)"));
+    }
+    Ok(())
+}
+
+fn older_than(p: &Path, age: Duration) -> bool {
+    p.symlink_metadata().and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok()).is_some_and(|e| e >= age)
+}
+
+/// Removes the staging directories of jobs that no longer run (their owner
+/// lock is free) from `.trri/staging`; returns how many.
+fn remove_dead_staging(store: &Path, own: Option<&str>) -> usize {
     let mut removed = 0;
-    let current = current_set(root);
-    if let Ok(entries) = std::fs::read_dir(root.join(SETS)) {
+    let Ok(entries) = std::fs::read_dir(store.join(STAGING)) else { return 0 };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let path = e.path();
+        if !is_set_id(&name) || Some(name.as_str()) == own || !is_real_dir(&path) {
+            continue;
+        }
+        let dead = match open_lock_file(&path.join(OWNER), false) {
+            Ok(f) => try_lock(&f).unwrap_or(false),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => older_than(&path, OWNERLESS_AGE),
+            Err(_) => false,
+        };
+        if dead && std::fs::remove_dir_all(&path).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// Under the publication lock: removes sets that are not current and were
+/// either never made current (a publication killed half-way) or replaced
+/// longer than the grace period ago, with their markers and stray link files.
+fn remove_old_sets(store: &Path, grace: Duration) -> usize {
+    let mut removed = 0;
+    let current = current_set(store);
+    let sets = store.join(SETS);
+    let replaced = store.join(REPLACED);
+    if let Ok(entries) = std::fs::read_dir(&sets) {
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            if Some(&name) == current.as_ref() {
+            if !is_set_id(&name) || Some(&name) == current.as_ref() || !is_real_dir(&e.path()) {
                 continue;
             }
-            if pid_of(&name).is_some_and(|pid| !process_alive(pid)) && std::fs::remove_dir_all(e.path()).is_ok() {
+            let marker = replaced.join(&name);
+            let due = if marker.symlink_metadata().is_ok() { older_than(&marker, grace) } else { true };
+            if due && std::fs::remove_dir_all(e.path()).is_ok() {
+                let _ = std::fs::remove_file(&marker);
                 removed += 1;
             }
         }
     }
-    // `.intervals.parquet.<pid>.tmp` and `current.<pid>.tmp` links of killed jobs.
-    if let Ok(entries) = std::fs::read_dir(root) {
+    if let Ok(entries) = std::fs::read_dir(&replaced) {
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            let Some(stem) = name.strip_suffix(".tmp") else { continue };
-            let pid = stem.rsplit('.').next().and_then(|p| p.parse::<u32>().ok());
-            if pid.is_some_and(|p| !process_alive(p)) && std::fs::remove_file(e.path()).is_ok() {
+            if is_set_id(&name) && !is_real_dir(&sets.join(&name)) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+    if let Ok(entries) = std::fs::read_dir(store) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.strip_prefix("link-").and_then(|n| n.strip_suffix(".tmp")).is_some_and(is_set_id) {
+                let _ = std::fs::remove_file(e.path());
                 removed += 1;
             }
         }
@@ -154,59 +371,78 @@ pub fn remove_stale(root: &Path) -> usize {
     removed
 }
 
-/// A result set being written: `sets/.<id>.partial` until [`Staging::publish`].
+fn grace() -> Duration {
+    // Tests shorten it; users have no reason to.
+    std::env::var("TRRI_REPLACED_GRACE_S").ok().and_then(|s| s.parse().ok()).map_or(REPLACED_GRACE, Duration::from_secs)
+}
+
+/// A result set being written: `.trri/staging/<id>` until [`Staging::publish`].
 pub struct Staging {
     root: PathBuf,
     dir: PathBuf,
     set_id: String,
     /// Directories this job created (removed again, if empty, when it fails).
     created: Vec<PathBuf>,
+    /// Locked for the job's life: what tells other jobs this staging is alive.
+    _owner: File,
     published: bool,
     /// Leftovers of earlier jobs removed when the directory was opened.
     pub stale_removed: usize,
 }
 
 impl Staging {
-    /// Checks that `root` may receive a result, removes stale leftovers, and
-    /// creates the partial set directory.
+    /// Checks that `root` may receive a result, removes dead jobs' staging
+    /// directories, and creates this job's.
     pub fn open(root: &Path, overwrite: bool) -> Result<Self, OutputError> {
-        if root.exists() && !root.is_dir() {
-            return Err(out_err(root, "exists and is not a directory; `trri run -o` names a directory"));
-        }
-        if has_result(root) && !overwrite {
-            return Err(out_err(root, "holds a result already; pass --overwrite to replace it (nothing was written)"));
-        }
+        check_root(root, overwrite)?;
+        let store = root.join(STORE);
         let mut created = Vec::new();
-        for dir in [root.to_path_buf(), root.join(SETS)] {
+        for dir in [root.to_path_buf(), store.clone(), store.join(STAGING), store.join(SETS)] {
             if !dir.exists() {
                 std::fs::create_dir_all(&dir).map_err(|e| out_err(&dir, format!("cannot create the output directory: {e}")))?;
                 created.push(dir);
             }
         }
-        let stale_removed = remove_stale(root);
+        let stale_removed = remove_dead_staging(&store, None);
         let set_id = new_set_id();
-        let dir = root.join(SETS).join(format!(".{set_id}{PARTIAL_SUFFIX}"));
-        std::fs::create_dir(&dir).map_err(|e| out_err(&dir, format!("cannot write in the output directory: {e}")))?;
-        Ok(Staging { root: root.to_path_buf(), dir, set_id, created, published: false, stale_removed })
+        let dir = store.join(STAGING).join(&set_id);
+        std::fs::create_dir(&dir).map_err(|e| out_err(root, format!("cannot write in the output directory: {e}")))?;
+        let owner_path = dir.join(OWNER);
+        let owner = open_lock_file(&owner_path, true)
+            .and_then(|f| if try_lock(&f)? { Ok(f) } else { Err(std::io::Error::other("locked by another process")) })
+            .map_err(|e| {
+                let _ = std::fs::remove_dir_all(&dir);
+                out_err(root, format!("cannot lock this job's staging directory: {e} (does this file system support locks?)"))
+            })?;
+        Ok(Staging { root: root.to_path_buf(), dir, set_id, created, _owner: owner, published: false, stale_removed })
     }
 
-    /// Where a file of the set is written while the job runs.
+    /// Where a file of the set is written while the job runs (its stored name).
     pub fn path(&self, name: &str) -> PathBuf {
-        self.dir.join(name)
+        self.dir.join(stored_name(name))
     }
 
-    /// Writes the manifest of the finished files, makes the set complete and
-    /// then current; returns the published paths (`OUTDIR/<name>`).
+    /// Where a temporary file of the job lives (removed with the staging directory if the job fails).
+    pub fn scratch(&self, name: &str) -> PathBuf {
+        self.dir.join(format!(".{name}.raw"))
+    }
+
+    /// Writes `_config.json`, `_columns.csv` and the manifest of the
+    /// finished Parquet files, then makes the set current; returns the
+    /// published paths (`OUTDIR/<name>`).
     pub fn publish(mut self, files: &[(&str, u64)], config_json: &str, overwrite: bool) -> Result<Vec<PathBuf>, OutputError> {
-        if !overwrite && has_result(&self.root) {
-            return Err(out_err(&self.root, "a result appeared while the job ran; pass --overwrite to replace it (nothing was written)"));
-        }
+        let config_path = self.path(CONFIG_FILE);
+        std::fs::write(&config_path, format!("{config_json}\n")).map_err(|e| out_err(&config_path, format!("cannot write: {e}")))?;
+        let columns_path = self.path(COLUMNS_FILE);
+        let columns = columns_csv(&files.iter().map(|(n, _)| (*n, self.path(n))).collect::<Vec<_>>())?;
+        std::fs::write(&columns_path, columns).map_err(|e| out_err(&columns_path, format!("cannot write: {e}")))?;
         let mut listed = Vec::new();
-        for (name, rows) in files {
-            let p = self.dir.join(name);
+        let all = files.iter().copied().chain([(CONFIG_FILE, 1), (COLUMNS_FILE, 0)]);
+        for (name, rows) in all {
+            let p = self.path(name);
             File::open(&p).and_then(|f| f.sync_all()).map_err(|e| out_err(&p, format!("cannot flush to disk: {e}")))?;
             let (crc, bytes) = file_crc32(&p).map_err(|e| out_err(&p, format!("cannot read back: {e}")))?;
-            listed.push(ManifestFile { name: name.to_string(), rows: *rows, bytes, crc32: format!("{crc:08x}") });
+            listed.push(ManifestFile { name: name.to_string(), rows, bytes, crc32: format!("{crc:08x}") });
         }
         let manifest = Manifest {
             format_version: FORMAT_VERSION,
@@ -222,31 +458,57 @@ impl Staging {
             .and_then(|_| File::open(&mpath)?.sync_all())
             .map_err(|e| out_err(&mpath, format!("cannot write: {e}")))?;
         sync_dir(&self.dir)?;
+
+        let store = self.root.join(STORE);
+        let _lock = PublishLock::acquire(&store)?;
+        if !overwrite && has_result(&self.root) {
+            return Err(out_err(&self.root, "a result appeared while the job ran; pass --overwrite to replace it (nothing was written)"));
+        }
         // The set is complete once its directory has its final name.
-        let sets = self.root.join(SETS);
+        let sets = store.join(SETS);
         let complete = sets.join(&self.set_id);
-        std::fs::rename(&self.dir, &complete).map_err(|e| out_err(&complete, format!("cannot move the result set into place: {e}")))?;
+        std::fs::rename(&self.dir, &complete).map_err(|e| out_err(&self.root, format!("cannot move the result set into place: {e}")))?;
         self.dir = complete;
+        let _ = std::fs::remove_file(self.dir.join(OWNER));
         sync_dir(&sets)?;
-        // It is current once `current` points at it: one rename.
-        let previous = current_set(&self.root);
-        replace_link(&self.root, CURRENT, &Path::new(SETS).join(&self.set_id))?;
+        // It is current once `current` points at it: one rename (or, where
+        // nothing may be replaced, one exclusive create).
+        let previous = current_set(&store);
+        let target = Path::new(SETS).join(&self.set_id);
+        if overwrite {
+            replace_link(&store, &store.join(CURRENT), &target, &self.set_id)?;
+        } else {
+            std::os::unix::fs::symlink(&target, store.join(CURRENT)).map_err(|e| {
+                if e.kind() == std::io::ErrorKind::AlreadyExists {
+                    out_err(&self.root, "a result appeared while the job ran; pass --overwrite to replace it (nothing was written)")
+                } else {
+                    out_err(&self.root, format!("cannot make the result set current: {e}"))
+                }
+            })?;
+        }
         self.published = true;
+        sync_dir(&store)?;
+        if let Some(prev) = previous.filter(|p| *p != self.set_id) {
+            let replaced = store.join(REPLACED);
+            let _ = std::fs::create_dir_all(&replaced);
+            let _ = File::create(replaced.join(prev));
+        }
         // Stable names for readers (made once; `current` does the switching).
         let mut out = Vec::new();
-        for name in files.iter().map(|(n, _)| *n).chain([MANIFEST_FILE]) {
+        for name in SET_FILES {
             let link = self.root.join(name);
-            let target = Path::new(CURRENT).join(name);
+            let target = Path::new(STORE).join(CURRENT).join(stored_name(name));
             if std::fs::read_link(&link).ok().as_deref() != Some(target.as_path()) {
-                replace_link(&self.root, name, &target)?;
+                if link.symlink_metadata().is_ok_and(|m| !m.file_type().is_symlink()) {
+                    return Err(out_err(&link, "is not the link trri made (a file put there by hand?): move it away, then rerun"));
+                }
+                replace_link(&store, &link, &target, &self.set_id)?;
             }
             out.push(link);
         }
         sync_dir(&self.root)?;
-        if let Some(prev) = previous.filter(|p| *p != self.set_id) {
-            let _ = std::fs::remove_dir_all(sets.join(prev));
-        }
-        Ok(out)
+        remove_old_sets(&store, grace());
+        Ok(out.into_iter().take(files.len()).collect())
     }
 }
 
@@ -256,6 +518,9 @@ impl Drop for Staging {
         if !self.published {
             let _ = std::fs::remove_dir_all(&self.dir);
             for dir in self.created.iter().rev() {
+                if dir.ends_with(STORE) && !dir.join(SETS).exists() && !dir.join(STAGING).exists() {
+                    let _ = std::fs::remove_file(dir.join(LOCK));
+                }
                 let _ = std::fs::remove_dir(dir);
             }
         }
@@ -266,92 +531,179 @@ fn sync_dir(dir: &Path) -> Result<(), OutputError> {
     File::open(dir).and_then(|d| d.sync_all()).map_err(|e| out_err(dir, format!("cannot flush the directory to disk: {e}")))
 }
 
-/// Points `root/name` at `target` by renaming a new link over it (atomic).
-fn replace_link(root: &Path, name: &str, target: &Path) -> Result<(), OutputError> {
-    let link = root.join(name);
-    let tmp = root.join(format!(".{name}.{}.tmp", std::process::id()));
+/// Points `link` at `target` by renaming a new link over it (atomic); the
+/// new link is made in `.trri/` under a name [`remove_old_sets`] knows.
+fn replace_link(store: &Path, link: &Path, target: &Path, set_id: &str) -> Result<(), OutputError> {
+    let tmp = store.join(format!("link-{set_id}.tmp"));
     let _ = std::fs::remove_file(&tmp);
-    std::os::unix::fs::symlink(target, &tmp).map_err(|e| out_err(&tmp, format!("cannot create a link: {e}")))?;
-    std::fs::rename(&tmp, &link).map_err(|e| {
+    std::os::unix::fs::symlink(target, &tmp).map_err(|e| out_err(link, format!("cannot create a link: {e}")))?;
+    std::fs::rename(&tmp, link).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
-        out_err(&link, format!("cannot replace: {e}"))
+        out_err(link, format!("cannot replace: {e}"))
     })
+}
+
+/// `_columns.csv`: one row per column of each Parquet file, from the files'
+/// own schemas (the `unit` and `description` field metadata).
+fn columns_csv(files: &[(&str, PathBuf)]) -> Result<String, OutputError> {
+    let quote = |s: &str| if s.contains([',', '"', '\n']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() };
+    let mut text = String::from("file,column,type,unit,description\n");
+    for (name, path) in files {
+        let builder = super::inventory::open_builder(path).map_err(|e| out_err(path, e.to_string()))?;
+        for f in builder.schema().fields() {
+            let m = f.metadata();
+            let ty = match f.data_type() {
+                arrow_schema::DataType::Dictionary(_, v) => v.to_string(),
+                t => t.to_string(),
+            };
+            let unit = m.get("unit").map_or("", String::as_str);
+            let description = m.get("description").map_or("carried through from the inputs", String::as_str);
+            text += &format!("{},{},{},{},{}\n", quote(name), quote(f.name()), quote(&ty), quote(unit), quote(description));
+        }
+    }
+    Ok(text)
 }
 
 /// What [`verify`] found.
 #[derive(Debug, Clone)]
 pub struct Verified {
     pub manifest: Manifest,
-    /// The set's directory (where the manifest and files are).
+    /// The set's directory (where the manifest and stored files are).
     pub dir: PathBuf,
 }
 
-/// Checks a result set, given its directory (`OUTDIR`, a set directory) or
-/// one of its files: `Ok(None)` when there is no manifest beside the file
-/// (a copied file, or the older layout: nothing to check against).
+impl Verified {
+    /// The stored file of the set named `name` (`intervals.parquet`, ...).
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.dir.join(stored_name(name))
+    }
+}
+
+/// Checks a result set, given its output directory, a set directory or one
+/// of its files: `Ok(None)` when there is no manifest beside the file (a
+/// copied file: nothing to check against). Errors name the path the user gave.
 pub fn verify(path: &Path) -> Result<Option<Verified>, InputError> {
     let real = std::fs::canonicalize(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
     let (dir, only) = if real.is_dir() {
-        // OUTDIR: its current set.
-        (std::fs::canonicalize(real.join(CURRENT)).unwrap_or(real.clone()), None)
+        if is_real_dir(&real.join(STORE)) {
+            let cur = real.join(STORE).join(CURRENT);
+            let dir = std::fs::canonicalize(&cur).map_err(|_| {
+                InputError::file(path, "holds no published result set yet: its first job has not finished, or was stopped")
+            })?;
+            (dir, None)
+        } else if real.join(MANIFEST_FILE).is_file() && !has_previous_layout(&real) {
+            (real.clone(), None)
+        } else if has_previous_layout(&real) {
+            return Err(InputError::file(path, previous_layout_msg()));
+        } else {
+            return Err(InputError::file(path, "holds no result set: not a `trri run` output directory, or its job did not finish"));
+        }
     } else {
-        (real.parent().map(Path::to_path_buf).unwrap_or_default(), real.file_name().map(|n| n.to_string_lossy().into_owned()))
+        let name = real.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let visible = name.strip_suffix(STORED_SUFFIX).map(str::to_string).unwrap_or(name);
+        (real.parent().map(Path::to_path_buf).unwrap_or_default(), Some(visible))
     };
+    // What messages call a file: under the path the user gave, never the internal set path.
+    let shown = |name: &str| if only.is_some() { path.to_path_buf() } else { path.join(name) };
     let mpath = dir.join(MANIFEST_FILE);
     let text = match std::fs::read_to_string(&mpath) {
         Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            if real.is_dir() {
-                return Err(InputError::file(
-                    path,
-                    "holds no result set (no manifest.json): not a `trri run` output directory, or its job did not finish",
-                ));
-            }
-            return Ok(None);
-        }
-        Err(e) => return Err(InputError::file(&mpath, format!("cannot read: {e}"))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && only.is_some() => return Ok(None),
+        Err(e) => return Err(InputError::file(path, format!("cannot read the result set's manifest: {e}"))),
     };
     let manifest: Manifest = serde_json::from_str(&text)
-        .map_err(|e| InputError::file(&mpath, format!("not a valid result manifest ({e}): the set is damaged")))?;
+        .map_err(|e| InputError::file(path, format!("the result set's manifest is not valid ({e}): the set is damaged")))?;
     if manifest.format_version != FORMAT_VERSION {
         return Err(InputError::file(
-            &mpath,
+            path,
             format!(
-                "result format_version {} is not the {FORMAT_VERSION} this trri reads; use the trri that wrote it",
-                manifest.format_version
+                "result format_version {} is not the {FORMAT_VERSION} this trri reads; {}",
+                manifest.format_version,
+                if manifest.format_version > FORMAT_VERSION { "use a newer trri" } else { "rerun `trri run` with this version" }
             ),
         ));
     }
+    check_listing(path, &dir, &manifest)?;
+    if only.as_ref().is_some_and(|o| !SET_FILES.contains(&o.as_str())) {
+        return Ok(None);
+    }
     let mut config: Option<String> = None;
     for f in manifest.files.iter().filter(|f| only.as_ref().is_none_or(|o| *o == f.name)) {
-        let p = dir.join(&f.name);
+        let p = dir.join(stored_name(&f.name));
         let damaged = |what: String| {
             InputError::file(
-                &p,
+                &shown(&f.name),
                 format!("{what}: the file was changed or damaged after the job wrote it (rerun the job, or restore the set)"),
             )
         };
-        let (crc, bytes) = file_crc32(&p).map_err(|e| InputError::file(&p, format!("listed in the manifest but cannot be read: {e}")))?;
+        let (crc, bytes) = file_crc32(&p).map_err(|e| {
+            super::too_many_open_files(&shown(&f.name), &e.to_string())
+                .unwrap_or_else(|| damaged(format!("listed in the manifest but cannot be read ({e})")))
+        })?;
         if bytes != f.bytes || format!("{crc:08x}") != f.crc32 {
             return Err(damaged(format!("{bytes} bytes with CRC32 {crc:08x}, but the manifest lists {} bytes with {}", f.bytes, f.crc32)));
         }
-        let builder = super::inventory::open_builder(&p)?;
-        let rows = builder.metadata().file_metadata().num_rows().max(0) as u64;
-        if rows != f.rows {
-            return Err(damaged(format!("{rows} rows, but the manifest lists {}", f.rows)));
-        }
-        let kv = builder.metadata().file_metadata().key_value_metadata();
-        let cfg = kv.and_then(|kv| kv.iter().find(|e| e.key == CONFIG_KEY)).and_then(|e| e.value.clone()).unwrap_or_default();
+        let cfg = match f.name.as_str() {
+            CONFIG_FILE => std::fs::read_to_string(&p).map_err(|e| damaged(format!("cannot be read ({e})")))?.trim_end().to_string(),
+            COLUMNS_FILE => continue,
+            _ => {
+                let builder = super::inventory::open_builder(&p).map_err(|e| damaged(e.to_string()))?;
+                let rows = builder.metadata().file_metadata().num_rows().max(0) as u64;
+                if rows != f.rows {
+                    return Err(damaged(format!("{rows} rows, but the manifest lists {}", f.rows)));
+                }
+                let kv = builder.metadata().file_metadata().key_value_metadata();
+                kv.and_then(|kv| kv.iter().find(|e| e.key == CONFIG_KEY)).and_then(|e| e.value.clone()).unwrap_or_default()
+            }
+        };
         if format!("{:08x}", crc32fast::hash(cfg.as_bytes())) != manifest.config_crc32 {
             return Err(damaged("its trri.config is not the configuration the manifest was written for".into()));
         }
         if config.as_ref().is_some_and(|c| *c != cfg) {
-            return Err(damaged("its trri.config differs from the other file's: the two files come from different jobs".into()));
+            return Err(damaged("its trri.config differs from the other files': they come from different jobs".into()));
         }
         config = Some(cfg);
     }
-    if only.as_ref().is_some_and(|o| !manifest.files.iter().any(|f| f.name == *o) && o != MANIFEST_FILE) {
-        return Ok(None);
-    }
     Ok(Some(Verified { manifest, dir }))
+}
+
+/// The manifest lists exactly the set's files, by bare name, once each, and
+/// the set's directory holds those and the manifest only.
+fn check_listing(path: &Path, dir: &Path, manifest: &Manifest) -> Result<(), InputError> {
+    let bad = |msg: String| InputError::file(path, format!("{msg}: the set is damaged or was changed by hand (rerun the job)"));
+    let mut names: Vec<&str> = manifest.files.iter().map(|f| f.name.as_str()).collect();
+    if let Some(n) = names.iter().find(|n| n.contains(['/', '\\']) || n.starts_with('.') || n.is_empty()) {
+        return Err(bad(format!("the manifest lists '{}', which is not a bare file name", super::printable(n))));
+    }
+    names.sort_unstable();
+    let mut expected = SET_FILES.to_vec();
+    expected.sort_unstable();
+    if names != expected {
+        return Err(bad(format!("the manifest lists [{}], not the set's files [{}]", names.join(", "), expected.join(", "))));
+    }
+    let entries = std::fs::read_dir(dir).map_err(|e| InputError::file(path, format!("cannot read the result set: {e}")))?;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let listed = name == MANIFEST_FILE || name.strip_suffix(STORED_SUFFIX).is_some_and(|n| expected.contains(&n));
+        if !listed {
+            return Err(bad(format!("the set holds '{}', which its manifest does not list", super::printable(&name))));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_ids_are_recognised_exactly() {
+        let id = new_set_id();
+        assert!(is_set_id(&id), "{id}");
+        assert_ne!(id, new_set_id(), "two ids in one second differ by their random part");
+        for not in ["photos-2019", "20261218T102227Z-4242", "thesis.4242.tmp", "20261218T102227Z-host-3F9A01C2", "20261218T102227Z--3f9a01c2"] {
+            assert!(!is_set_id(not), "{not}");
+        }
+        assert!(is_set_id("20261218T102227Z-node-7.lab-3f9a01c2"));
+    }
 }

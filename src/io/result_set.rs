@@ -3,7 +3,7 @@
 //! `trri.read_results` hands to pyarrow).
 
 use std::fs::File;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use arrow_array::{RecordBatch, RecordBatchReader};
 use arrow_schema::SchemaRef;
@@ -16,8 +16,8 @@ use super::InputError;
 /// count and configuration match the manifest.
 #[derive(Debug, Clone)]
 pub struct ResultSet {
-    /// The set's own directory (under the output directory).
-    pub dir: PathBuf,
+    /// The verified set (its files are read from there, not through the output directory's links).
+    pub set: super::publish::Verified,
     pub config: ResultConfig,
     /// `trri.config` as JSON.
     pub config_json: String,
@@ -35,13 +35,13 @@ impl ResultSet {
     pub fn open(outdir: &Path) -> Result<Self, InputError> {
         let verified = super::publish::verify(outdir)?
             .ok_or_else(|| InputError::file(outdir, "holds no result set (no manifest.json): give the output directory of `trri run`"))?;
-        if !verified.dir.is_dir() {
+        if !outdir.is_dir() {
             return Err(InputError::file(outdir, "is a file: give the output directory of `trri run`, which holds intervals.parquet"));
         }
-        let intervals = verified.dir.join(INTERVALS_FILE);
+        let intervals = verified.file(INTERVALS_FILE);
         let config = super::describe::result_config(&intervals)?
             .ok_or_else(|| InputError::file(&intervals, "has no trri.config: not written by trri run"))?;
-        Ok(ResultSet { dir: verified.dir, config_json: config.to_json(), config })
+        Ok(ResultSet { set: verified, config_json: config.to_json(), config })
     }
 
     /// Every row of `intervals.parquet`.
@@ -55,7 +55,7 @@ impl ResultSet {
     }
 
     fn read(&self, name: &str) -> Result<ResultTable, InputError> {
-        let path = self.dir.join(name);
+        let path = self.set.file(name);
         let file = File::open(&path).map_err(|e| InputError::file(&path, format!("cannot open: {e}")))?;
         let builder = super::inventory::builder_of(&path, file)?;
         let reader = builder.with_batch_size(65_536).build().map_err(|e| InputError::file(&path, e.to_string()))?;

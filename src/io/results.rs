@@ -433,7 +433,7 @@ impl ResultSink {
         let bases: Vec<String> = rmsva_bases_m.iter().map(|&b| base_tag(b)).collect();
         let staging = super::publish::Staging::open(outdir, overwrite)?;
         if staging.stale_removed > 0 {
-            eprintln!("note: {}: removed {} leftovers of interrupted jobs", outdir.display(), staging.stale_removed);
+            crate::diagln!("note: {}: removed {} leftovers of interrupted jobs", outdir.display(), staging.stale_removed);
         }
         let head = |fields: &mut Vec<Field>| {
             fields.push(field_of(&schema::RUN_ID));
@@ -493,7 +493,7 @@ impl ResultSink {
         n_extra: usize,
     ) -> Result<Part, OutputError> {
         let final_path = staging.path(name);
-        let tmp_path = staging.path(&format!(".{name}.raw"));
+        let tmp_path = staging.scratch(name);
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
         let props = writer_properties(&fields);
         let schema = Arc::new(Schema::new(fields));

@@ -77,7 +77,7 @@ pub const INTERVAL_COLUMNS: [ResultColumn; 10] = [
     col("dx_m", Float64, Some("m"), Intervals, "sample interval used"),
     col("valid_fraction", Float64, Some("1"), Intervals, "measured share of the interval's samples"),
     col("status", Utf8, None, Intervals, "ok, partial: <null indices>, outside_run, insufficient_data, failed: <why>"),
-    col("flags", Utf8, None, Intervals, "notes: single_path, lead_in_short, trri_interpolated"),
+    col("flags", Utf8, None, Intervals, "notes: single_path, lead_in_short, trri_interpolated, implausible_roughness (IRI above 50 m/km or TRRI above 30 m/s2: no road is that rough; check the units)"),
     index("iri_left_m_per_km", "m/km", Intervals, "International Roughness Index, left wheel path"),
     index("iri_right_m_per_km", "m/km", Intervals, "International Roughness Index, right wheel path"),
     index("mri_m_per_km", "m/km", Intervals, "Mean Roughness Index: mean of left and right IRI"),
@@ -108,8 +108,8 @@ pub const RESPONSE_COLUMNS: [ResultColumn; 13] = [
     rms("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load"),
     rms("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load"),
     index("road_stress_factor", "1", Responses, "mean (load/static)^4 (fourth-power road stress)"),
-    col("status", Utf8, None, Responses, "ok, no_data, partial: accel_peak_not_spectral"),
-    col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor"),
+    col("status", Utf8, None, Responses, "ok (every value the method defines is there) or no_data"),
+    col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral (accel_peak_m_s2 is null)"),
 ];
 
 /// Name of an RMSVA/MAVA column: `stat` is `rmsva` or `mava`, `tag` the base's tag.
@@ -248,8 +248,6 @@ pub enum ResponseStatus {
     Ok,
     /// No numbers: the interval has none (its status says why), or the path has no measured step in it.
     NoData,
-    /// Spectral method: a spectrum gives no peaks.
-    AccelPeakNotSpectral,
 }
 
 impl ResponseStatus {
@@ -257,15 +255,10 @@ impl ResponseStatus {
         match self {
             ResponseStatus::Ok => "ok",
             ResponseStatus::NoData => "no_data",
-            ResponseStatus::AccelPeakNotSpectral => "partial: accel_peak_not_spectral",
         }
     }
     pub fn parse(s: &str) -> Option<Self> {
-        [ResponseStatus::Ok, ResponseStatus::NoData, ResponseStatus::AccelPeakNotSpectral].into_iter().find(|r| r.as_str() == s)
-    }
-    /// Whether the row has numbers.
-    pub fn has_values(self) -> bool {
-        self != ResponseStatus::NoData
+        [ResponseStatus::Ok, ResponseStatus::NoData].into_iter().find(|r| r.as_str() == s)
     }
 }
 
@@ -285,7 +278,7 @@ mod tests {
         ] {
             assert_eq!(IntervalStatus::parse(&s.to_string()), s);
         }
-        for r in [ResponseStatus::Ok, ResponseStatus::NoData, ResponseStatus::AccelPeakNotSpectral] {
+        for r in [ResponseStatus::Ok, ResponseStatus::NoData] {
             assert_eq!(ResponseStatus::parse(r.as_str()), Some(r));
         }
     }

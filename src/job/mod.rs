@@ -63,6 +63,9 @@ pub struct JobSummary {
     pub runs: usize,
     pub failed: Vec<(String, String)>,
     pub intervals: usize,
+    /// Intervals flagged `implausible_roughness`, and one run that has them.
+    pub implausible_intervals: usize,
+    pub implausible_example: Option<String>,
     pub samples: u64,
     pub seconds: f64,
     pub outputs: Vec<PathBuf>,
@@ -99,6 +102,16 @@ impl JobSummary {
             w.push(format!(
                 "--dx {d} m is more than {COARSE_DX_FACTOR}× the measured spacing of {} runs (run '{run}': {measured} m); resampling that coarse smooths away the short wavelengths the vehicles respond to",
                 self.coarse_dx_runs
+            ));
+        }
+        if let Some(run) = &self.implausible_example {
+            w.push(format!(
+                "{} intervals (run '{}' among them) have indices no road can have (IRI above {} m/km or TRRI above {} m/s2): they are flagged `{}` and left out of rankings; check the profiles' elevation unit (--elev-unit) and the runs themselves",
+                self.implausible_intervals,
+                printable(run),
+                crate::indices::analysis::IMPLAUSIBLE_IRI_M_PER_KM,
+                crate::indices::analysis::IMPLAUSIBLE_TRRI_M_S2,
+                crate::indices::analysis::FLAG_IMPLAUSIBLE
             ));
         }
         if self.unmatched_segments > 0 {
@@ -321,7 +334,7 @@ impl Progress {
         }
         self.last = Instant::now();
         let t = self.start.elapsed().as_secs_f64();
-        eprint!(
+        crate::diag!(
             "\r  {runs} runs{} ({failed} failed), {:.1} M samples, {:.0} s, {:.1} M samples/s   ",
             if self.total_rows > 0 { format!(" of ~{}", self.total_rows) } else { String::new() },
             samples as f64 / 1e6,
@@ -331,7 +344,7 @@ impl Progress {
     }
     fn clear(&self) {
         if self.enabled {
-            eprint!("\r{:80}\r", "");
+            crate::diag!("\r{:80}\r", "");
         }
     }
 }
@@ -459,7 +472,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
     let input_bytes: u64 = cfg.inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum();
     let (backend, reason) = crate::engine::select(&cfg.backend, input_bytes)?;
     if cfg.announce_backend {
-        eprintln!("backend: {} ({reason})", backend.describe());
+        crate::diagln!("backend: {} ({reason})", backend.describe());
     }
     summary.backend = backend.describe();
     summary.backend_reason = reason;
@@ -596,6 +609,15 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                                     summary.coarse_dx_example.get_or_insert((item.run_id.clone(), measured_dx));
                                 }
                                 summary.intervals += result.intervals.len();
+                                let flagged = result
+                                    .intervals
+                                    .iter()
+                                    .filter(|iv| iv.flags.split(',').any(|f| f == crate::indices::analysis::FLAG_IMPLAUSIBLE))
+                                    .count();
+                                if flagged > 0 {
+                                    summary.implausible_intervals += flagged;
+                                    summary.implausible_example.get_or_insert_with(|| item.run_id.clone());
+                                }
                                 summary.samples += result.samples;
                                 if !dx_seen.contains(&dx) {
                                     dx_seen.push(dx);
@@ -693,6 +715,12 @@ fn config_json(cfg: &JobConfig, summary: &JobSummary, dx_seen: &[f64], backend: 
         engine: "trri".into(),
         version: env!("CARGO_PKG_VERSION").into(),
         inputs: cfg.inputs.iter().map(|p| p.display().to_string()).collect(),
+        // Read when the job had them open; a file that cannot be read again here was read by the job, so this cannot fail in practice.
+        input_files: cfg.inputs.iter().filter_map(|p| InputRecord::of(p).ok()).collect(),
+        segments_file: match &cfg.reporting {
+            Reporting::Segments { path, .. } => InputRecord::of(path).ok(),
+            Reporting::Interval(_) => None,
+        },
         reporting: match &cfg.reporting {
             Reporting::Interval(m) => ReportingRecord { interval_m: Some(*m), segments: None },
             Reporting::Segments { path, .. } => ReportingRecord { interval_m: None, segments: Some(path.display().to_string()) },

@@ -142,7 +142,8 @@ fn a_deliberately_rough_route_ranks_first_by_mri_and_by_trri() {
     assert!(o.status.success(), "{}", stderr(&o));
     let groups = std::fs::read_to_string(csv.with_file_name(format!("{}-groups.csv", csv.file_stem().unwrap().to_str().unwrap()))).unwrap();
     let header: Vec<&str> = groups.lines().next().unwrap().split(',').collect();
-    assert!(header.contains(&"mean [in/mi]") && header.contains(&"length [mi]"), "{header:?}");
+    // Files keep the result files' SI units and snake_case keys, whatever --units shows.
+    assert!(header.contains(&"mean") && header.contains(&"length_m") && header.contains(&"good_length_m"), "{header:?}");
     let at = |name: &str| header.iter().position(|h| h.starts_with(name)).unwrap();
     for line in groups.lines().skip(1) {
         let v: Vec<f64> = line.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
@@ -150,7 +151,8 @@ fn a_deliberately_rough_route_ranks_first_by_mri_and_by_trri() {
         assert!((bands - v[at("length")]).abs() < 1e-9, "{line}");
     }
     let intervals = std::fs::read_to_string(&csv).unwrap();
-    assert!(intervals.lines().next().unwrap().contains("mri_m_per_km [in/mi]"), "{intervals}");
+    // Keyed like intervals.parquet: it joins back on (run_id, interval_index); SI values.
+    assert_eq!(intervals.lines().next().unwrap(), "rank,run_id,route,interval_index,from_m,to_m,mri_m_per_km,band", "{intervals}");
 }
 
 #[test]
@@ -170,7 +172,7 @@ fn one_degraded_interval_tops_the_season_comparison_matched_by_stations() {
     let top = first_row(&text, "Changes of mri_m_per_km, B against A, biggest deterioration first");
     let cells: Vec<&str> = top.split_whitespace().collect();
     assert_eq!(cells[1], "R1-1", "{text}");
-    assert_eq!(cells[3], "1000.0", "the degraded interval first:\n{text}");
+    assert_eq!((cells[3], cells[4]), ("10", "1000.0"), "the degraded interval first (interval_index, from):\n{text}");
     assert!(first_row(&text, "Groups by route").split_whitespace().nth(1) == Some("R1"), "{text}");
     let only = first_row(&text, "Intervals with a value of mri_m_per_km in only one season (10,");
     assert!(only.starts_with("B") && only.contains("NEW-0"), "{text}");

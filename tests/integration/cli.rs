@@ -203,13 +203,18 @@ fn existing_results_are_kept_without_overwrite() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--overwrite"), "{}", stderr(&o));
     assert_eq!(before, std::fs::read(out.join("intervals.parquet")).unwrap(), "earlier result clobbered");
-    let o = trri(&["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50", "--overwrite"]);
+    // No grace period for the replaced set here, so that the next publication removes it.
+    let o = Command::new(env!("CARGO_BIN_EXE_trri"))
+        .args(["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50", "--overwrite"])
+        .env("TRRI_REPLACED_GRACE_S", "0")
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", stderr(&o));
     let mut names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
-    assert_eq!(names, ["current", "intervals.parquet", "manifest.json", "responses.parquet", "sets"], "only the published set remains");
-    let sets: Vec<_> = std::fs::read_dir(out.join("sets")).unwrap().collect();
-    assert_eq!(sets.len(), 1, "the replaced set is removed: {sets:?}");
+    assert_eq!(names, [".trri", "_columns.csv", "_config.json", "intervals.parquet", "responses.parquet"], "only the published set is visible");
+    let sets: Vec<_> = std::fs::read_dir(out.join(".trri/sets")).unwrap().collect();
+    assert_eq!(sets.len(), 1, "the replaced set is removed once its grace period is over: {sets:?}");
 }
 
 #[test]
@@ -366,7 +371,7 @@ fn spectral_method_records_itself_and_refuses_an_undamped_vehicle() {
     let text = String::from_utf8_lossy(&python(&["-c", &code]).stdout).into_owned();
     assert_eq!(
         text.trim(),
-        "spectral spectral 1.1\n[('partial: accel_peak_not_spectral', 'spectral,gaussian_ars_arv_road_stress_factor', True, True)]",
+        "spectral spectral 1.1\n[('ok', 'spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral', True, True)]",
         "{text}"
     );
     // c = 0: a resonance with no damping has no finite spectral gain.
@@ -734,7 +739,7 @@ fn info_describes_results_and_fails_on_what_it_cannot_use() {
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     assert!(o.status.success(), "{}", stderr(&o));
     let rows = crate::common::ResultTable::read(&dir.join("intervals.parquet")).batch.num_rows();
-    assert!(text.contains("trri results (format_version 4") && text.contains(&format!("{rows} rows")), "{text}");
+    assert!(text.contains("trri results (format_version 5") && text.contains(&format!("{rows} rows")), "{text}");
     assert!(text.contains("status: ok") && text.contains("iri_left_m_per_km") && text.contains("[m/km]"), "{text}");
     assert!(!text.contains("not an inventory"), "{text}");
     // A Parquet file that is neither: exit 2, saying so.

@@ -3,6 +3,8 @@
 mod analysis;
 mod cli;
 mod common;
+mod dataset;
+mod edges;
 mod fuzz_corpus;
 mod indices;
 mod kernel;

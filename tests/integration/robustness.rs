@@ -11,16 +11,16 @@ use std::time::{Duration, Instant};
 use crate::cli::{fx, outdir, python, stderr, trri};
 use crate::common::{repo_path, Rng};
 
-fn bin() -> &'static str {
+pub(crate) fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_trri")
 }
 
-fn assert_no_panic_text(err: &str) {
+pub(crate) fn assert_no_panic_text(err: &str) {
     assert!(!err.contains("panicked") && !err.contains("bug in trri") && !err.contains("RUST_BACKTRACE"), "{err}");
 }
 
 /// Names in `dir`, sorted (empty when it does not exist).
-fn names(dir: &Path) -> Vec<String> {
+pub(crate) fn names(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> =
         std::fs::read_dir(dir).map(|d| d.map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect()).unwrap_or_default();
     v.sort();
@@ -131,7 +131,7 @@ fn a_decoder_panic_on_a_corrupt_page_is_an_error_naming_file_and_column() {
 }
 
 /// A network and a 16-entry fleet that take about a second to run here.
-fn slow_job() -> (PathBuf, PathBuf) {
+pub(crate) fn slow_job() -> (PathBuf, PathBuf) {
     let dir = std::env::temp_dir().join(format!("trri-slow-{}", std::process::id()));
     let inv = dir.join("net.parquet");
     let fleet = dir.join("fleet.toml");
@@ -177,7 +177,7 @@ fn current_set(out: &Path) -> Option<(u64, f64)> {
         out.display()
     );
     let o = python(&["-c", &code]);
-    assert!(o.status.success() || !out.join("current").exists(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success() || !out.join(".trri/current").exists(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     let mut it = text.split_whitespace();
     Some((it.next()?.parse().ok()?, it.next()?.parse().ok()?))
@@ -208,7 +208,8 @@ fn sigint_and_sigterm_stop_the_job_cleanly_and_keep_the_previous_set() {
     let status = child.wait().unwrap();
     assert_eq!(status.code(), Some(143));
     assert_eq!(current_set(&out), Some(before));
-    assert_eq!(names(&out.join("sets")).len(), 1, "{:?}", names(&out.join("sets")));
+    assert_eq!(names(&out.join(".trri/sets")).len(), 1, "{:?}", names(&out.join(".trri/sets")));
+    assert!(names(&out.join(".trri/staging")).is_empty(), "{:?}", names(&out.join(".trri/staging")));
     assert!(trri(&["info", out.to_str().unwrap()]).status.success());
 }
 
@@ -238,27 +239,40 @@ fn kill_9_at_random_moments_leaves_the_previous_or_the_new_set_never_a_mix() {
         let o = trri(&["info", out.to_str().unwrap()]);
         assert!(o.status.success(), "kill {k}: the current set does not verify: {}", stderr(&o));
     }
-    // The next run cleans what the killed ones left.
-    assert!(spawn_job(&inv, &fleet, &out, "100").wait().unwrap().success());
-    assert_eq!(names(&out.join("sets")).len(), 1, "{:?}", names(&out.join("sets")));
-    assert!(names(&out).iter().all(|n| !n.ends_with(".tmp")), "{:?}", names(&out));
+    // The next run (no grace period for replaced sets) cleans what the killed ones left.
+    let mut job = spawn_job(&inv, &fleet, &out, "100");
+    assert!(job.wait().unwrap().success());
+    let mut job = Command::new(bin());
+    job.args(["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--interval", "100", "--overwrite"]);
+    assert!(job.env("TRRI_REPLACED_GRACE_S", "0").output().unwrap().status.success());
+    assert_eq!(names(&out.join(".trri/sets")).len(), 1, "{:?}", names(&out.join(".trri/sets")));
+    assert!(names(&out.join(".trri/staging")).is_empty(), "{:?}", names(&out.join(".trri/staging")));
+    assert!(names(&out.join(".trri")).iter().all(|n| !n.ends_with(".tmp")), "{:?}", names(&out.join(".trri")));
+    assert_eq!(names(&out), [".trri", "_columns.csv", "_config.json", "intervals.parquet", "responses.parquet"]);
 }
 
 #[test]
 fn leftovers_of_dead_jobs_are_removed_by_the_next_run() {
     let out = outdir("stale");
     assert!(trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap()]).status.success());
-    // Process ids past Linux's pid_max (4 194 304) belong to no process.
-    let partial = out.join("sets/.20200101T000000Z-4194999.partial");
-    std::fs::create_dir_all(&partial).unwrap();
-    std::fs::write(partial.join(".intervals.parquet.raw"), vec![0u8; 4096]).unwrap();
-    std::fs::create_dir_all(out.join("sets/20200101T000001Z-4194998")).unwrap();
-    std::fs::write(out.join(".intervals.parquet.4194997.tmp"), b"old layout debris").unwrap();
+    // A killed job's staging: its owner lock is free (no process holds it).
+    let dead = out.join(".trri/staging/20200101T000000Z-elsewhere-0badf00d");
+    std::fs::create_dir_all(&dead).unwrap();
+    std::fs::write(dead.join(".owner"), b"").unwrap();
+    std::fs::write(dead.join(".intervals.parquet.raw"), vec![0u8; 4096]).unwrap();
+    // A set whose publication was killed before it became current.
+    std::fs::create_dir_all(out.join(".trri/sets/20200101T000001Z-elsewhere-0badf00e")).unwrap();
+    std::fs::write(out.join(".trri/link-20200101T000002Z-elsewhere-0badf00f.tmp"), b"").unwrap();
     let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--overwrite"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("removed 3 leftovers of interrupted jobs"), "{}", stderr(&o));
-    assert_eq!(names(&out), ["current", "intervals.parquet", "manifest.json", "responses.parquet", "sets"]);
-    assert_eq!(names(&out.join("sets")).len(), 1);
+    assert!(stderr(&o).contains("removed 1 leftovers of interrupted jobs"), "{}", stderr(&o));
+    assert!(names(&out.join(".trri/staging")).is_empty());
+    assert!(!out.join(".trri/sets/20200101T000001Z-elsewhere-0badf00e").exists());
+    assert!(!out.join(".trri/link-20200101T000002Z-elsewhere-0badf00f.tmp").exists());
+    // The replaced set stays for readers that opened it (grace period); the current one is the other.
+    assert_eq!(names(&out.join(".trri/sets")).len(), 2, "{:?}", names(&out.join(".trri/sets")));
+    assert_eq!(names(&out.join(".trri/replaced")).len(), 1);
+    assert_eq!(names(&out), [".trri", "_columns.csv", "_config.json", "intervals.parquet", "responses.parquet"]);
 }
 
 #[test]

@@ -67,7 +67,7 @@ fn spectral_rms_metrics_are_within_5_percent_of_the_time_method_on_classes_a_to_
             assert_eq!(s.accel_peak, None);
             assert!(t.accel_peak.is_some());
             assert_eq!((t.status.as_str(), t.flags), ("ok", "time"));
-            assert_eq!((s.status.as_str(), s.flags), ("partial: accel_peak_not_spectral", "spectral,gaussian_ars_arv_road_stress_factor"));
+            assert_eq!((s.status.as_str(), s.flags), ("ok", "spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral"));
             for (metric, d) in rms_diffs(t, s) {
                 let at = format!(
                     "class {class}, {} at {} km/h, {} path, interval {}: {metric}",

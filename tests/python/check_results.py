@@ -97,7 +97,7 @@ def main(fixtures, outdir, interval):
     meta = pq.read_metadata(outdir / "intervals.parquet").metadata
     config = json.loads(meta[b"trri.config"])
     assert config["reporting"]["interval_m"] == interval, config["reporting"]
-    assert config["format_version"] == 4, config.get("format_version")
+    assert config["format_version"] == 5, config.get("format_version")
     assert config["method"] == "time", config.get("method")
     # The configuration is in the Arrow schema's metadata too: what pyarrow's
     # read_schema / read_table and DuckDB's parquet_kv_metadata show.
