@@ -26,7 +26,7 @@ pub const ACCUMULATE_WGSL: &str =
 /// WGSL of the spectral method's response stage (self-contained).
 pub const SPECTRAL_RESPONSE_WGSL: &str = include_str!("../../shaders/spectral_response.wgsl");
 
-/// Most block sums one wave writes (24 B each: 192 MiB), whatever the adapter allows.
+/// Most block sums one wave writes (32 B each: 256 MiB), whatever the adapter allows.
 const MAX_WAVE_BLOCKS: u64 = 8 << 20;
 
 #[derive(Debug, thiserror::Error)]

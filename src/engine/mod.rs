@@ -170,7 +170,7 @@ pub fn select(choice: &BackendChoice, input_bytes: u64) -> Result<(Backend, Stri
     }
 }
 
-/// Blocks of one CPU wave (24 B each: 24 MiB), so that block sums of a
+/// Blocks of one CPU wave (32 B each: 32 MiB), so that block sums of a
 /// large fleet never pile up in memory.
 const CPU_WAVE_BLOCKS: usize = 1 << 20;
 

@@ -19,6 +19,8 @@ pub struct Sums {
     pub f2: f64,
     /// Σ (1 + f/((1+mu)g))⁴ [-].
     pub q4: f64,
+    /// max(0, max −(1 + f/((1+mu)g))) [-]: above 0 where the tyre left the road.
+    pub lift: f64,
 }
 
 impl Sums {
@@ -29,6 +31,7 @@ impl Sums {
         self.r2 += o.r2;
         self.a2 += o.a2;
         self.a_max = self.a_max.max(o.a_max);
+        self.lift = self.lift.max(o.lift);
         self.f += o.f;
         self.f2 += o.f2;
         self.q4 += o.q4;
@@ -75,6 +78,7 @@ impl Sums {
             s.f2 += b.f2 as f64;
             s.q4 += b.q4 as f64;
             s.a_max = s.a_max.max(b.a_max as f64);
+            s.lift = s.lift.max(b.lift as f64);
         }
         s
     }

@@ -71,8 +71,17 @@ pub const INTERVAL_FLAGS: [&str; 3] = ["single_path", "lead_in_short", "trri_int
 /// `flags` of a time-method response row.
 pub const FLAGS_TIME: &str = "time";
 /// `flags` of a spectral response row: ARS, ARV and the road stress factor
-/// come from the RMS values through Gaussian factors.
+/// from the Gaussian assumption, and no peak acceleration (a spectrum has none).
 pub const FLAGS_SPECTRAL: &str = "spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral";
+/// The flag a response row gets where the tyre left the road: its force
+/// went below zero in the interval (time method), or the DLC is 1 or more
+/// (spectral method: a Gaussian load that wide is below zero a sixth of the
+/// time). The linear model no longer holds there.
+pub const FLAG_LIFT_OFF: &str = "wheel_lift_off";
+/// [`FLAGS_TIME`] with [`FLAG_LIFT_OFF`].
+pub const FLAGS_TIME_LIFT_OFF: &str = "time,wheel_lift_off";
+/// [`FLAGS_SPECTRAL`] with [`FLAG_LIFT_OFF`].
+pub const FLAGS_SPECTRAL_LIFT_OFF: &str = "spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral,wheel_lift_off";
 
 impl Default for Settings {
     fn default() -> Self {
@@ -149,7 +158,7 @@ pub struct ResponseRow {
     pub dyn_load_rms_kn: Option<f64>,
     pub road_stress_factor: Option<f64>,
     pub status: ResponseStatus,
-    /// [`FLAGS_TIME`] or [`FLAGS_SPECTRAL`].
+    /// [`FLAGS_TIME`] or [`FLAGS_SPECTRAL`], with [`FLAG_LIFT_OFF`] where the tyre left the road.
     pub flags: &'static str,
 }
 
@@ -656,7 +665,7 @@ fn finish_run(
                             dyn_load_rms_kn: val(&|s| entry.vehicle.ms_kg * s.load_std() / 1000.0),
                             road_stress_factor: val(&|s| s.mean_q4()),
                             status: if s.is_some() { ResponseStatus::Ok } else { ResponseStatus::NoData },
-                            flags: FLAGS_TIME,
+                            flags: if s.is_some_and(|s| s.lift > 0.0) { FLAGS_TIME_LIFT_OFF } else { FLAGS_TIME },
                         }
                     }
                     Some(sp) => {
@@ -680,7 +689,7 @@ fn finish_run(
                             road_stress_factor: dlc.map(gaussian_road_stress_factor),
                             // A peak is not a spectral quantity: null, said by the flags, and the row is still `ok`.
                             status: if m.is_some() { ResponseStatus::Ok } else { ResponseStatus::NoData },
-                            flags: FLAGS_SPECTRAL,
+                            flags: if dlc.is_some_and(|d| d >= 1.0) { FLAGS_SPECTRAL_LIFT_OFF } else { FLAGS_SPECTRAL },
                         }
                     }
                 };

@@ -389,7 +389,8 @@ fn push_responses<'a>(r: &mut Columns, run_id: &str, seg: &dyn Fn(usize) -> Opti
     rows.iter().for_each(|row| status.push_by_id(row.status as usize, || row.status.as_str()));
     let flags = strings(&mut t[14]);
     // Flags come from a closed set of constants: one id per constant.
-    const KNOWN_FLAGS: [&str; 2] = [crate::indices::analysis::FLAGS_TIME, crate::indices::analysis::FLAGS_SPECTRAL];
+    use crate::indices::analysis::{FLAGS_SPECTRAL, FLAGS_SPECTRAL_LIFT_OFF, FLAGS_TIME, FLAGS_TIME_LIFT_OFF};
+    const KNOWN_FLAGS: [&str; 4] = [FLAGS_TIME, FLAGS_SPECTRAL, FLAGS_TIME_LIFT_OFF, FLAGS_SPECTRAL_LIFT_OFF];
     for row in rows {
         match KNOWN_FLAGS.iter().position(|f| *f == row.flags) {
             Some(id) => flags.push_by_id(id, || row.flags),

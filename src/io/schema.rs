@@ -109,7 +109,7 @@ pub const RESPONSE_COLUMNS: [ResultColumn; 13] = [
     rms("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load"),
     index("road_stress_factor", "1", Responses, "mean (load/static)^4 (fourth-power road stress)"),
     col("status", Utf8, None, Responses, "ok (every value the method defines is there) or no_data"),
-    col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral (accel_peak_m_s2 is null)"),
+    col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral (accel_peak_m_s2 is null); then wheel_lift_off where the tyre left the road (force below zero in the interval; spectral: DLC >= 1): the linear model no longer holds there"),
 ];
 
 /// Name of an RMSVA/MAVA column: `stat` is `rmsva` or `mava`, `tag` the base's tag.

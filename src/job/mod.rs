@@ -63,6 +63,9 @@ pub struct JobSummary {
     pub runs: usize,
     pub failed: Vec<(String, String)>,
     pub intervals: usize,
+    /// Response rows flagged `wheel_lift_off`, and one run that has them.
+    pub lift_off_rows: usize,
+    pub lift_off_example: Option<String>,
     /// Intervals flagged `implausible_roughness`, and one run that has them.
     pub implausible_intervals: usize,
     pub implausible_example: Option<String>,
@@ -102,6 +105,14 @@ impl JobSummary {
             w.push(format!(
                 "--dx {d} m is more than {COARSE_DX_FACTOR}× the measured spacing of {} runs (run '{run}': {measured} m); resampling that coarse smooths away the short wavelengths the vehicles respond to",
                 self.coarse_dx_runs
+            ));
+        }
+        if let Some(run) = &self.lift_off_example {
+            w.push(format!(
+                "{} response rows (run '{}' among them) lift a tyre off the road (its force goes below zero; spectral method: DLC of 1 or more): they are flagged `{}`, and the linear model's load and acceleration figures do not hold there",
+                self.lift_off_rows,
+                printable(run),
+                crate::indices::analysis::FLAG_LIFT_OFF
             ));
         }
         if let Some(run) = &self.implausible_example {
@@ -600,6 +611,11 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                     let first = slice.start == 0;
                     let outcome = match c {
                         Computed::Ok { result, dx, measured_dx, segment_ids } => {
+                            let lifted = result.responses.iter().filter(|r| r.flags.ends_with(crate::indices::analysis::FLAG_LIFT_OFF)).count();
+                            if lifted > 0 {
+                                summary.lift_off_rows += lifted;
+                                summary.lift_off_example.get_or_insert_with(|| item.run_id.clone());
+                            }
                             if first {
                                 summary.runs += 1;
                                 summary.ordinals.push(item.ordinal);

@@ -70,6 +70,7 @@ pub fn accumulate_signals<M: MulAdd>(c: &LaneCoeffs, z: [f32; 4], acc: &mut Bloc
     acc.f2 = M::mul_add(f, f, acc.f2);
     acc.q4 += q2 * q2;
     acc.a_max = acc.a_max.max(a.abs());
+    acc.lift = acc.lift.max(-q);
 }
 
 /// N lanes' coefficients, state and block sums, lane-major (`x[..][l]`).
@@ -80,8 +81,8 @@ pub struct LanesN<const N: usize> {
     pub v_mu: [f32; N],
     pub inv_static_load: [f32; N],
     pub z: [[f32; N]; 4],
-    /// Block sums: r, r2, a2, f, f2, q4, a_max.
-    pub acc: [[f32; N]; 7],
+    /// Block sums: r, r2, a2, f, f2, q4, a_max, lift.
+    pub acc: [[f32; N]; 8],
 }
 
 impl<const N: usize> LanesN<N> {
@@ -96,7 +97,7 @@ impl<const N: usize> LanesN<N> {
             v_mu: get(&|c| c.v_mu),
             inv_static_load: get(&|c| c.inv_static_load),
             z: std::array::from_fn(|i| std::array::from_fn(|l| z0.get(l).map_or(0.0, |z| z[i]))),
-            acc: [[0.0; N]; 7],
+            acc: [[0.0; N]; 8],
         }
     }
 
@@ -133,7 +134,7 @@ impl<const N: usize> LanesN<N> {
 
     #[inline(always)]
     fn set_block(&mut self, l: usize, b: BlockSums) {
-        for (k, x) in [b.r, b.r2, b.a2, b.f, b.f2, b.q4, b.a_max].into_iter().enumerate() {
+        for (k, x) in [b.r, b.r2, b.a2, b.f, b.f2, b.q4, b.a_max, b.lift].into_iter().enumerate() {
             self.acc[k][l] = x;
         }
     }
@@ -155,15 +156,15 @@ impl<const N: usize> LanesN<N> {
 
     /// Lane l's block sums.
     #[inline(always)]
-    pub fn block_of(acc: &[[f32; N]; 7], l: usize) -> BlockSums {
-        BlockSums { r: acc[0][l], r2: acc[1][l], a2: acc[2][l], f: acc[3][l], f2: acc[4][l], q4: acc[5][l], a_max: acc[6][l] }
+    pub fn block_of(acc: &[[f32; N]; 8], l: usize) -> BlockSums {
+        BlockSums { r: acc[0][l], r2: acc[1][l], a2: acc[2][l], f: acc[3][l], f2: acc[4][l], q4: acc[5][l], a_max: acc[6][l], lift: acc[7][l] }
     }
 
     /// Resets the block sums of the lanes in `mask` (bit l = lane l) to zero.
     #[inline(always)]
     pub fn clear_blocks(&mut self, mask: u64) {
         if mask == (1u64 << N) - 1 {
-            self.acc = [[0.0; N]; 7];
+            self.acc = [[0.0; N]; 8];
         } else {
             for l in 0..N {
                 if mask >> l & 1 == 1 {

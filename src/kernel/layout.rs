@@ -14,7 +14,7 @@ use bytemuck::{Pod, Zeroable};
 /// uses longer blocks so that reading them back never limits it.
 pub const CPU_BLOCK: u32 = 64;
 
-/// Block length on a hardware GPU: 24 B of sums per 256 lane-steps.
+/// Block length on a hardware GPU: 32 B of sums per 256 lane-steps.
 pub const GPU_BLOCK: u32 = 256;
 
 /// Invocations per workgroup of both shaders (`@workgroup_size`).
@@ -98,6 +98,11 @@ pub struct BlockSums {
     pub q4: f32,
     /// max |a_s|.
     pub a_max: f32,
+    /// max(0, max −q), q = 1 + f/((1+mu)g) the tyre force per static load:
+    /// above 0 where the tyre left the road in the block (its force would
+    /// be negative; the linear model no longer holds there). Starts at 0 as
+    /// every other sum, so that a zeroed block is an empty one.
+    pub lift: f32,
 }
 
 /// Per-dispatch constants (uniform buffer).
@@ -130,7 +135,7 @@ const _: () = assert!(std::mem::size_of::<SettleLane>() == 16);
 const _: () = assert!(std::mem::size_of::<LaneState>() == 16);
 const _: () = assert!(std::mem::size_of::<AccumulateLane>() == 48);
 const _: () = assert!(std::mem::size_of::<LaneSegment>() == 8);
-const _: () = assert!(std::mem::size_of::<BlockSums>() == 28);
+const _: () = assert!(std::mem::size_of::<BlockSums>() == 32);
 const _: () = assert!(std::mem::size_of::<DispatchParams>() == 16);
 const _: () = assert!(std::mem::size_of::<SpectralParams>() == 16);
 

@@ -116,7 +116,7 @@ fn layout_structs() -> Result<(), Failed> {
             rust_layout!(layout::AccumulateLane, z0, input_start, steps, coeff, first_segment, segment_count, first_block, _pad0, _pad1),
         ),
         (&acc, "LaneSegment", rust_layout!(layout::LaneSegment, len, keep)),
-        (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max)),
+        (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift)),
         (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, nodes, cols, _pad)),
     ];
     for (m, name, rust) in checks {

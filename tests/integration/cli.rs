@@ -996,7 +996,7 @@ fn a_dx_far_coarser_than_measured_warns() {
     assert!(err.contains("more than 4× the measured spacing of 5 runs") && err.contains("0.1 m"), "{err}");
     let out2 = outdir("fine-vs-measured");
     let o = trri(&["run", repo_path("datasets/demo-network.parquet").to_str().unwrap(), "--dx", "0.2", "-o", out2.to_str().unwrap()]);
-    assert!(o.status.success() && !stderr(&o).contains("warning"), "{}", stderr(&o));
+    assert!(o.status.success() && !stderr(&o).contains("measured spacing"), "{}", stderr(&o));
 }
 
 /// Issue 10 (fleet sweeps): a parameter and speed sweep expands to every

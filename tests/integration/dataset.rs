@@ -281,3 +281,27 @@ print(duckdb.sql(f"select count(*) from '{{out}}/_columns.csv' where description
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines, ["golden_car 80.0", "m/km", "0"], "{text}");
 }
+
+#[test]
+fn the_readme_query_joining_a_fleet_view_to_the_responses_and_vehicles_runs() {
+    let readme = std::fs::read_to_string(crate::common::repo_path("README.md")).unwrap();
+    let after = readme.split("<!-- fleet-join -->").nth(1).expect("README has the fleet-join query");
+    let sql = after.split("```sql").nth(1).and_then(|b| b.split("```").next()).expect("a sql block").trim();
+    let dir = outdir("readme-join");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("out");
+    let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap(), "--fleet", &fx("fleet_ok.toml")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = Command::new(bin()).current_dir(&dir).args(["fleet", "out/", "-o", "fleet.parquet"]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let code = format!(
+        "import duckdb, os\nos.chdir({:?})\nrows = duckdb.sql({sql:?}).fetchall()\nprint(len(rows))\nfor r in rows: print(r[0], r[7] is not None, r[8] is not None, r[6] is not None)",
+        dir.display().to_string()
+    );
+    let o = python(&["-c", &code]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout).into_owned();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("5"), "{text}");
+    assert!(lines.all(|l| l.ends_with("True True True")), "every row joined its response and its vehicle:\n{text}");
+}

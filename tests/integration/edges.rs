@@ -404,3 +404,89 @@ fn the_report_escapes_control_and_bidirectional_characters_of_run_ids() {
     let o = trri(&["rank", out.to_str().unwrap(), "--by", "mri_m_per_km"]);
     assert!(!String::from_utf8_lossy(&o.stdout).contains('\u{202e}'));
 }
+
+/// Minimum over each 50 m interval of the tyre force per static load,
+/// 1 + k1·(y − z_u)/((1+mu)g), of a quarter car driven over `y` (sampled
+/// every `dx`, linear between samples) at `v`, by RK4 in the elevation
+/// domain from rest: independent of the engine's slope-domain recursion.
+fn rk4_min_tyre_force(y: &[f64], dx: f64, (k1, k2, c, mu): (f64, f64, f64, f64), v: f64, interval_m: f64) -> Vec<f64> {
+    let g = 9.81;
+    let road = |x: f64| {
+        let k = ((x / dx).floor() as usize).min(y.len() - 2);
+        let t = x / dx - k as f64;
+        y[k] + t * (y[k + 1] - y[k])
+    };
+    // z = [zs, zs', zu, zu'] per unit sprung mass.
+    let deriv = |z: [f64; 4], x: f64| {
+        let spring = k2 * (z[2] - z[0]) + c * (z[3] - z[1]);
+        [z[1], spring, z[3], (-spring + k1 * (road(x) - z[2])) / mu]
+    };
+    let n_steps = ((y.len() - 1) as f64 * dx / v / 1e-4) as usize;
+    let h = (y.len() - 1) as f64 * dx / v / n_steps as f64;
+    let mut z = [y[0], 0.0, y[0], 0.0];
+    let mut mins = vec![f64::INFINITY; ((y.len() - 1) as f64 * dx / interval_m).ceil() as usize];
+    for k in 0..n_steps {
+        let t = k as f64 * h;
+        let add = |a: [f64; 4], b: [f64; 4], f: f64| [a[0] + f * b[0], a[1] + f * b[1], a[2] + f * b[2], a[3] + f * b[3]];
+        let q1 = deriv(z, v * t);
+        let q2 = deriv(add(z, q1, h / 2.0), v * (t + h / 2.0));
+        let q3 = deriv(add(z, q2, h / 2.0), v * (t + h / 2.0));
+        let q4 = deriv(add(z, q3, h), v * (t + h));
+        for i in 0..4 {
+            z[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i]);
+        }
+        let x = v * (t + h);
+        let slot = ((x / interval_m) as usize).min(mins.len() - 1);
+        mins[slot] = mins[slot].min(1.0 + k1 * (road(x) - z[2]) / ((1.0 + mu) * g));
+    }
+    mins
+}
+
+#[test]
+fn a_profile_built_to_lift_the_tyre_is_flagged_where_an_independent_simulation_lifts_it() {
+    let dir = outdir("lift-off");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    // 200 m flat but for 1 mm waves, and a 10 cm, 1 m cosine bump at 100 m (a curb at speed).
+    let bump = "[0.001 * math.sin(2 * math.pi * k * 0.25 / 5.0) + (0.05 * (1 - math.cos(2 * math.pi * (k * 0.25 - 100.0))) if 100.0 <= k * 0.25 <= 101.0 else 0.0) for k in range(801)]";
+    let flat = "[0.001 * math.sin(2 * math.pi * k * 0.25 / 5.0) for k in range(801)]";
+    write_inventory(&inv, &[("'bump'", bump), ("'flat'", flat)]);
+    let y: Vec<f64> = (0..801)
+        .map(|k| {
+            let x = k as f64 * 0.25;
+            let b = if (100.0..=101.0).contains(&x) { 0.05 * (1.0 - (2.0 * std::f64::consts::PI * (x - 100.0)).cos()) } else { 0.0 };
+            0.001 * (2.0 * std::f64::consts::PI * x / 5.0).sin() + b
+        })
+        .collect();
+    let car = (653.0, 63.3, 6.0, 0.15);
+    let reference = rk4_min_tyre_force(&y, 0.25, car, 80.0 / 3.6, 50.0);
+    let lifted: Vec<bool> = reference.iter().map(|&q| q < 0.0).collect();
+    assert_eq!(lifted, [false, false, true, false], "the reference: only the bump's interval lifts the car's tyre ({reference:?})");
+    let out = dir.join("out");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--interval", "50"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("lift a tyre off the road") && stderr(&o).contains("run 'bump'"), "{}", stderr(&o));
+    let rows = py(&format!(
+        "import duckdb\nfor r in duckdb.sql(\"select run_id, interval_index, bool_or(flags like '%wheel_lift_off') from '{}' where vehicle = 'golden_car' group by all order by all\").fetchall(): print(*r)",
+        out.join("responses.parquet").display()
+    ));
+    let expected: String = lifted.iter().enumerate().map(|(i, l)| format!("bump {i} {}\n", if *l { "True" } else { "False" })).collect::<String>()
+        + &(0..4).map(|i| format!("flat {i} False\n")).collect::<String>();
+    assert_eq!(rows, expected);
+    // The spectral method flags where the DLC reaches 1 (2 cm waves near the
+    // car's wheel hop), and its rows stay `ok`.
+    let waves = dir.join("waves.parquet");
+    write_inventory(&waves, &[("'waves'", "[0.02 * math.sin(2 * math.pi * k * 0.25 / 2.2) for k in range(801)]"), ("'flat'", flat)]);
+    let spectral = dir.join("spectral");
+    assert!(trri(&["run", waves.to_str().unwrap(), "-o", spectral.to_str().unwrap(), "--interval", "50", "--method", "spectral"]).status.success());
+    let check = py(&format!(
+        "import duckdb\nprint(duckdb.sql(\"select count(*) filter ((dlc >= 1) != (flags like '%wheel_lift_off')), count(*) filter (status != 'ok'), count(*) filter (dlc >= 1) from '{}'\").fetchall()[0])",
+        spectral.join("responses.parquet").display()
+    ));
+    let (mismatch, not_ok, lifted) = {
+        let v: Vec<u64> = check.trim().trim_matches(['(', ')']).split(", ").map(|x| x.parse().unwrap()).collect();
+        (v[0], v[1], v[2])
+    };
+    assert_eq!((mismatch, not_ok), (0, 0), "{check}");
+    assert!(lifted >= 1, "the bump's DLC reaches 1 for some row: {check}");
+}

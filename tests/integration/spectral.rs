@@ -66,8 +66,11 @@ fn spectral_rms_metrics_are_within_5_percent_of_the_time_method_on_classes_a_to_
             // What a spectrum cannot give is null, and says so.
             assert_eq!(s.accel_peak, None);
             assert!(t.accel_peak.is_some());
-            assert_eq!((t.status.as_str(), t.flags), ("ok", "time"));
-            assert_eq!((s.status.as_str(), s.flags), ("ok", "spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral"));
+            // Rough classes lift a tyre now and then (flagged; the row stays `ok`).
+            assert!(t.status.as_str() == "ok" && ["time", "time,wheel_lift_off"].contains(&t.flags), "{:?}", (t.status, t.flags));
+            assert_eq!(s.status.as_str(), "ok");
+            assert_eq!(s.flags.trim_end_matches(",wheel_lift_off"), "spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral");
+            assert_eq!(s.flags.ends_with("wheel_lift_off"), s.dlc.is_some_and(|d| d >= 1.0));
             for (metric, d) in rms_diffs(t, s) {
                 let at = format!(
                     "class {class}, {} at {} km/h, {} path, interval {}: {metric}",
