@@ -46,7 +46,7 @@ pub struct Variant {
 
 impl Variant {
     pub fn new(vehicle: &Vehicle, d: &Discrete, z0: [f64; 4]) -> Self {
-        Variant { coeffs: LaneCoeffs::new(d, vehicle), st: d.st, z0, settle: d.settle_steps(SETTLE_TOL, 1 << 30) }
+        Variant { coeffs: LaneCoeffs::new(d, vehicle), st: d.st, z0, settle: d.settle_steps_cached(SETTLE_TOL, 1 << 30) }
     }
 }
 

@@ -311,7 +311,7 @@ fn plan_trri(
     let Some(p) = path else { return out };
     let truck = Vehicle::trri_truck();
     let v_ref = DX_REF_M / settings.trri_dt_s;
-    let d_truck = Discrete::new(&truck, v_ref, DX_REF_M);
+    let d_truck = Discrete::cached(&truck, v_ref, DX_REF_M);
     for r in &p.drop.sub_runs {
         let (pr, how) = resample_to_ref(&p.y[r.start..r.end], dx, DX_REF_M);
         out.interpolated |= how == Resampling::Interpolated;
@@ -446,7 +446,7 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
 
     // Models: the IRI car first, then each distinct fleet entry.
     let iri_car = FleetEntry { vehicle: Vehicle::golden_car(), speed_kmh: 80.0 };
-    let mut models: Vec<(Vehicle, Discrete)> = vec![(iri_car.vehicle.clone(), Discrete::new(&iri_car.vehicle, iri_car.speed_m_s(), dx))];
+    let mut models: Vec<(Vehicle, Discrete)> = vec![(iri_car.vehicle.clone(), Discrete::cached(&iri_car.vehicle, iri_car.speed_m_s(), dx))];
     let mut model_of: Vec<usize> = Vec::new();
     let mut distinct: Vec<&FleetEntry> = vec![&iri_car];
     // The spectral method simulates no fleet entry (their responses come from the spectra).
@@ -456,7 +456,7 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
             Some(m) => model_of.push(m),
             None => {
                 model_of.push(models.len());
-                models.push((e.vehicle.clone(), Discrete::new(&e.vehicle, e.speed_m_s(), dx)));
+                models.push((e.vehicle.clone(), Discrete::cached(&e.vehicle, e.speed_m_s(), dx)));
                 distinct.push(e);
             }
         }

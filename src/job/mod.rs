@@ -169,6 +169,14 @@ const BYTES_PER_POINT: u64 = 160;
 /// Largest group of profile points computed at once.
 const MAX_GROUP_POINTS: u64 = 4 << 20;
 
+/// What a run costs beyond its points, while it is read, prepared, computed
+/// and written [bytes]: its id and passthrough arrays, its plan's lanes
+/// (each with its lead-in) and segments, its result rows and their share of
+/// the writer's buffers. Measured at about 8 KB a run (100 000 runs of 1 m
+/// peaked at 0.78 GB when groups were cut by points alone, issue 26); counted
+/// twice, so that many tiny runs stay inside `--memory-gb`.
+const RUN_OVERHEAD_BYTES: u64 = 16 << 10;
+
 enum Computed {
     Ok { result: RunResult, dx: f64, measured_dx: f64, segment_ids: Option<Vec<String>> },
     NoIntervals(String),
@@ -555,7 +563,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                     let mut group: Vec<RunItem> = Vec::new();
                     let (mut points, mut rows) = (0u64, 0u64);
                     while let Some(next) = reader.peek() {
-                        let size = next.as_ref().map_or(0, |item| item.run.as_ref().map_or(0, |r| r.len() as u64));
+                        // A run's points, and its fixed cost in points' worth of memory.
+                        let size = next.as_ref().map_or(0, |item| item.run.as_ref().map_or(0, |r| r.len() as u64))
+                            + RUN_OVERHEAD_BYTES / BYTES_PER_POINT;
                         let more_rows = next.as_ref().map_or(0, |item| estimated_rows(item, cfg));
                         if !group.is_empty() && (points + size > budget_points || rows + more_rows > row_budget) {
                             break;

@@ -48,6 +48,61 @@ impl Discrete {
         Discrete { st, pr, v, dx }
     }
 
+    /// [`Discrete::new`], remembered per thread for the last few thousand
+    /// (vehicle, speed, sample interval): a season of many short runs
+    /// discretises the same fleet at the same spacing for every run, which
+    /// was a tenth of the time of 100 000 runs of 1 m (issue 26). The same
+    /// values as `new`, bit for bit.
+    pub fn cached(vehicle: &Vehicle, v: f64, dx: f64) -> Self {
+        use std::cell::RefCell;
+        use std::collections::HashMap;
+        type Key = [u64; 7];
+        thread_local! {
+            static CACHE: RefCell<HashMap<Key, Discrete>> = RefCell::new(HashMap::new());
+        }
+        let key: Key = [vehicle.k1, vehicle.k2, vehicle.c, vehicle.mu, vehicle.ms_kg, v, dx].map(f64::to_bits);
+        CACHE.with(|c| {
+            let mut c = c.borrow_mut();
+            if let Some(d) = c.get(&key) {
+                return d.clone();
+            }
+            if c.len() >= 4096 {
+                c.clear();
+            }
+            let d = Discrete::new(vehicle, v, dx);
+            c.insert(key, d.clone());
+            d
+        })
+    }
+
+    /// [`Discrete::settle_steps`], remembered per thread by the transition
+    /// matrix (the same answer; see [`Discrete::cached`]).
+    pub fn settle_steps_cached(&self, tol: f64, cap: usize) -> usize {
+        use std::cell::RefCell;
+        use std::collections::HashMap;
+        type Key = ([u64; 16], u64, usize);
+        thread_local! {
+            static CACHE: RefCell<HashMap<Key, usize>> = RefCell::new(HashMap::new());
+        }
+        let mut bits = [0u64; 16];
+        for (k, x) in self.st.iter().flatten().enumerate() {
+            bits[k] = x.to_bits();
+        }
+        let key = (bits, tol.to_bits(), cap);
+        CACHE.with(|c| {
+            let mut c = c.borrow_mut();
+            if let Some(&n) = c.get(&key) {
+                return n;
+            }
+            if c.len() >= 4096 {
+                c.clear();
+            }
+            let n = self.settle_steps(tol, cap);
+            c.insert(key, n);
+            n
+        })
+    }
+
     /// `ST^n` by repeated squaring (used to compose chunk maps).
     pub fn st_pow(&self, n: usize) -> [[f64; 4]; 4] {
         mat_pow(&self.st, n)
