@@ -69,39 +69,45 @@ pub fn clear() {
 
 /// Whether a signal ends the process at once (commands that never poll the flag).
 static AT_ONCE: AtomicBool = AtomicBool::new(false);
-/// The temporary file being written, as a leaked C string (null: none), removed by a signal that ends the process.
-static TEMP_FILE: AtomicPtr<libc::c_char> = AtomicPtr::new(std::ptr::null_mut());
+/// The temporary files being written, as leaked C strings (null: a free
+/// slot), removed by a signal that ends the process.
+static TEMP_FILES: [AtomicPtr<libc::c_char>; 4] = [const { AtomicPtr::new(std::ptr::null_mut()) }; 4];
 
 /// For commands that do not poll [`check`] (the analysis commands, import,
-/// info): the first SIGINT/SIGTERM removes the temporary file being written
+/// info): the first SIGINT/SIGTERM removes the temporary files being written
 /// (see [`TempFileGuard`]) and exits 130/143 at once.
 pub fn stop_at_once() {
     AT_ONCE.store(true, Ordering::SeqCst);
 }
 
 /// Registers a temporary file for removal should a signal end the process
-/// while it is written; dropping the guard forgets it.
-pub struct TempFileGuard(());
+/// while it is written; dropping the guard forgets it. (Four at a time; a
+/// fifth is not registered, and is then left behind by a signal.)
+pub struct TempFileGuard(Option<usize>);
 
 impl TempFileGuard {
     pub fn new(path: &std::path::Path) -> Self {
         use std::os::unix::ffi::OsStrExt;
-        let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap_or_default();
-        let old = TEMP_FILE.swap(c.into_raw(), Ordering::SeqCst);
-        if !old.is_null() {
-            // SAFETY: every pointer stored here came from CString::into_raw.
-            drop(unsafe { std::ffi::CString::from_raw(old) });
+        let c = std::ffi::CString::new(path.as_os_str().as_bytes()).unwrap_or_default().into_raw();
+        for (k, slot) in TEMP_FILES.iter().enumerate() {
+            if slot.compare_exchange(std::ptr::null_mut(), c, Ordering::SeqCst, Ordering::SeqCst).is_ok() {
+                return TempFileGuard(Some(k));
+            }
         }
-        TempFileGuard(())
+        // SAFETY: `c` came from CString::into_raw and was stored nowhere.
+        drop(unsafe { std::ffi::CString::from_raw(c) });
+        TempFileGuard(None)
     }
 }
 
 impl Drop for TempFileGuard {
     fn drop(&mut self) {
-        let old = TEMP_FILE.swap(std::ptr::null_mut(), Ordering::SeqCst);
-        if !old.is_null() {
-            // SAFETY: as above.
-            drop(unsafe { std::ffi::CString::from_raw(old) });
+        if let Some(k) = self.0 {
+            let old = TEMP_FILES[k].swap(std::ptr::null_mut(), Ordering::SeqCst);
+            if !old.is_null() {
+                // SAFETY: every pointer stored here came from CString::into_raw.
+                drop(unsafe { std::ffi::CString::from_raw(old) });
+            }
         }
     }
 }
@@ -109,9 +115,11 @@ impl Drop for TempFileGuard {
 extern "C" fn on_signal(signal: libc::c_int) {
     // Only async-signal-safe work here: atomics, `unlink` and `_exit`.
     if AT_ONCE.load(Ordering::SeqCst) {
-        let tmp = TEMP_FILE.load(Ordering::SeqCst);
-        if !tmp.is_null() {
-            unsafe { libc::unlink(tmp) };
+        for slot in &TEMP_FILES {
+            let tmp = slot.load(Ordering::SeqCst);
+            if !tmp.is_null() {
+                unsafe { libc::unlink(tmp) };
+            }
         }
         let msg: &[u8] = if signal == libc::SIGINT { b"trri: interrupted by SIGINT\n" } else { b"trri: interrupted by SIGTERM\n" };
         unsafe {

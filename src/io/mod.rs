@@ -351,13 +351,19 @@ pub struct TempFile {
     tmp: PathBuf,
     target: PathBuf,
     committed: bool,
+    /// Both names are removed should a signal end the process meanwhile.
+    _on_signal: [crate::interrupt::TempFileGuard; 2],
 }
 
 impl TempFile {
     /// `.<name>.tmp-<pid>` beside the target.
     pub fn new(target: &Path) -> Self {
         let name = format!(".{}.tmp-{}", target.file_name().unwrap_or_default().to_string_lossy(), std::process::id());
-        TempFile { tmp: target.with_file_name(name), target: target.to_path_buf(), committed: false }
+        let tmp = target.with_file_name(name);
+        let mut raw = tmp.clone().into_os_string();
+        raw.push(".raw");
+        let on_signal = [crate::interrupt::TempFileGuard::new(&tmp), crate::interrupt::TempFileGuard::new(Path::new(&raw))];
+        TempFile { tmp, target: target.to_path_buf(), committed: false, _on_signal: on_signal }
     }
     pub fn path(&self) -> &Path {
         &self.tmp

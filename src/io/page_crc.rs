@@ -867,10 +867,11 @@ mod tests {
 
     #[test]
     fn page_crc_pyarrow_verifies() {
-        if !Command::new("python3").args(["-c", "import pyarrow"]).status().is_ok_and(|s| s.success()) {
-            eprintln!("SKIPPED page_crc_pyarrow_verifies: python3 with pyarrow is not available");
-            return;
-        }
+        // pyarrow is an independent reader of the checksums: without it the test fails, never passes untested.
+        assert!(
+            Command::new("python3").args(["-c", "import pyarrow"]).status().is_ok_and(|s| s.success()),
+            "page_crc_pyarrow_verifies needs python3 with pyarrow (python3 -m pip install pyarrow; .ci/run installs it)"
+        );
         let dir = Scratch::new("pyarrow");
         let (src, dst, bad) = (dir.path("src.parquet"), dir.path("dst.parquet"), dir.path("bad.parquet"));
         write_source(&src, |p| p);

@@ -109,9 +109,23 @@ pub fn shown_path(path: &Path) -> PathBuf {
     let (Some(visible), Some(sets)) = (name.strip_suffix(STORED_SUFFIX), set.parent()) else { return path.to_path_buf() };
     match (sets.parent(), set.file_name().and_then(|n| n.to_str())) {
         (Some(store), Some(id)) if sets.ends_with(SETS) && store.ends_with(STORE) && is_set_id(id) => {
-            store.parent().map_or_else(|| path.to_path_buf(), |root| root.join(visible))
+            let Some(root) = store.parent() else { return path.to_path_buf() };
+            let given = SPELLINGS.lock().ok().and_then(|s| s.iter().find(|(r, _)| r == root).map(|(_, g)| g.clone()));
+            given.unwrap_or_else(|| root.to_path_buf()).join(visible)
         }
         _ => path.to_path_buf(),
+    }
+}
+
+/// How the user spelled the output directories this process opened, by
+/// their canonical paths (so that [`shown_path`] names `out/`, not `/tmp/x/out/`).
+static SPELLINGS: std::sync::Mutex<Vec<(PathBuf, PathBuf)>> = std::sync::Mutex::new(Vec::new());
+
+fn remember_spelling(given: &Path) {
+    if let (Ok(real), Ok(mut s)) = (std::fs::canonicalize(given), SPELLINGS.lock()) {
+        if !s.iter().any(|(r, _)| *r == real) && s.len() < 64 {
+            s.push((real, given.to_path_buf()));
+        }
     }
 }
 
@@ -584,6 +598,9 @@ impl Verified {
 /// copied file: nothing to check against). Errors name the path the user gave.
 pub fn verify(path: &Path) -> Result<Option<Verified>, InputError> {
     let real = std::fs::canonicalize(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
+    if real.is_dir() {
+        remember_spelling(path);
+    }
     let (dir, only) = if real.is_dir() {
         if is_real_dir(&real.join(STORE)) {
             let cur = real.join(STORE).join(CURRENT);

@@ -283,9 +283,9 @@ print(duckdb.sql(f"select count(*) from '{{out}}/_columns.csv' where description
 }
 
 #[test]
-fn the_readme_query_joining_a_fleet_view_to_the_responses_and_vehicles_runs() {
-    let readme = std::fs::read_to_string(crate::common::repo_path("README.md")).unwrap();
-    let after = readme.split("<!-- fleet-join -->").nth(1).expect("README has the fleet-join query");
+fn the_documented_query_joining_a_fleet_view_to_the_responses_and_vehicles_runs() {
+    let readme = std::fs::read_to_string(crate::common::repo_path("docs/analysis.md")).unwrap();
+    let after = readme.split("<!-- fleet-join -->").nth(1).expect("docs/analysis.md has the fleet-join query");
     let sql = after.split("```sql").nth(1).and_then(|b| b.split("```").next()).expect("a sql block").trim();
     let dir = outdir("readme-join");
     std::fs::create_dir_all(&dir).unwrap();

@@ -75,8 +75,8 @@ fn f32_chunked_kernel_matches_f64_reference() {
     }
 }
 
-#[test]
-fn every_isa_build_agrees() {
+/// Block sums of every kept block of five unequal lanes, built for `isa`.
+fn isa_blocks(isa: Isa) -> Vec<BlockSums> {
     let dx = 0.1;
     let slopes = class_c_slopes(5000, dx, 3);
     let series: Vec<f32> = slopes.iter().map(|&s| s as f32).collect();
@@ -110,24 +110,39 @@ fn every_isa_build_agrees() {
             ..Default::default()
         });
     }
-    let run = |isa: Isa| {
-        let mut out = vec![BlockSums::default(); blocks as usize];
-        accumulate(isa, &series, &coeffs, &lanes, &segments, CPU_BLOCK, &mut out, 0);
-        out
-    };
-    let base = run(Isa::Portable);
+    // The ISA itself, never a silent downgrade (`accumulate` would run the best the CPU has).
+    assert_eq!(isa.supported(), isa, "this CPU lacks {isa:?}: the test of that build cannot run here");
+    let mut out = vec![BlockSums::default(); blocks as usize];
+    accumulate(isa, &series, &coeffs, &lanes, &segments, CPU_BLOCK, &mut out, 0);
+    out
+}
+
+fn assert_agrees_with_portable(isa: Isa) {
+    let base = isa_blocks(Isa::Portable);
     assert!(base.iter().all(|b| b.r > 0.0 && b.a2 > 0.0), "every kept block has sums");
     let mut worst: f64 = 0.0;
-    for isa in [Isa::Avx2, Isa::Avx512] {
-        for (k, (a, b)) in base.iter().zip(&run(isa)).enumerate() {
-            for (name, x, y) in [("r", a.r, b.r), ("r2", a.r2, b.r2), ("a2", a.a2, b.a2), ("q4", a.q4, b.q4), ("a_max", a.a_max, b.a_max)] {
-                let e = rel_diff(x as f64, y as f64, 1e-9);
-                assert!(e < 1e-5, "{isa:?} block {k}: {name} {x} vs {y}");
-                worst = worst.max(e);
-            }
+    for (k, (a, b)) in base.iter().zip(&isa_blocks(isa)).enumerate() {
+        let fields = [("r", a.r, b.r), ("r2", a.r2, b.r2), ("a2", a.a2, b.a2), ("q4", a.q4, b.q4), ("a_max", a.a_max, b.a_max), ("lift", a.lift, b.lift)];
+        for (name, x, y) in fields {
+            let e = rel_diff(x as f64, y as f64, 1e-9);
+            assert!(e < 1e-5, "{isa:?} block {k}: {name} {x} vs {y}");
+            worst = worst.max(e);
         }
     }
-    eprintln!("portable vs AVX2/AVX-512 (where the CPU has them) block sums: worst relative deviation {worst:.1e}");
+    eprintln!("portable vs {isa:?} block sums: worst relative deviation {worst:.1e}");
+}
+
+/// The build the team's machines run (Zen 1 and Zen 3 both have AVX2).
+#[test]
+fn the_avx2_build_agrees_with_the_portable_one() {
+    assert_agrees_with_portable(Isa::Avx2);
+}
+
+/// Ignored by name where it cannot run: `cargo test -- --ignored avx512` on an AVX-512 machine.
+#[test]
+#[ignore = "needs an AVX-512 CPU (none here); run it with --ignored on one"]
+fn the_avx512_build_agrees_with_the_portable_one() {
+    assert_agrees_with_portable(Isa::Avx512);
 }
 
 #[test]
