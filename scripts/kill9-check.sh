@@ -52,10 +52,10 @@ for k in $(seq 1 $((2 * kills))); do
     kill -9 "$pid" 2>/dev/null && killed=yes || killed="no (finished)"
     wait "$pid" 2>/dev/null || true
     now="$(state)" || { fail=1; now="?"; }
-    debris=$(find "$out/sets" -maxdepth 1 -mindepth 1 | wc -l)
+    debris=$(find "$out/.trri/sets" "$out/.trri/staging" -maxdepth 1 -mindepth 1 2>/dev/null | wc -l)
     verdict=ok
     [ "$now" = "$prior" ] || [ "$now" = "$([ "$interval" = 100 ] && echo "$old" || echo "$new")" ] || { verdict=MIX; fail=1; }
-    echo "kill $k at ${at} s (killed: $killed): current set [$now], was [$prior], entries in sets/: $debris — $verdict"
+    echo "kill $k at ${at} s (killed: $killed): current set [$now], was [$prior], entries in .trri/sets and staging: $debris — $verdict"
 done
 # Kills aimed at the publication itself: the moment the staging set has its
 # manifest, or a complete set exists that is not yet current (polled).
@@ -67,13 +67,17 @@ bin, work, out, k = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
 interval = "100" if k % 2 == 0 else "25"
 p = subprocess.Popen([bin, "run", f"{work}/net.parquet", "-o", out, "--fleet", f"{work}/fleet.toml", "--interval", interval, "--overwrite"],
                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-sets, moment = f"{out}/sets", None
+store = f"{out}/.trri"
+sets, staging, moment = f"{store}/sets", f"{store}/staging", None
+replaced = f"{store}/replaced"
 while p.poll() is None and moment is None:
-    current = os.path.basename(os.readlink(f"{out}/current")) if os.path.islink(f"{out}/current") else None
-    for name in os.listdir(sets) if os.path.isdir(sets) else []:
-        if name.endswith(".partial") and os.path.exists(f"{sets}/{name}/manifest.json"):
+    current = os.path.basename(os.readlink(f"{store}/current")) if os.path.islink(f"{store}/current") else None
+    for name in os.listdir(staging) if os.path.isdir(staging) else []:
+        if os.path.exists(f"{staging}/{name}/manifest.json"):
             moment = "manifest written"
-        elif not name.startswith(".") and name != current:
+    for name in os.listdir(sets) if os.path.isdir(sets) else []:
+        # A set that is neither current nor a replaced one kept for readers: renamed in, not yet current.
+        if name != current and not os.path.exists(f"{replaced}/{name}"):
             moment = "set complete, not yet current"
     if moment is None:
         time.sleep(0.0002)
@@ -85,8 +89,10 @@ PY
     now="$(state)" || { fail=1; now="?"; }
     echo "  current set [$now], was [$prior]"
 done
-job 100
-left=$(find "$out/sets" -maxdepth 1 -mindepth 1 | wc -l); tmp=$(find "$out" -maxdepth 1 -name '*.tmp' | wc -l)
-echo "after a clean run: $left set(s) in sets/, $tmp temporary files"
-[ "$left" -eq 1 ] && [ "$tmp" -eq 0 ] || fail=1
+# The next run, with no grace period for replaced sets, leaves the current set only.
+TRRI_REPLACED_GRACE_S=0 job 100
+left=$(find "$out/.trri/sets" -maxdepth 1 -mindepth 1 | wc -l); tmp=$(find "$out/.trri" -maxdepth 1 -name '*.tmp' | wc -l)
+staged=$(find "$out/.trri/staging" -maxdepth 1 -mindepth 1 2>/dev/null | wc -l)
+echo "after a clean run: $left set(s) in .trri/sets, $staged staging, $tmp temporary links"
+[ "$left" -eq 1 ] && [ "$tmp" -eq 0 ] && [ "$staged" -eq 0 ] || fail=1
 exit $fail

@@ -159,8 +159,17 @@ pub fn check_chunk_pages<R: parquet::file::reader::ChunkReader>(
     column: &ColumnChunkMetaData,
 ) -> std::result::Result<(), String> {
     // A chunk the footer places oddly (some writers record a dictionary
-    // offset of 0) is left to the decoder, which reads it its own way.
-    let Ok((start, len)) = chunk_range(column, reader.len()) else { return Ok(()) };
+    // offset of 0) is left to the decoder, which reads it its own way; one
+    // that runs past the end of the file is refused (fuzzing: the decoder
+    // read a dictionary page's header from what was there and believed it).
+    let (start, len) = match chunk_range(column, reader.len()) {
+        Ok(range) => range,
+        Err(why) if chunk_ends_inside(column, reader.len()) => {
+            let _ = why;
+            return Ok(());
+        }
+        Err(why) => return Err(format!("{why}: the file is truncated")),
+    };
     let total_uncompressed = column.uncompressed_size();
     if total_uncompressed > MAX_PAGE_BYTES.saturating_mul(1 << 12) || total_uncompressed < 0 {
         return Err(format!("the footer claims {total_uncompressed} bytes decompressed for one column chunk, an implausible size"));
@@ -186,12 +195,41 @@ pub fn check_chunk_pages<R: parquet::file::reader::ChunkReader>(
                 if u > MAX_PAGE_BYTES { format!("the {MAX_PAGE_BYTES}-byte limit on a page") } else { "its column chunk".to_string() }
             ));
         }
+        // A dictionary page is decoded whole, into a buffer of as many values
+        // as its header claims: they must fit in its bytes (PLAIN: a boolean
+        // is a bit, a byte array at least its 4-byte length). Fuzzing: a
+        // dictionary of 134 M doubles in a few bytes asked for 1 GB.
+        if let (2, Some(n)) = (header.page_type, header.dictionary_values) {
+            use parquet::basic::Type as Physical;
+            let bits_per_value: i64 = match column.column_type() {
+                Physical::BOOLEAN => 1,
+                Physical::INT32 | Physical::FLOAT | Physical::BYTE_ARRAY => 32,
+                Physical::INT64 | Physical::DOUBLE => 64,
+                Physical::INT96 => 96,
+                Physical::FIXED_LEN_BYTE_ARRAY => 8 * i64::from(column.column_descr().type_length().max(1)),
+            };
+            if n < 0 || i64::from(n) * bits_per_value > 8 * u {
+                return Err(format!(
+                    "a dictionary page at offset {} claims {n} values in {u} bytes, more than its bytes can hold",
+                    start + pos as u64
+                ));
+            }
+        }
         pos = pos
             .checked_add(header.len + c as usize)
             .filter(|&end| end <= len)
             .ok_or_else(|| format!("a page at offset {} runs past the end of its column chunk", start + pos as u64))?;
     }
     Ok(())
+}
+
+/// Whether a chunk's recorded bytes end inside the file (wherever it starts).
+fn chunk_ends_inside(column: &ColumnChunkMetaData, file_len: u64) -> bool {
+    let start = column.dictionary_page_offset().unwrap_or_else(|| column.data_page_offset());
+    match (u64::try_from(start), u64::try_from(column.compressed_size())) {
+        (Ok(s), Ok(l)) => s.checked_add(l).is_some_and(|end| end <= file_len),
+        _ => false,
+    }
 }
 
 /// `(start, length)` of a column chunk in a file of `file_len` bytes: from its
@@ -341,6 +379,8 @@ struct PageHeader {
     compressed_page_size: i32,
     /// Field 4.
     crc: Option<i32>,
+    /// Field 7's field 1: the values a dictionary page claims to hold.
+    dictionary_values: Option<i32>,
     /// Top-level fields in their encoded order.
     fields: Vec<Field>,
     /// Encoded length of the header, through its stop byte.
@@ -364,12 +404,28 @@ impl PageHeader {
         let mut r = compact::Reader::new(buf);
         let mut fields: Vec<Field> = Vec::new();
         let (mut page_type, mut uncompressed, mut compressed, mut crc) = (None, None, None, None);
+        let mut dictionary_values = None;
         let mut last = 0i16;
         while let Some((id, ty)) = r.field_header(last)? {
             if fields.iter().any(|f| f.id == id) {
                 return Err(format!("field {id} occurs twice"));
             }
             let begin = r.pos();
+            if id == 7 && ty == compact::STRUCT {
+                // DictionaryPageHeader: its num_values sizes the decoder's dictionary buffer.
+                let mut inner_last = 0i16;
+                while let Some((inner, inner_ty)) = r.field_header(inner_last)? {
+                    if inner == 1 && inner_ty == compact::I32 {
+                        dictionary_values = Some(r.i32()?);
+                    } else {
+                        r.skip_field(inner_ty)?;
+                    }
+                    inner_last = inner;
+                }
+                fields.push(Field { id, ty, value: begin..r.pos() });
+                last = id;
+                continue;
+            }
             let slot = match id {
                 1 => Some(&mut page_type),
                 2 => Some(&mut uncompressed),
@@ -389,7 +445,7 @@ impl PageHeader {
         let page_type = missing("type", page_type)?;
         let uncompressed_page_size = missing("uncompressed_page_size", uncompressed)?;
         let compressed_page_size = missing("compressed_page_size", compressed)?;
-        Ok(PageHeader { page_type, uncompressed_page_size, compressed_page_size, crc, fields, len: r.pos() })
+        Ok(PageHeader { page_type, uncompressed_page_size, compressed_page_size, crc, dictionary_values, fields, len: r.pos() })
     }
 
     /// The header re-encoded with field 4 set to `crc`, placed in field-id

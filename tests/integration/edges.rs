@@ -490,3 +490,73 @@ fn a_profile_built_to_lift_the_tyre_is_flagged_where_an_independent_simulation_l
     assert_eq!((mismatch, not_ok), (0, 0), "{check}");
     assert!(lifted >= 1, "the bump's DLC reaches 1 for some row: {check}");
 }
+
+/// Regression (fuzzing, `fuzz/regressions/inventory/crash-1a6ba9d1…`): a
+/// footer placing the elevation chunks past the end of a truncated file made
+/// the decoder read a dictionary page header from whatever bytes were there,
+/// and reserve 1 GB for the 134 M doubles it claimed. A chunk past the end is
+/// now refused before decoding, naming the file and column.
+#[test]
+fn a_column_chunk_past_the_end_of_the_file_is_refused_before_decoding() {
+    let crash = repo_path("fuzz/regressions/inventory/crash-1a6ba9d1c7884e2f86dd09fdc911cfc46b1ee88b");
+    let bytes = bytes::Bytes::from(std::fs::read(&crash).unwrap());
+    let label = Path::new("crash.parquet");
+    let errors: Vec<String> = match trri::io::inventory::InventoryReader::from_bytes(label, bytes, None) {
+        Err(e) => vec![e.to_string()],
+        Ok(reader) => reader.take(64).filter_map(|item| item.err().map(|e| e.to_string())).collect(),
+    };
+    assert!(
+        errors.iter().any(|e| e.contains("crash.parquet: column 'left_elev'") && e.contains("lies outside the file") && e.contains("truncated")),
+        "{errors:?}"
+    );
+}
+
+/// A dictionary page inside the file whose header claims more values than
+/// its bytes hold (written by pyarrow, its num_values patched from 3 to 63)
+/// is refused before the decoder sizes a buffer by it.
+#[test]
+fn a_dictionary_page_claiming_more_values_than_its_bytes_is_refused_before_decoding() {
+    let dir = outdir("dictionary-claims");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    py(&format!(
+        r#"
+import pyarrow as pa, pyarrow.parquet as pq
+elev = pa.field("item", pa.float64())
+schema = pa.schema([pa.field("run_id", pa.string()), pa.field("dx_m", pa.float64()),
+    pa.field("left_elev", pa.list_(elev), metadata={{"unit": "m"}})])
+t = pa.table({{"run_id": ["a"], "dx_m": [0.25], "left_elev": [[0.001, 0.002, 0.003] * 100]}}, schema=schema)
+path = {path:?}
+pq.write_table(t, path, compression="none", use_dictionary=True)
+b = bytearray(open(path, "rb").read())
+m = pq.ParquetFile(path).metadata.row_group(0).column(2)
+p = m.dictionary_page_offset
+def varint(p):
+    v, s = 0, 0
+    while True:
+        x = b[p]; p += 1; v |= (x & 0x7f) << s; s += 7
+        if not x & 0x80: return v, p
+# PageHeader: walk to field 7 (DictionaryPageHeader), then its field 1 (num_values).
+last = 0
+while True:
+    h = b[p]; p += 1
+    fid = last + (h >> 4); last = fid
+    if fid == 7:
+        assert b[p] == 0x15, hex(b[p])
+        v, end = varint(p + 1)
+        assert v == 6 and end == p + 2, (v, end)  # zigzag(3)
+        b[p + 1] = 126                            # zigzag(63)
+        break
+    _, p = varint(p)
+open(path, "wb").write(bytes(b))
+"#,
+        path = inv.display().to_string()
+    ));
+    let out = dir.join("out");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("column 'left_elev'") && err.contains("claims 63 values in 24 bytes"), "{err}");
+    assert_no_panic_text(&err);
+    assert!(!out.exists());
+}
