@@ -295,7 +295,8 @@ fn analysis_commands_stop_on_the_first_signal_and_leave_nothing() {
     ];
     for (sig, args) in cases {
         let mut child = Command::new(bin()).args(&args).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
-        std::thread::sleep(Duration::from_millis(150));
+        // Well after the handlers are installed, well before the command ends (the quickest, plot, takes 0.3 s here).
+        std::thread::sleep(Duration::from_millis(80));
         assert!(Command::new("sh").arg("-c").arg(format!("kill {sig} {}", child.id())).status().unwrap().success());
         let t0 = Instant::now();
         let status = child.wait().unwrap();
