@@ -648,11 +648,7 @@ fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
     // A result directory: its current set, checked against its manifest, then each file.
     if path.is_dir() {
         let v = crate::io::publish::verify(path)?.expect("a directory's set has a manifest");
-        outln!(
-            "{}: result set {}, every file matches its manifest (rows, bytes, CRC32, configuration)",
-            path.display(),
-            v.manifest.set_id,
-        );
+        outln!("{}: result set {}, every file matches its manifest (rows, bytes, CRC32, configuration)", path.display(), v.manifest.set_id,);
         for f in v.manifest.files.iter().filter(|f| f.name.ends_with(".parquet")) {
             let p = v.file(&f.name);
             let config = crate::io::describe::result_config(&p)?

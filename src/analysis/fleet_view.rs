@@ -53,7 +53,12 @@ impl FleetView {
         }
         order.truncate(n.min(FLEET_ROWS_SHOWN));
         let id = |t: &Table, i: usize| -> String {
-            ["vehicle", "speed", "wheel_path"].iter().filter_map(|c| t.column(c)).map(|c| c.values.cell(i)).collect::<Vec<_>>().join("\u{1f}")
+            ["vehicle", "speed", "wheel_path"]
+                .iter()
+                .filter_map(|c| t.column(c))
+                .map(|c| c.values.cell(i))
+                .collect::<Vec<_>>()
+                .join("\u{1f}")
         };
         let kept: std::collections::HashSet<String> = order.iter().map(|&i| id(&self.distributions, i)).collect();
         let mut distributions = self.distributions.take_rows(&order);

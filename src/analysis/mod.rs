@@ -154,7 +154,8 @@ impl ResultSet {
             let mut checks = vec![("from_m > to_m".to_string(), bad_length)];
             checks.extend(numeric.iter().map(|c| (c.clone(), bad_value(c))));
             let counts = collect(
-                Self::scan(path)?.select(checks.iter().map(|(name, e)| e.clone().cast(DataType::UInt32).sum().alias(name.as_str())).collect::<Vec<_>>()),
+                Self::scan(path)?
+                    .select(checks.iter().map(|(name, e)| e.clone().cast(DataType::UInt32).sum().alias(name.as_str())).collect::<Vec<_>>()),
                 path,
             )?;
             for (name, e) in &checks {
@@ -174,7 +175,8 @@ impl ResultSet {
                     return Err(AnalysisError::Column { path: path.clone(), column, msg });
                 }
             }
-            let key_cols: Vec<&str> = keys.iter().copied().chain(self.interval_columns.iter().any(|c| c == "segment_id").then_some("segment_id")).collect();
+            let key_cols: Vec<&str> =
+                keys.iter().copied().chain(self.interval_columns.iter().any(|c| c == "segment_id").then_some("segment_id")).collect();
             let dup = collect(
                 Self::scan(path)?
                     .filter(col("interval_index").is_not_null())

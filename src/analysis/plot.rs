@@ -51,7 +51,9 @@ fn span(values: impl Iterator<Item = f64>) -> Result<(f64, f64), String> {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values {
         if v.is_infinite() {
-            return Err(format!("the values include {v}, which no axis can show: the result was damaged or edited (`trri info OUTDIR` checks it)"));
+            return Err(format!(
+                "the values include {v}, which no axis can show: the result was damaged or edited (`trri info OUTDIR` checks it)"
+            ));
         }
         if v.is_finite() {
             (lo, hi) = (lo.min(v), hi.max(v));

@@ -93,11 +93,70 @@ pub struct TableColumn {
 
 /// Words SQL reserves (DuckDB, PostgreSQL, Spark): no file column is named one.
 const SQL_KEYWORDS: [&str; 64] = [
-    "all", "analyse", "analyze", "and", "any", "array", "as", "asc", "asymmetric", "both", "case", "cast", "check", "collate",
-    "column", "constraint", "create", "default", "deferrable", "desc", "distinct", "do", "else", "end", "except", "false",
-    "fetch", "for", "foreign", "from", "grant", "group", "having", "in", "initially", "intersect", "into", "lateral", "leading",
-    "limit", "not", "null", "offset", "on", "only", "or", "order", "over", "pivot", "placing", "primary", "qualify",
-    "references", "returning", "select", "table", "then", "to", "union", "unique", "using", "when", "where", "with",
+    "all",
+    "analyse",
+    "analyze",
+    "and",
+    "any",
+    "array",
+    "as",
+    "asc",
+    "asymmetric",
+    "both",
+    "case",
+    "cast",
+    "check",
+    "collate",
+    "column",
+    "constraint",
+    "create",
+    "default",
+    "deferrable",
+    "desc",
+    "distinct",
+    "do",
+    "else",
+    "end",
+    "except",
+    "false",
+    "fetch",
+    "for",
+    "foreign",
+    "from",
+    "grant",
+    "group",
+    "having",
+    "in",
+    "initially",
+    "intersect",
+    "into",
+    "lateral",
+    "leading",
+    "limit",
+    "not",
+    "null",
+    "offset",
+    "on",
+    "only",
+    "or",
+    "order",
+    "over",
+    "pivot",
+    "placing",
+    "primary",
+    "qualify",
+    "references",
+    "returning",
+    "select",
+    "table",
+    "then",
+    "to",
+    "union",
+    "unique",
+    "using",
+    "when",
+    "where",
+    "with",
 ];
 
 /// A column's name in files: its key where set, else its name in
@@ -357,7 +416,9 @@ impl Table {
         let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
         let fail = |msg: String| AnalysisError::Output { path: path.to_path_buf(), msg };
         match ext.as_deref() {
-            Some("csv") => super::write_whole(path, |tmp| std::fs::write(tmp, self.to_csv()).map_err(|e| fail(format!("cannot write: {e}")))),
+            Some("csv") => {
+                super::write_whole(path, |tmp| std::fs::write(tmp, self.to_csv()).map_err(|e| fail(format!("cannot write: {e}"))))
+            }
             Some("parquet") => super::write_whole(path, |tmp| {
                 let batch = self.to_batch().map_err(|e| fail(e.to_string()))?;
                 let file = std::fs::File::create(tmp).map_err(|e| fail(format!("cannot write: {e}")))?;

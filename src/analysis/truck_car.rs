@@ -169,24 +169,26 @@ pub fn truck_vs_car(set: &ResultSet, opts: &TruckCarOptions) -> Result<TruckCar,
     cols.push(int_column(&df, "truck_rank", p)?);
     let shift = numbers(&df, "rank_shift", p)?;
     cols.push(TableColumn::number("rank shift %", "1", 1, shift.iter().map(|s| s.map(|s| 100.0 * s / n.max(1.0))).collect()));
-    cols.push(TableColumn::text(
-        "the truck sees it",
-        shift
-            .iter()
-            .map(|s| {
-                s.map(|s| {
-                    if s > 0.0 {
-                        "worse".to_string()
-                    } else if s < 0.0 {
-                        "better".into()
-                    } else {
-                        "alike".into()
-                    }
+    cols.push(
+        TableColumn::text(
+            "the truck sees it",
+            shift
+                .iter()
+                .map(|s| {
+                    s.map(|s| {
+                        if s > 0.0 {
+                            "worse".to_string()
+                        } else if s < 0.0 {
+                            "better".into()
+                        } else {
+                            "alike".into()
+                        }
+                    })
                 })
-            })
-            .collect(),
-    )
-    .keyed("truck_sees_it"));
+                .collect(),
+        )
+        .keyed("truck_sees_it"),
+    );
     // Which truck and car, on every row of the file (the terminal says it in the title).
     let rows = df.height();
     let repeat_text = |v: Option<String>| vec![v; rows];

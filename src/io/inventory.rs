@@ -186,7 +186,9 @@ fn check_run_id_length(path: &Path, id: &str) -> Result<(), InputError> {
 }
 
 pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
-    let file = File::open(path).map_err(|e| super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| InputError::file(path, format!("cannot open: {e}"))))?;
+    let file = File::open(path).map_err(|e| {
+        super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| InputError::file(path, format!("cannot open: {e}")))
+    })?;
     builder_of(path, file)
 }
 

@@ -103,7 +103,9 @@ fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> O
 fn difference_message(field: &str, s: &ShardSet, first: &ShardSet) -> String {
     let them = first.dir.display();
     let input = |c: &ResultConfig, i: usize| {
-        c.input_files.get(i).map_or("no such input".to_string(), |f| format!("{} ({} bytes, footer CRC32 {})", f.path, f.bytes, f.footer_crc32))
+        c.input_files
+            .get(i)
+            .map_or("no such input".to_string(), |f| format!("{} ({} bytes, footer CRC32 {})", f.path, f.bytes, f.footer_crc32))
     };
     if let Some(i) = field.strip_prefix("input_files[").and_then(|r| r.split(']').next()).and_then(|i| i.parse::<usize>().ok()) {
         return format!(
@@ -114,7 +116,11 @@ fn difference_message(field: &str, s: &ShardSet, first: &ShardSet) -> String {
         );
     }
     if field.starts_with("input_files") {
-        return format!("read {} inputs, {them} read {}: not shards of one job", s.config.input_files.len(), first.config.input_files.len());
+        return format!(
+            "read {} inputs, {them} read {}: not shards of one job",
+            s.config.input_files.len(),
+            first.config.input_files.len()
+        );
     }
     if field.starts_with("segments_file") {
         return format!("used another segment table than {them} (its contents differ): rerun every shard with the same table");
@@ -136,8 +142,9 @@ struct RunCursor {
 
 impl RunCursor {
     fn open(path: &Path, intervals: bool) -> Result<(Self, SchemaRef), MergeError> {
-        let file = File::open(path)
-            .map_err(|e| super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| super::InputError::file(path, format!("cannot open: {e}"))))?;
+        let file = File::open(path).map_err(|e| {
+            super::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| super::InputError::file(path, format!("cannot open: {e}")))
+        })?;
         let builder = super::inventory::builder_of(path, file)?;
         let schema = builder.schema().clone();
         let reader = builder.with_batch_size(65_536).build().map_err(|e| super::InputError::file(path, e.to_string()))?;
@@ -210,7 +217,10 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool) -> Result<Merged,
         if let Some(d) = dirs.iter().find(|d| std::fs::canonicalize(d).is_ok_and(|d| d == out)) {
             return Err(MergeError::Shard {
                 dir: d.clone(),
-                msg: format!("is also the output directory ({}): a merge never replaces one of its shards; give another -o", outdir.display()),
+                msg: format!(
+                    "is also the output directory ({}): a merge never replaces one of its shards; give another -o",
+                    outdir.display()
+                ),
             });
         }
     }

@@ -168,10 +168,15 @@ impl PublishLock {
                 Ok(false) => {
                     return Err(out_err(
                         &path,
-                        format!("another job has held the publication lock for {} s; is it hung? (nothing was written)", LOCK_WAIT.as_secs()),
+                        format!(
+                            "another job has held the publication lock for {} s; is it hung? (nothing was written)",
+                            LOCK_WAIT.as_secs()
+                        ),
                     ))
                 }
-                Err(e) => return Err(out_err(&path, format!("cannot take the publication lock: {e} (does this file system support locks?)"))),
+                Err(e) => {
+                    return Err(out_err(&path, format!("cannot take the publication lock: {e} (does this file system support locks?)")))
+                }
             }
         }
     }
@@ -182,7 +187,11 @@ fn host_name() -> String {
     let mut buf = [0u8; 256];
     // SAFETY: the buffer is writable for its length.
     let ok = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } == 0;
-    let raw = if ok { String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())]).into_owned() } else { String::new() };
+    let raw = if ok {
+        String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())]).into_owned()
+    } else {
+        String::new()
+    };
     let clean: String = raw.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '.' || *c == '-').take(64).collect();
     if clean.is_empty() {
         "host".into()
@@ -266,8 +275,7 @@ fn is_real_dir(p: &Path) -> bool {
 
 /// Whether `root` holds a result of the layout before format_version 5 (`current`, `sets/`, `manifest.json` at the top).
 pub fn has_previous_layout(root: &Path) -> bool {
-    root.join(CURRENT).symlink_metadata().is_ok_and(|m| m.file_type().is_symlink())
-        && root.join(MANIFEST_FILE).symlink_metadata().is_ok()
+    root.join(CURRENT).symlink_metadata().is_ok_and(|m| m.file_type().is_symlink()) && root.join(MANIFEST_FILE).symlink_metadata().is_ok()
 }
 
 fn previous_layout_msg() -> String {
@@ -604,9 +612,8 @@ pub fn verify(path: &Path) -> Result<Option<Verified>, InputError> {
     let (dir, only) = if real.is_dir() {
         if is_real_dir(&real.join(STORE)) {
             let cur = real.join(STORE).join(CURRENT);
-            let dir = std::fs::canonicalize(&cur).map_err(|_| {
-                InputError::file(path, "holds no published result set yet: its first job has not finished, or was stopped")
-            })?;
+            let dir = std::fs::canonicalize(&cur)
+                .map_err(|_| InputError::file(path, "holds no published result set yet: its first job has not finished, or was stopped"))?;
             (dir, None)
         } else if real.join(MANIFEST_FILE).is_file() && !has_previous_layout(&real) {
             (real.clone(), None)
@@ -718,7 +725,9 @@ mod tests {
         let id = new_set_id();
         assert!(is_set_id(&id), "{id}");
         assert_ne!(id, new_set_id(), "two ids in one second differ by their random part");
-        for not in ["photos-2019", "20261218T102227Z-4242", "thesis.4242.tmp", "20261218T102227Z-host-3F9A01C2", "20261218T102227Z--3f9a01c2"] {
+        for not in
+            ["photos-2019", "20261218T102227Z-4242", "thesis.4242.tmp", "20261218T102227Z-host-3F9A01C2", "20261218T102227Z--3f9a01c2"]
+        {
             assert!(!is_set_id(not), "{not}");
         }
         assert!(is_set_id("20261218T102227Z-node-7.lab-3f9a01c2"));

@@ -621,7 +621,8 @@ fn run_job_on_pool(cfg: &JobConfig) -> anyhow::Result<JobSummary> {
                     let first = slice.start == 0;
                     let outcome = match c {
                         Computed::Ok { result, dx, measured_dx, segment_ids } => {
-                            let lifted = result.responses.iter().filter(|r| r.flags.ends_with(crate::indices::analysis::FLAG_LIFT_OFF)).count();
+                            let lifted =
+                                result.responses.iter().filter(|r| r.flags.ends_with(crate::indices::analysis::FLAG_LIFT_OFF)).count();
                             if lifted > 0 {
                                 summary.lift_off_rows += lifted;
                                 summary.lift_off_example.get_or_insert_with(|| item.run_id.clone());

@@ -157,7 +157,16 @@ impl<const N: usize> LanesN<N> {
     /// Lane l's block sums.
     #[inline(always)]
     pub fn block_of(acc: &[[f32; N]; 8], l: usize) -> BlockSums {
-        BlockSums { r: acc[0][l], r2: acc[1][l], a2: acc[2][l], f: acc[3][l], f2: acc[4][l], q4: acc[5][l], a_max: acc[6][l], lift: acc[7][l] }
+        BlockSums {
+            r: acc[0][l],
+            r2: acc[1][l],
+            a2: acc[2][l],
+            f: acc[3][l],
+            f2: acc[4][l],
+            q4: acc[5][l],
+            a_max: acc[6][l],
+            lift: acc[7][l],
+        }
     }
 
     /// Resets the block sums of the lanes in `mask` (bit l = lane l) to zero.

@@ -212,7 +212,11 @@ fn existing_results_are_kept_without_overwrite() {
     assert!(o.status.success(), "{}", stderr(&o));
     let mut names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     names.sort();
-    assert_eq!(names, [".trri", "_columns.csv", "_config.json", "intervals.parquet", "responses.parquet"], "only the published set is visible");
+    assert_eq!(
+        names,
+        [".trri", "_columns.csv", "_config.json", "intervals.parquet", "responses.parquet"],
+        "only the published set is visible"
+    );
     let sets: Vec<_> = std::fs::read_dir(out.join(".trri/sets")).unwrap().collect();
     assert_eq!(sets.len(), 1, "the replaced set is removed once its grace period is over: {sets:?}");
 }

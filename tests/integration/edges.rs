@@ -34,7 +34,8 @@ pq.write_table(pa.table({{"run_id": [r[0] for r in runs], "dx_m": [0.25] * len(r
 }
 
 /// A gentle 400 m road (about 1.5 m/km).
-const SMOOTH: &str = "[0.002 * math.sin(2 * math.pi * k * 0.25 / 7.0) + 0.001 * math.sin(2 * math.pi * k * 0.25 / 2.3) for k in range(1601)]";
+const SMOOTH: &str =
+    "[0.002 * math.sin(2 * math.pi * k * 0.25 / 7.0) + 0.001 * math.sin(2 * math.pi * k * 0.25 / 2.3) for k in range(1601)]";
 
 /// Rewrites a set's file with pyarrow (`edit` is Python on table `t`), then
 /// re-seals the manifest (bytes, CRC32, rows), as a careful tamperer would.
@@ -89,10 +90,20 @@ fn merge_refuses_shards_of_a_replaced_input_and_accepts_one_file_however_it_is_s
     std::fs::copy(repo_path("datasets/demo-network-next-season.parquet"), &net).unwrap();
     let later = [shard(2, "net.parquet"), shard(3, "net.parquet")];
     let mixed = dir.join("mixed");
-    let o = trri(&["merge", spelled[0].to_str().unwrap(), later[0].to_str().unwrap(), later[1].to_str().unwrap(), "-o", mixed.to_str().unwrap()]);
+    let o = trri(&[
+        "merge",
+        spelled[0].to_str().unwrap(),
+        later[0].to_str().unwrap(),
+        later[1].to_str().unwrap(),
+        "-o",
+        mixed.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     let err = stderr(&o);
-    assert!(err.contains("read another input 1") && err.contains("footer CRC32") && err.contains("changed between the shards' runs"), "{err}");
+    assert!(
+        err.contains("read another input 1") && err.contains("footer CRC32") && err.contains("changed between the shards' runs"),
+        "{err}"
+    );
     assert!(!mixed.exists(), "nothing is written");
     // Another setting is named by its field.
     let s3 = dir.join("s3-dt");
@@ -208,12 +219,9 @@ fn run_ids_of_65536_characters_are_refused_and_wide_cells_are_cut() {
     let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--fleet", &fx("fleet_ok.toml")]);
     assert!(o.status.success(), "{}", stderr(&o));
     let o_dir = out.to_str().unwrap();
-    for cmd in [
-        vec!["rank", o_dir, "--by", "mri_m_per_km"],
-        vec!["compare", o_dir, o_dir],
-        vec!["truck-vs-car", o_dir],
-        vec!["fleet", o_dir],
-    ] {
+    for cmd in
+        [vec!["rank", o_dir, "--by", "mri_m_per_km"], vec!["compare", o_dir, o_dir], vec!["truck-vs-car", o_dir], vec!["fleet", o_dir]]
+    {
         let o = trri(&cmd);
         assert!(o.status.success(), "{cmd:?}: {}", stderr(&o));
         let text = String::from_utf8_lossy(&o.stdout);
@@ -310,7 +318,9 @@ fn analysis_commands_stop_on_the_first_signal_and_leave_nothing() {
 #[test]
 fn a_full_disk_leaves_no_temporary_file_from_report_plot_or_rank() {
     let out = outdir("full-disk-analysis");
-    assert!(trri(&["run", &repo_path("datasets/demo-network.parquet").display().to_string(), "-o", out.to_str().unwrap()]).status.success());
+    assert!(trri(&["run", &repo_path("datasets/demo-network.parquet").display().to_string(), "-o", out.to_str().unwrap()])
+        .status
+        .success());
     let dir = outdir("full-disk-analysis-files");
     std::fs::create_dir_all(&dir).unwrap();
     let o_dir = out.to_str().unwrap().to_string();
@@ -323,7 +333,8 @@ fn a_full_disk_leaves_no_temporary_file_from_report_plot_or_rank() {
         vec!["rank".into(), o_dir.clone(), "--by".into(), "mri_m_per_km".into(), "--top".into(), "100000".into(), "-o".into(), f(3)],
     ] {
         let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
-        let o = Command::new("sh").arg("-c").arg(format!("trap '' XFSZ; ulimit -f 4; exec '{}' {}", bin(), quoted.join(" "))).output().unwrap();
+        let o =
+            Command::new("sh").arg("-c").arg(format!("trap '' XFSZ; ulimit -f 4; exec '{}' {}", bin(), quoted.join(" "))).output().unwrap();
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains("File too large") || err.contains("cannot write"), "{args:?}: {err}");
@@ -364,7 +375,8 @@ fn a_large_fleet_is_summarised_on_the_terminal_and_in_the_report() {
     let inv = dir.join("net.parquet");
     write_inventory(&inv, &[("'road'", SMOOTH)]);
     let fleet = dir.join("sweep.toml");
-    let sweep = "[[vehicle]]\nname = \"truck\"\nk1 = { from = 300, to = 900, steps = 400 }\nk2 = 118\nc = 4.7\nmu = 0.146\nspeeds_kmh = [80]\n";
+    let sweep =
+        "[[vehicle]]\nname = \"truck\"\nk1 = { from = 300, to = 900, steps = 400 }\nk2 = 118\nc = 4.7\nmu = 0.146\nspeeds_kmh = [80]\n";
     std::fs::write(&fleet, sweep).unwrap();
     let out = dir.join("out");
     let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--fleet", fleet.to_str().unwrap()]);
@@ -471,15 +483,18 @@ fn a_profile_built_to_lift_the_tyre_is_flagged_where_an_independent_simulation_l
         "import duckdb\nfor r in duckdb.sql(\"select run_id, interval_index, bool_or(flags like '%wheel_lift_off') from '{}' where vehicle = 'golden_car' group by all order by all\").fetchall(): print(*r)",
         out.join("responses.parquet").display()
     ));
-    let expected: String = lifted.iter().enumerate().map(|(i, l)| format!("bump {i} {}\n", if *l { "True" } else { "False" })).collect::<String>()
-        + &(0..4).map(|i| format!("flat {i} False\n")).collect::<String>();
+    let expected: String =
+        lifted.iter().enumerate().map(|(i, l)| format!("bump {i} {}\n", if *l { "True" } else { "False" })).collect::<String>()
+            + &(0..4).map(|i| format!("flat {i} False\n")).collect::<String>();
     assert_eq!(rows, expected);
     // The spectral method flags where the DLC reaches 1 (2 cm waves near the
     // car's wheel hop), and its rows stay `ok`.
     let waves = dir.join("waves.parquet");
     write_inventory(&waves, &[("'waves'", "[0.02 * math.sin(2 * math.pi * k * 0.25 / 2.2) for k in range(801)]"), ("'flat'", flat)]);
     let spectral = dir.join("spectral");
-    assert!(trri(&["run", waves.to_str().unwrap(), "-o", spectral.to_str().unwrap(), "--interval", "50", "--method", "spectral"]).status.success());
+    assert!(trri(&["run", waves.to_str().unwrap(), "-o", spectral.to_str().unwrap(), "--interval", "50", "--method", "spectral"])
+        .status
+        .success());
     let check = py(&format!(
         "import duckdb\nprint(duckdb.sql(\"select count(*) filter ((dlc >= 1) != (flags like '%wheel_lift_off')), count(*) filter (status != 'ok'), count(*) filter (dlc >= 1) from '{}'\").fetchall()[0])",
         spectral.join("responses.parquet").display()
@@ -507,7 +522,9 @@ fn a_column_chunk_past_the_end_of_the_file_is_refused_before_decoding() {
         Ok(reader) => reader.take(64).filter_map(|item| item.err().map(|e| e.to_string())).collect(),
     };
     assert!(
-        errors.iter().any(|e| e.contains("crash.parquet: column 'left_elev'") && e.contains("lies outside the file") && e.contains("truncated")),
+        errors
+            .iter()
+            .any(|e| e.contains("crash.parquet: column 'left_elev'") && e.contains("lies outside the file") && e.contains("truncated")),
         "{errors:?}"
     );
 }

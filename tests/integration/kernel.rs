@@ -122,7 +122,14 @@ fn assert_agrees_with_portable(isa: Isa) {
     assert!(base.iter().all(|b| b.r > 0.0 && b.a2 > 0.0), "every kept block has sums");
     let mut worst: f64 = 0.0;
     for (k, (a, b)) in base.iter().zip(&isa_blocks(isa)).enumerate() {
-        let fields = [("r", a.r, b.r), ("r2", a.r2, b.r2), ("a2", a.a2, b.a2), ("q4", a.q4, b.q4), ("a_max", a.a_max, b.a_max), ("lift", a.lift, b.lift)];
+        let fields = [
+            ("r", a.r, b.r),
+            ("r2", a.r2, b.r2),
+            ("a2", a.a2, b.a2),
+            ("q4", a.q4, b.q4),
+            ("a_max", a.a_max, b.a_max),
+            ("lift", a.lift, b.lift),
+        ];
         for (name, x, y) in fields {
             let e = rel_diff(x as f64, y as f64, 1e-9);
             assert!(e < 1e-5, "{isa:?} block {k}: {name} {x} vs {y}");
