@@ -164,10 +164,7 @@ pub fn check_chunk_pages<R: parquet::file::reader::ChunkReader>(
     // read a dictionary page's header from what was there and believed it).
     let (start, len) = match chunk_range(column, reader.len()) {
         Ok(range) => range,
-        Err(why) if chunk_ends_inside(column, reader.len()) => {
-            let _ = why;
-            return Ok(());
-        }
+        Err(_) if chunk_ends_inside(column, reader.len()) => return Ok(()),
         Err(why) => return Err(format!("{why}: the file is truncated")),
     };
     let total_uncompressed = column.uncompressed_size();
