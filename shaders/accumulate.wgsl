@@ -2,7 +2,8 @@
 // from its true start state and writes plain f32 sums per block (a block
 // ends every params.block_len steps from the lane's start and where a
 // segment ends).
-// The host reduces the blocks in f64. (lane_step.wgsl is prepended.)
+// reduce_blocks.wgsl then sums them per lane and slot on the device.
+// (lane_step.wgsl is prepended.)
 
 struct AccumulateLane {
     z0: array<f32, 4>,

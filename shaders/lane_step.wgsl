@@ -1,7 +1,8 @@
 // One step of one lane: the vehicle recursion and the response signals.
 // Twin of src/kernel/lane_step.rs, line by line; struct layouts mirror
 // src/kernel/layout.rs (checked by the `gpu_layout` test). Prepended to
-// settle.wgsl and accumulate.wgsl when the pipelines are built.
+// settle.wgsl, accumulate.wgsl and reduce_blocks.wgsl when the pipelines
+// are built.
 
 // Invocations per workgroup (layout::WORKGROUP_SIZE).
 const WORKGROUP_SIZE: u32 = 64u;

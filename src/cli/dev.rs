@@ -78,7 +78,10 @@ pub(super) fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
         backends.push(crate::engine::Backend::cpu());
     }
     if gpu_too {
+        let opening = std::time::Instant::now();
         let (gpu, _) = crate::engine::select(&BackendChoice::Gpu { adapter }, 0)?;
+        // The start-up that `--backend auto` weighs (engine::GPU_STARTUP_S).
+        outln!("{} opened in {:.3} s (device and pipelines)", gpu.describe(), opening.elapsed().as_secs_f64());
         backends.push(gpu);
     }
     let cfg = crate::dev::bench::BenchConfig { lane_km, dx_m: dx, vehicles, speeds_kmh: speeds, repeat, backends };

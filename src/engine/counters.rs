@@ -1,5 +1,5 @@
 //! What the GPU path moved and made: lane-steps, bytes each way, dispatches,
-//! buffers and bind groups created, and host time spent reducing block sums.
+//! buffers and bind groups created, and host time spent on read-back records.
 //! These show the path's efficiency on llvmpipe, where no speed figure means
 //! anything, and say which term a real card would be held by.
 
@@ -19,7 +19,7 @@ pub struct GpuCounts {
     pub bind_groups_created: u64,
     pub bytes_uploaded: u64,
     pub bytes_read_back: u64,
-    /// Host time summing read-back block sums into lane sums [ns].
+    /// Host time turning read-back records into lane sums [ns].
     pub host_reduce_ns: u64,
 }
 
@@ -110,13 +110,17 @@ impl GpuCounters {
             host_reduce_ns: self.host_reduce_ns.load(Relaxed),
         }
     }
-    pub fn buffer(&self, uploaded: u64) {
+    pub fn buffer_created(&self) {
         self.buffers_created.fetch_add(1, Relaxed);
-        self.bytes_uploaded.fetch_add(uploaded, Relaxed);
+    }
+    pub fn bind_group_created(&self) {
+        self.bind_groups_created.fetch_add(1, Relaxed);
+    }
+    pub fn uploaded(&self, bytes: u64) {
+        self.bytes_uploaded.fetch_add(bytes, Relaxed);
     }
     pub fn dispatch(&self) {
         self.dispatches.fetch_add(1, Relaxed);
-        self.bind_groups_created.fetch_add(1, Relaxed);
     }
     pub fn read_back(&self, bytes: u64) {
         self.bytes_read_back.fetch_add(bytes, Relaxed);

@@ -1,9 +1,11 @@
 //! The engine: executes a [`LanePlan`] on a backend. Both backends run the
-//! same two kernel stages (pass 1: `settle`, pass 2: `accumulate`; WGSL in
+//! same kernel stages (pass 1: `settle`, pass 2: `accumulate`; WGSL in
 //! `shaders/`, Rust twins in `kernel/`); this module does the host side that
 //! they share: the f64 scan that turns chunk end states into true start
 //! states, cutting pass 2 into waves that fit the backend, and the f64
-//! reduction of block sums into per-slot [`Sums`]. The spectral fleet
+//! reduction into per-slot [`Sums`] (of block sums on the CPU; of one record
+//! per lane and slot, summed on the device by `reduce_blocks`, on a GPU).
+//! The spectral fleet
 //! method's one stage (`spectral_response`) runs on the same backends.
 
 pub mod counters;
@@ -80,6 +82,11 @@ impl Backend {
         }
     }
 
+    /// A hardware GPU, which wants groups as large as memory allows (to have lanes enough in flight).
+    pub fn fills_a_device(&self) -> bool {
+        matches!(self, Backend::Gpu(g) if g.adapter().is_hardware())
+    }
+
     /// The most steps one lane may take on this backend: llvmpipe (Mesa's
     /// CPU Vulkan driver) ends every shader loop after 65 535 iterations
     /// (gallivm's loop limiter), so a longer lane silently loses its last
@@ -100,38 +107,54 @@ impl Backend {
         }
     }
 
+    /// Starts executing `plan` (on a GPU: its coefficients and slopes uploaded).
+    fn session<'a>(&'a self, plan: &LanePlan) -> Session<'a> {
+        match self {
+            Backend::Cpu(isa) => Session::Cpu(*isa),
+            Backend::Gpu(g) => Session::Gpu(g.session(&plan.input, &plan.coeffs)),
+        }
+    }
+}
+
+/// A plan being executed on a backend.
+enum Session<'a> {
+    Cpu(Isa),
+    Gpu(gpu::PlanSession<'a>),
+}
+
+impl Session<'_> {
     fn limits(&self) -> WaveLimits {
         match self {
-            Backend::Cpu(_) => {
+            Session::Cpu(_) => {
                 WaveLimits { max_lanes: usize::MAX, max_blocks: CPU_WAVE_BLOCKS, max_input: usize::MAX, max_segments: usize::MAX }
             }
-            Backend::Gpu(g) => g.wave_limits(),
+            Session::Gpu(g) => g.wave_limits(),
         }
     }
 
-    fn settle(&self, input: &[f32], plan: &LanePlan, lanes: &[SettleLane]) -> Result<Vec<LaneState>, GpuError> {
+    fn settle(&mut self, plan: &LanePlan, lanes: &[SettleLane]) -> Result<Vec<LaneState>, GpuError> {
         match self {
-            Backend::Cpu(isa) => Ok(cpu::settle(*isa, input, &plan.coeffs, lanes)),
-            Backend::Gpu(g) => g.settle(input, &plan.coeffs, lanes),
+            Session::Cpu(isa) => Ok(cpu::settle(*isa, &plan.input, &plan.coeffs, lanes)),
+            Session::Gpu(g) => g.settle(&plan.input, lanes),
         }
     }
 
     /// Runs every wave's accumulate lanes and hands each wave with its lanes' reduced sums to `done`, in order.
     fn accumulate(
-        &self,
+        &mut self,
         plan: &LanePlan,
         waves: &mut dyn Iterator<Item = Wave>,
         done: &mut dyn FnMut(Wave, Vec<LaneSums>),
     ) -> Result<(), GpuError> {
         match self {
-            Backend::Cpu(isa) => {
+            Session::Cpu(isa) => {
                 for wave in waves {
                     let sums = cpu::accumulate(*isa, &plan.input, &plan.coeffs, &wave);
                     done(wave, sums);
                 }
                 Ok(())
             }
-            Backend::Gpu(g) => g.accumulate(&plan.input, &plan.coeffs, waves, done),
+            Session::Gpu(g) => g.accumulate(&plan.input, waves, done),
         }
     }
 }
@@ -160,12 +183,26 @@ pub enum BackendChoice {
     },
 }
 
-/// Jobs with less input than this [bytes of inventory] stay on the CPU under
-/// `auto`: the GPU's start-up (device, pipelines) would cost more than it saves.
-pub const AUTO_GPU_MIN_INPUT_BYTES: u64 = 64 << 20;
+/// What `--backend auto` weighs: a hardware GPU pays off once the CPU would
+/// spend longer on pass 2 than the GPU takes to start (device, pipelines),
+/// [`GPU_STARTUP_S`]; the CPU does about [`CPU_LANE_STEPS_PER_CORE_S`]
+/// lane-steps per second per core through a whole job.
+pub fn auto_gpu_min_lane_steps(cores: usize) -> u64 {
+    (GPU_STARTUP_S * CPU_LANE_STEPS_PER_CORE_S * cores.max(1) as f64) as u64
+}
 
-/// The backend for `choice` and a job of `input_bytes`, and why it was chosen.
-pub fn select(choice: &BackendChoice, input_bytes: u64) -> Result<(Backend, String), GpuError> {
+/// A GPU context's start-up [s]: llvmpipe opens in 0.10–0.15 s here (the
+/// figure `trri bench` prints as "opened in"); a hardware driver compiling four
+/// pipelines for the first time is taken to need up to 0.5 s (not measured
+/// here: no hardware GPU was lent; the device script prints it).
+pub const GPU_STARTUP_S: f64 = 0.5;
+
+/// Pass-2 lane-steps per second per core of the CPU backend through a whole
+/// job, settle pass included (`trri bench --backend cpu`, Zen 3, AVX2: 0.9 G/s on 2 cores).
+pub const CPU_LANE_STEPS_PER_CORE_S: f64 = 0.45e9;
+
+/// The backend for `choice` and a job of about `lane_steps` pass-2 lane-steps, and why it was chosen.
+pub fn select(choice: &BackendChoice, lane_steps: u64) -> Result<(Backend, String), GpuError> {
     let env_adapter = std::env::var(gpu::ADAPTER_ENV).ok().filter(|s| !s.is_empty());
     match choice {
         BackendChoice::Cpu => Ok((Backend::cpu(), "--backend cpu".into())),
@@ -179,14 +216,22 @@ pub fn select(choice: &BackendChoice, input_bytes: u64) -> Result<(Backend, Stri
                 let ctx = GpuContext::open(Some(&w))?;
                 return Ok((Backend::Gpu(std::sync::Arc::new(ctx)), format!("auto: {} names it", gpu::ADAPTER_ENV)));
             }
-            if input_bytes < AUTO_GPU_MIN_INPUT_BYTES {
+            let min = auto_gpu_min_lane_steps(rayon::current_num_threads());
+            if lane_steps < min {
                 return Ok((
                     Backend::cpu(),
-                    format!("auto: input under {} MiB, too small to gain from a GPU", AUTO_GPU_MIN_INPUT_BYTES >> 20),
+                    format!(
+                        "auto: {:.2e} lane-steps, under the {:.1e} at which a GPU's start-up pays off on {} cores",
+                        lane_steps as f64,
+                        min as f64,
+                        rayon::current_num_threads()
+                    ),
                 ));
             }
             match GpuContext::open_hardware() {
-                Ok(Some(ctx)) => Ok((Backend::Gpu(std::sync::Arc::new(ctx)), "auto: hardware GPU found".into())),
+                Ok(Some(ctx)) => {
+                    Ok((Backend::Gpu(std::sync::Arc::new(ctx)), format!("auto: hardware GPU found, {:.2e} lane-steps", lane_steps as f64)))
+                }
                 Ok(None) => Ok((Backend::cpu(), "auto: no hardware GPU adapter (CPU adapters such as llvmpipe are not used)".into())),
                 Err(e) => Ok((Backend::cpu(), format!("auto: GPU unusable ({e})"))),
             }
@@ -238,7 +283,8 @@ pub fn execute(backend: &Backend, plan: &LanePlan, cancel: &crate::interrupt::Ca
         }
     }
     cancel.check()?;
-    let ends = backend.settle(&plan.input, plan, &settle_lanes)?;
+    let mut session = backend.session(plan);
+    let ends = session.settle(plan, &settle_lanes)?;
 
     // Scan: true start state of every chunk, in f64.
     let mut starts: Vec<Vec<[f64; 4]>> = Vec::with_capacity(plan.series.len());
@@ -268,7 +314,7 @@ pub fn execute(backend: &Backend, plan: &LanePlan, cancel: &crate::interrupt::Ca
     }
 
     // Pass 2 in waves; blocks reduced per lane, merged in lane order.
-    let mut waves = WaveBuilder::new(plan, &starts, backend.limits(), backend.block_len());
+    let mut waves = WaveBuilder::new(plan, &starts, session.limits(), backend.block_len());
     let mut done = |wave: Wave, per_lane: Vec<LaneSums>| {
         for ((si, v), sums) in wave.lane_owners().zip(per_lane) {
             for (slot, s) in sums {
@@ -278,7 +324,8 @@ pub fn execute(backend: &Backend, plan: &LanePlan, cancel: &crate::interrupt::Ca
     };
     // A stop request ends the waves early; the partial sums are then discarded.
     let mut until_stopped = std::iter::from_fn(|| if cancel.check().is_ok() { waves.next() } else { None });
-    backend.accumulate(plan, &mut until_stopped, &mut done)?;
+    session.accumulate(plan, &mut until_stopped, &mut done)?;
+    drop(session);
     cancel.check()?;
     Ok(out)
 }

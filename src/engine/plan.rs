@@ -20,8 +20,9 @@ pub const DEFAULT_CHUNK: usize = 8192;
 /// binding limit (4 MiB of slopes).
 pub const MAX_CHUNK: usize = 1 << 20;
 
-/// Memory tolerance for the pass-1 window.
-const SETTLE_TOL: f64 = 1e-9;
+/// Memory tolerance of the pass-1 window: f32's unit roundoff (2⁻²⁴). The
+/// chunk end state it leaves out is below the rounding of the f32 state itself.
+pub const SETTLE_TOL: f64 = f32::EPSILON as f64 / 2.0;
 
 /// A run of `len` consecutive steps whose sums go to output slot `slot`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -38,7 +39,7 @@ pub struct Variant {
     /// Initial state at the series' start.
     pub z0: [f64; 4],
     /// Pass-1 window [steps]: a damped vehicle forgets its state
-    /// (‖ST^settle‖∞ < 1e-9, far below f32 rounding), so only the last
+    /// (‖ST^settle‖∞ < [`SETTLE_TOL`], f32's unit roundoff), so only the last
     /// `settle` steps of a chunk shape its end state. An undamped one (c = 0)
     /// never forgets: the window is then the whole chunk.
     pub settle: usize,
@@ -46,7 +47,7 @@ pub struct Variant {
 
 impl Variant {
     pub fn new(vehicle: &Vehicle, d: &Discrete, z0: [f64; 4]) -> Self {
-        Variant { coeffs: LaneCoeffs::new(d, vehicle), st: d.st, z0, settle: d.settle_steps_cached(SETTLE_TOL, 1 << 30) }
+        Variant { coeffs: LaneCoeffs::new(d, vehicle), st: d.st, z0, settle: d.settle_steps_cached(SETTLE_TOL, MAX_CHUNK) }
     }
 }
 

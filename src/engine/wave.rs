@@ -1,10 +1,12 @@
 //! Pass 2 in waves: batches of accumulate lanes that fit a backend's limits,
-//! each with the record of whose blocks are whose, and the f64 reduction of a
-//! lane's blocks that every backend's output goes through.
+//! each with the record of whose blocks are whose: the CPU backend reduces a
+//! lane's blocks per slot in f64 here; a GPU sums them per (lane, slot) on the
+//! device (`reduce_blocks`, over the wave's [`Wave::spans`]) and reads back
+//! one record each ([`Wave::from_records`]).
 
 use super::plan::{self, LanePlan, Segment, NO_SLOT};
 use super::Sums;
-use crate::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneSegment};
+use crate::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneSegment, ReduceSpan};
 
 /// How much one pass-2 wave may hold.
 #[derive(Debug, Clone, Copy)]
@@ -85,6 +87,42 @@ impl Wave {
                 let start = self.lanes[i].first_block as usize - base;
                 let end = self.lanes.get(i + 1).map_or(self.n_blocks as usize, |l| l.first_block as usize) - base;
                 reduce_lane(&self.owners[i].2, &blocks[start..end])
+            })
+            .collect()
+    }
+
+    /// One span per kept segment of each lane (one lane, one output slot),
+    /// lanes in wave order: the `reduce_blocks` stage's input.
+    pub fn spans(&self) -> Vec<ReduceSpan> {
+        let mut out = Vec::with_capacity(self.n_spans());
+        for (lane, (_, _, kept)) in self.lanes.iter().zip(&self.owners) {
+            let mut b = lane.first_block;
+            for k in kept {
+                out.push(ReduceSpan { first_block: b, blocks: k.blocks });
+                b += k.blocks;
+            }
+        }
+        out
+    }
+
+    /// Kept segments over all lanes: the records a GPU reads back.
+    pub fn n_spans(&self) -> usize {
+        self.owners.iter().map(|o| o.2.len()).sum()
+    }
+
+    /// Every lane's sums from one reduced record per span ([`Self::spans`] order), in f64.
+    pub fn from_records(&self, records: &[BlockSums]) -> Vec<LaneSums> {
+        debug_assert_eq!(records.len(), self.n_spans());
+        let mut next = records.iter();
+        self.owners
+            .iter()
+            .map(|(_, _, kept)| {
+                kept.iter()
+                    .map(|k| {
+                        let rec = next.next().expect("one record per span");
+                        (k.slot, Sums::from_blocks(k.steps as u64, std::slice::from_ref(rec)))
+                    })
+                    .collect()
             })
             .collect()
     }

@@ -42,15 +42,27 @@ pub fn analyze_runs(
     plan.fit_chunks_within(backend.target_lanes(), backend.max_lane_steps());
     let spectral = settings.method == FleetMethod::Spectral;
     let ratio = node_ratio(fleet);
-    let (sums, (stats, spectra)) = rayon::join(
-        || engine::execute(backend, &plan, cancel),
-        || {
-            rayon::join(
-                || planned.par_iter().map(|run| profile_statistics(run, settings)).collect::<Vec<_>>(),
-                || spectral.then(|| planned.par_iter().map(|run| run_spectra(run, ratio, settings)).collect::<Vec<_>>()),
-            )
-        },
-    );
+    let cpu_side = || {
+        rayon::join(
+            || planned.par_iter().map(|run| profile_statistics(run, settings)).collect::<Vec<_>>(),
+            || spectral.then(|| planned.par_iter().map(|run| run_spectra(run, ratio, settings)).collect::<Vec<_>>()),
+        )
+    };
+    let (sums, (stats, spectra)) = match backend {
+        Backend::Cpu(_) => rayon::join(|| engine::execute(backend, &plan, cancel), cpu_side),
+        // The GPU's host side waits on the device: on a thread of its own,
+        // so that every rayon worker stays free for the CPU-side indices.
+        // (Where no thread can be started, it runs here, before the CPU side.)
+        Backend::Gpu(_) => std::thread::scope(|scope| {
+            match std::thread::Builder::new().name("trri-gpu".into()).spawn_scoped(scope, || engine::execute(backend, &plan, cancel)) {
+                Ok(device) => {
+                    let cpu = cpu_side();
+                    (device.join().unwrap_or_else(|p| std::panic::resume_unwind(p)), cpu)
+                }
+                Err(_) => (engine::execute(backend, &plan, cancel), cpu_side()),
+            }
+        }),
+    };
     let sums = sums?;
     drop(plan);
     cancel.check()?;

@@ -68,13 +68,17 @@ pub(super) struct Budget {
 }
 
 impl Budget {
-    pub fn of(cfg: &JobConfig) -> Self {
+    /// The budget of a job; `fill_device`: its backend is a hardware GPU,
+    /// which needs ~10⁵ lanes in flight and gets groups as large as the
+    /// memory budget allows.
+    pub fn of(cfg: &JobConfig, fill_device: bool) -> Self {
         // One group is computed while the next is read and decoded on its own
         // thread, and a third may wait in the queue: each gets a third of the budget.
-        // Groups are also kept small enough (a few million points) that the first
-        // read and the last computation, which cannot overlap, stay short.
+        // On the CPU, groups are also kept small enough (a few million points)
+        // that the first read and the last computation, which cannot overlap, stay short.
+        let most = if fill_device { u64::MAX } else { MAX_GROUP_POINTS };
         Budget {
-            points: (cfg.memory_budget / BYTES_PER_POINT / 3).clamp(1, MAX_GROUP_POINTS),
+            points: (cfg.memory_budget / BYTES_PER_POINT / 3).clamp(1, most),
             rows: (cfg.memory_budget / 3 / BYTES_PER_ROW).clamp(4096, MAX_GROUP_ROWS),
         }
     }

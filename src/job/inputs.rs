@@ -25,8 +25,8 @@ pub(super) struct Inputs {
     pub milepost: Option<(usize, String)>,
     /// Rows of the wide-layout inventories (runs), the progress' scale.
     pub input_rows: u64,
-    /// Bytes of the inventories (the backend's choice under `auto`).
-    pub input_bytes: u64,
+    /// Elevation values of the inventories over all paths (the backend's choice under `auto`).
+    pub path_samples: u64,
     pub notes: Vec<String>,
 }
 
@@ -127,7 +127,7 @@ pub(super) fn open(cfg: &JobConfig) -> Result<Inputs, JobError> {
     Ok(Inputs {
         milepost,
         input_rows: readers.iter().filter(|r| r.layout == Layout::Wide).map(|r| r.rows).sum(),
-        input_bytes: cfg.inputs.iter().filter_map(|p| std::fs::metadata(p).ok()).map(|m| m.len()).sum(),
+        path_samples: readers.iter().map(|r| r.path_samples).sum(),
         notes: readers.iter().flat_map(|r| r.notes.iter().cloned()).collect(),
         readers,
         passthrough,

@@ -95,7 +95,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     let (cpu_start, encode_cpu_start) = (crate::usage::process_cpu_seconds(), crate::io::plumbing::column_writer::encode_cpu_seconds());
     // Every inventory is opened and checked, and the backend chosen, before anything is staged.
     let inputs = inputs::open(cfg)?;
-    let (backend, reason) = crate::engine::select(&cfg.backend, inputs.input_bytes)?;
+    // Lane-steps of pass 2: every sample of every path through each fleet entry and the IRI's quarter-car.
+    let lane_steps = inputs.path_samples.saturating_mul(cfg.fleet.len() as u64 + 1);
+    let (backend, reason) = crate::engine::select(&cfg.backend, lane_steps)?;
     cfg.observer.emit(JobEvent::Backend { name: backend.describe(), reason: reason.clone() });
     let segment_table = match &cfg.reporting {
         Reporting::Segments { table, .. } => Some(table),
@@ -121,7 +123,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     if sink.leftovers_removed() > 0 {
         summary.notes.push(format!("{}: removed {} leftovers of interrupted jobs", cfg.outdir.display(), sink.leftovers_removed()));
     }
-    let budget = groups::Budget::of(cfg);
+    let budget = groups::Budget::of(cfg, backend.fills_a_device());
     // One run alone may take the whole budget (it is then its own group).
     let limits = Limits { memory: Some((cfg.memory_budget, groups::BYTES_PER_POINT)), ..cfg.limits };
     let input_rows = inputs.input_rows;

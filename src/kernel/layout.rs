@@ -10,11 +10,12 @@ use bytemuck::{Pod, Zeroable};
 /// backend's block length, and a CPU adapter's). A block also ends where a
 /// segment ends; blocks start on multiples of the block length from the
 /// lane's first step, so lanes of one chunk length stay in step. The length
-/// is a dispatch constant (`DispatchParams::block_len`): a GPU behind PCIe
-/// uses longer blocks so that reading them back never limits it.
+/// is a dispatch constant (`DispatchParams::block_len`). On a GPU the blocks
+/// stay on the device (the `reduce_blocks` stage sums each lane's blocks per
+/// output slot); a hardware GPU uses longer blocks to write less of them.
 pub const CPU_BLOCK: u32 = 64;
 
-/// Block length on a hardware GPU: 32 B of sums per 256 lane-steps.
+/// Block length on a hardware GPU: 32 B of device memory per 256 lane-steps.
 pub const GPU_BLOCK: u32 = 256;
 
 /// Invocations per workgroup of both shaders (`@workgroup_size`).
@@ -105,6 +106,16 @@ pub struct BlockSums {
     pub lift: f32,
 }
 
+/// One kept segment of one pass-2 lane (one lane, one output slot): where
+/// its blocks start in the wave's block buffer and how many there are. The
+/// `reduce_blocks` stage sums them into one record, the record read back.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Pod, Zeroable)]
+pub struct ReduceSpan {
+    pub first_block: u32,
+    pub blocks: u32,
+}
+
 /// Per-dispatch constants (uniform buffer).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Pod, Zeroable)]
@@ -136,6 +147,7 @@ const _: () = assert!(std::mem::size_of::<LaneState>() == 16);
 const _: () = assert!(std::mem::size_of::<AccumulateLane>() == 48);
 const _: () = assert!(std::mem::size_of::<LaneSegment>() == 8);
 const _: () = assert!(std::mem::size_of::<BlockSums>() == 32);
+const _: () = assert!(std::mem::size_of::<ReduceSpan>() == 8);
 const _: () = assert!(std::mem::size_of::<DispatchParams>() == 16);
 const _: () = assert!(std::mem::size_of::<SpectralParams>() == 16);
 

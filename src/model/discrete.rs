@@ -75,49 +75,57 @@ impl Discrete {
         })
     }
 
-    /// [`Discrete::settle_steps`], remembered per thread by the transition
-    /// matrix (the same answer; see [`Discrete::cached`]).
+    /// [`Discrete::settle_steps`], remembered for the process by the
+    /// transition matrix (the same answer; a fleet's variants are found once,
+    /// not once per thread and group).
     pub fn settle_steps_cached(&self, tol: f64, cap: usize) -> usize {
-        use std::cell::RefCell;
         use std::collections::HashMap;
+        use std::sync::{Mutex, OnceLock};
         type Key = ([u64; 16], u64, usize);
-        thread_local! {
-            static CACHE: RefCell<HashMap<Key, usize>> = RefCell::new(HashMap::new());
-        }
+        static CACHE: OnceLock<Mutex<HashMap<Key, usize>>> = OnceLock::new();
         let mut bits = [0u64; 16];
         for (k, x) in self.st.iter().flatten().enumerate() {
             bits[k] = x.to_bits();
         }
         let key = (bits, tol.to_bits(), cap);
-        CACHE.with(|c| {
-            let mut c = c.borrow_mut();
-            if let Some(&n) = c.get(&key) {
-                return n;
-            }
-            if c.len() >= 4096 {
-                c.clear();
-            }
-            let n = self.settle_steps(tol, cap);
-            c.insert(key, n);
-            n
-        })
+        let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
+        if let Some(&n) = cache.lock().unwrap_or_else(|p| p.into_inner()).get(&key) {
+            return n;
+        }
+        let n = self.settle_steps(tol, cap);
+        let mut c = cache.lock().unwrap_or_else(|p| p.into_inner());
+        if c.len() >= 1 << 16 {
+            c.clear();
+        }
+        c.insert(key, n);
+        n
     }
 
-    /// Number of steps after which the state's memory of its start is below
-    /// `tol` (∞-norm of ST^n), capped at `cap`. Used to bound the pass-1 work
-    /// of chunked integration: beyond this many steps earlier inputs no longer
-    /// change the end state at f32 precision.
+    /// The pass-1 window of chunked integration: the fewest steps n with
+    /// ‖STⁿ‖∞ < `tol`, capped at `cap`. A chunk's end state integrated from
+    /// zero over its last n steps differs from the true one by exactly STⁿ
+    /// applied to the state n steps before the end, so this n is what `tol`
+    /// asks for, and no more. Doubling finds a bound; a step-by-step scan
+    /// below it finds the fewest. The cap is the longest window of use (the
+    /// longest chunk: a chunk no longer than its window is integrated whole).
     pub fn settle_steps(&self, tol: f64, cap: usize) -> usize {
         let mut n = 1usize;
         let mut p = self.st;
-        while n < cap {
-            if norm_inf(&p) < tol {
-                return n;
-            }
+        while n < cap && norm_inf(&p) >= tol {
             p = mat_mul(&p, &p);
             n *= 2;
         }
-        cap
+        if n >= cap {
+            return cap;
+        }
+        let mut q = self.st;
+        for m in 1..n {
+            if norm_inf(&q) < tol {
+                return m;
+            }
+            q = mat_mul(&q, &self.st);
+        }
+        n
     }
 }
 

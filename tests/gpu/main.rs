@@ -15,7 +15,7 @@ use std::process::Command;
 use std::sync::{Arc, OnceLock};
 
 use libtest_mimic::{Arguments, Failed, Trial};
-use trri::engine::gpu::{GpuContext, ACCUMULATE_WGSL, SETTLE_WGSL, SPECTRAL_RESPONSE_WGSL};
+use trri::engine::gpu::{GpuContext, ACCUMULATE_WGSL, REDUCE_BLOCKS_WGSL, SETTLE_WGSL, SPECTRAL_RESPONSE_WGSL};
 use trri::engine::Backend;
 use trri::indices::intervals::fixed;
 use trri::indices::RunInput;
@@ -64,6 +64,8 @@ fn main() {
         gpu("gpu_bench_command_runs_both_backends_and_they_agree", bench_both),
         gpu("gpu_parity_spectral_method_corpus_fleet_8_vehicles_3_speeds", parity_spectral_corpus),
         gpu("gpu_spectral_response_stage_matches_its_twin_across_dispatches", spectral_stage),
+        gpu("gpu_reduce_blocks_stage_matches_its_twin_bit_for_bit", reduce_stage),
+        gpu("gpu_job_buffers_do_not_grow_with_its_groups_and_readback_is_one_record_per_lane_and_slot", buffers_per_job),
     ];
     if !has_adapter {
         eprintln!(
@@ -107,6 +109,7 @@ fn layout_structs() -> Result<(), Failed> {
     let settle = parse(SETTLE_WGSL);
     let acc = parse(ACCUMULATE_WGSL);
     let spectral = parse(SPECTRAL_RESPONSE_WGSL);
+    let reduce = parse(REDUCE_BLOCKS_WGSL);
     // (shader module, struct name, (size, [(field, offset)])) of the Rust side.
     type Check<'a> = (&'a naga::Module, &'a str, (u32, Vec<(String, u32)>));
     let checks: Vec<Check<'_>> = vec![
@@ -124,6 +127,9 @@ fn layout_structs() -> Result<(), Failed> {
         (&acc, "LaneSegment", rust_layout!(layout::LaneSegment, len, keep)),
         (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift)),
         (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, nodes, cols, _pad)),
+        (&reduce, "ReduceSpan", rust_layout!(layout::ReduceSpan, first_block, blocks)),
+        (&reduce, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift)),
+        (&reduce, "DispatchParams", rust_layout!(layout::DispatchParams, lane_count, block_len, _pad0, _pad1)),
     ];
     for (m, name, rust) in checks {
         let wgsl = wgsl_struct(m, name);
@@ -131,7 +137,7 @@ fn layout_structs() -> Result<(), Failed> {
         eprintln!("{name}: {} bytes, {} fields at the same offsets", rust.0, rust.1.len());
     }
     // Constants mirrored by hand.
-    for (m, file) in [(&settle, "settle"), (&acc, "accumulate"), (&spectral, "spectral_response")] {
+    for (m, file) in [(&settle, "settle"), (&acc, "accumulate"), (&spectral, "spectral_response"), (&reduce, "reduce_blocks")] {
         {
             let (name, want) = ("WORKGROUP_SIZE", layout::WORKGROUP_SIZE);
             let c = m.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).map(|(_, c)| c.init);
@@ -198,7 +204,14 @@ fn layout_bindings() -> Result<(), Failed> {
         (2, "storage_r".into(), scalar_f32.clone()),
         (3, "storage_rw".into(), scalar_f32.clone()),
     ];
+    let want_reduce = vec![
+        (0, "uniform".to_string(), "DispatchParams".to_string()),
+        (1, "storage_r".into(), "ReduceSpan".into()),
+        (2, "storage_rw".into(), "BlockSums".into()),
+        (3, "storage_rw".into(), "BlockSums".into()),
+    ];
     for (src, want, name) in [
+        (REDUCE_BLOCKS_WGSL, want_reduce, "reduce_blocks"),
         (SETTLE_WGSL, want_settle, "settle"),
         (ACCUMULATE_WGSL, want_acc, "accumulate"),
         (SPECTRAL_RESPONSE_WGSL, want_spectral, "spectral_response"),
@@ -405,6 +418,131 @@ fn spectral_stage() -> Result<(), Failed> {
     ensure(worst <= REL_TOL, || format!("worst relative difference {worst:.2e} > {REL_TOL:.0e}"))
 }
 
+/// The stage alone on random blocks (spans of 0 to 4096 blocks, signed and
+/// positive sums, maxima), against the CPU twin: the same bits.
+fn reduce_stage() -> Result<(), Failed> {
+    use trri::kernel::layout::{BlockSums, ReduceSpan};
+    use trri::kernel::reduce_blocks::reduce_blocks;
+    let mut x = 987654321u64;
+    let mut next = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 40) as f32 / (1u64 << 24) as f32
+    };
+    let lens: Vec<u32> =
+        [0u32, 1, 2, 3, 5, 7, 8, 9, 26, 31, 33, 64, 100, 255, 256, 257, 1000, 4096].into_iter().cycle().take(300).collect();
+    let mut spans = Vec::new();
+    let mut first = 0u32;
+    for &n in &lens {
+        spans.push(ReduceSpan { first_block: first, blocks: n });
+        first += n;
+    }
+    let blocks: Vec<BlockSums> = (0..first)
+        .map(|_| BlockSums {
+            r: next(),
+            r2: next() * 1e-3,
+            a2: next() * 1e2,
+            f: next() - 0.5,
+            f2: next() * 10.0,
+            q4: 1.0 + next(),
+            a_max: next() * 3.0,
+            lift: (next() - 0.9).max(0.0),
+        })
+        .collect();
+    let mut cpu_blocks = blocks.clone();
+    let mut cpu = vec![BlockSums::default(); spans.len()];
+    reduce_blocks(&spans, &mut cpu_blocks, &mut cpu);
+    let gpu = open_gpu().reduce_blocks(&spans, &blocks).map_err(|e| e.to_string())?;
+    ensure(gpu.len() == cpu.len(), || format!("{} vs {} records", gpu.len(), cpu.len()))?;
+    for (k, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
+        let (a, b): (&[f32; 8], &[f32; 8]) = (bytemuck::cast_ref(a), bytemuck::cast_ref(b));
+        ensure(a.map(f32::to_bits) == b.map(f32::to_bits), || format!("span {k} ({} blocks): CPU {a:?}, GPU {b:?}", spans[k].blocks))?;
+    }
+    eprintln!("reduce_blocks: {} spans, {} blocks: GPU and CPU twin agree bit for bit", spans.len(), first);
+    Ok(())
+}
+
+/// One job's GPU counters from its trri.config (`_config.json`).
+fn gpu_counters_of(outdir: &Path) -> Result<serde_json::Value, Failed> {
+    let text = std::fs::read_to_string(outdir.join("_config.json")).map_err(|e| e.to_string())?;
+    let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+    Ok(v["gpu_counters"].clone())
+}
+
+/// The same runs in one group and in many (a small --memory-gb): the
+/// buffers and bind groups a job makes do not grow with its groups, and it
+/// reads back one 32-byte record per (lane, slot), not per block.
+fn buffers_per_job() -> Result<(), Failed> {
+    let dir = std::env::temp_dir().join(format!("trri-gpu-buffers-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |memory_gb: &str| -> Result<(serde_json::Value, String), Failed> {
+        let out = dir.join(format!("m{memory_gb}"));
+        let o = Command::new(env!("CARGO_BIN_EXE_trri"))
+            .args(["run", repo("datasets/demo-network.parquet").to_str().unwrap(), "--backend", "gpu", "--memory-gb", memory_gb])
+            .args(["-o", out.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        ensure(o.status.success(), || format!("trri run --memory-gb {memory_gb}: {err}"))?;
+        Ok((gpu_counters_of(&out)?, err))
+    };
+    let (one, _) = run("4")?;
+    let (many, err) = run("0.02")?;
+    let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or(u64::MAX);
+    eprintln!(
+        "one group: {one}
+many groups: {many}"
+    );
+    // A small budget cuts the 8 runs into groups of one run: each group is a plan with its own dispatches.
+    ensure(n(&many, "dispatches") > n(&one, "dispatches"), || {
+        format!(
+            "--memory-gb 0.02 should make more groups:
+{err}"
+        )
+    })?;
+    ensure(n(&many, "lane_steps") == n(&one, "lane_steps"), || "the same lane-steps either way".into())?;
+    for k in ["buffers_created", "bind_groups_created"] {
+        ensure(n(&many, k) <= n(&one, k), || format!("{k}: {} with many groups, {} with one", n(&many, k), n(&one, k)))?;
+        ensure(n(&one, k) <= 40, || format!("{k}: {} for one job (a fixed set of pooled buffers is ~20)", n(&one, k)))?;
+    }
+    // Blocks read back would be 32 B per 64 steps (0.5 B per lane-step); one
+    // record per (lane, slot) is below 0.05 even with TRRI's 6-in series,
+    // whose 0.1-mi intervals are 1056 steps long.
+    let per_step = n(&one, "bytes_read_back") as f64 / n(&one, "lane_steps") as f64;
+    ensure(per_step <= 0.05, || format!("{per_step:.4} B read back per lane-step (blocks would be 0.5)"))?;
+    let _ = std::fs::remove_dir_all(&dir);
+    // The fleet workload at 0.1-mi intervals and 25 mm (issue 20's measure): at most 0.01 B.
+    let o = Command::new(env!("CARGO_BIN_EXE_trri"))
+        .args([
+            "bench",
+            "--backend",
+            "gpu",
+            "--lane-km",
+            "10",
+            "--dx",
+            "0.025",
+            "--vehicles",
+            "8",
+            "--speeds",
+            "40,70,100",
+            "--repeat",
+            "1",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout).to_string();
+    ensure(o.status.success(), || format!("trri bench: {}", String::from_utf8_lossy(&o.stderr)))?;
+    let read_back: f64 = text
+        .split(" B read back")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|v| v.parse().ok())
+        .ok_or_else(|| format!("no 'B read back' figure in:\n{text}"))?;
+    eprintln!("fleet workload (8 vehicles × 3 speeds, 10 lane-km at 25 mm): {read_back} B read back per lane-step");
+    ensure(read_back <= 0.01, || format!("{read_back} B read back per lane-step at 0.1-mi intervals and 25 mm (> 0.01):\n{text}"))
+}
+
 fn parity_corpus_long_blocks() -> Result<(), Failed> {
     run_pair(
         "corpus, GPU blocks of 256 steps vs CPU blocks of 64",
@@ -512,7 +650,7 @@ fn settle_grid() -> Result<(), Failed> {
     let input: Vec<f32> = (0..lanes_n + 2).map(|i| ((i * 7919) % 1000) as f32 * 1e-5).collect();
     let lanes: Vec<SettleLane> = (0..lanes_n as u32).map(|i| SettleLane { input_start: i, steps: 3, coeff: 0, _pad: 0 }).collect();
     let t = std::time::Instant::now();
-    let gpu = ctx.settle(&input, &coeffs, &lanes).map_err(|e| e.to_string())?;
+    let gpu = ctx.session(&input, &coeffs).settle(&input, &lanes).map_err(|e| e.to_string())?;
     let cpu = trri::engine::cpu::settle(isa(), &input, &coeffs, &lanes);
     ensure(gpu.len() == lanes_n, || format!("{} end states for {lanes_n} lanes", gpu.len()))?;
     let mut worst = 0.0f64;

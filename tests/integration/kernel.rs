@@ -183,3 +183,79 @@ fn chunk_size_and_thread_count_do_not_change_results() {
     }
     eprintln!("chunk sizes 64…200000, 1 and 2 threads: worst relative deviation {worst:.1e}");
 }
+
+/// The device's pairwise reduction (`reduce_blocks`, twin) on the longest
+/// slot one lane can hold (a chunk of 2²⁰ steps in 64-step blocks: 16 384
+/// blocks), against the exact sum in f64: within the documented bound
+/// γ_d·Σ|bᵢ| for every additive field, and maxima exact. Also shows the tree
+/// is much closer than a plain f32 running sum, whose bound is m·u.
+#[test]
+fn pairwise_block_reduction_within_its_error_bound_on_the_longest_slot() {
+    use trri::engine::plan::MAX_CHUNK;
+    use trri::kernel::reduce_blocks::{reduce_span, tree_error_bound};
+    let m = MAX_CHUNK / CPU_BLOCK as usize;
+    assert_eq!(m, 16_384);
+    let mut rng = Rng::new(20);
+    // Block sums of 64 steps of a class-C profile's response: positive sums of
+    // squares spread over four decades, signed load sums, and small maxima.
+    let blocks: Vec<BlockSums> = (0..m)
+        .map(|_| {
+            let scale = 10f64.powf(4.0 * rng.uniform()) as f32;
+            BlockSums {
+                r: scale * 1e-3,
+                r2: scale * scale * 1e-8,
+                a2: scale * 0.3,
+                f: (rng.normal() * 50.0) as f32,
+                f2: scale * 40.0,
+                q4: 64.0 + scale,
+                a_max: scale,
+                lift: 0.0,
+            }
+        })
+        .collect();
+    let fields = |b: &BlockSums| [b.r, b.r2, b.a2, b.f, b.f2, b.q4];
+    let bound = tree_error_bound(m);
+    let mut tree_blocks = blocks.clone();
+    let tree = reduce_span(&mut tree_blocks);
+    for k in 0..6 {
+        let exact: f64 = blocks.iter().map(|b| fields(b)[k] as f64).sum();
+        let abs_sum: f64 = blocks.iter().map(|b| (fields(b)[k] as f64).abs()).sum();
+        let err = (fields(&tree)[k] as f64 - exact).abs();
+        assert!(err <= bound * abs_sum, "field {k}: error {err:.3e} over the bound {:.3e}", bound * abs_sum);
+        eprintln!("field {k}: pairwise error {:.2e} of Σ|b| (bound {bound:.2e})", err / abs_sum);
+    }
+    let max = blocks.iter().map(|b| b.a_max).fold(0.0f32, f32::max);
+    assert_eq!(tree.a_max, max, "maxima are exact");
+}
+
+/// The pass-1 window is the fewest steps whose transition power is below
+/// f32's unit roundoff, found exactly (not a power of two), with the powers
+/// multiplied out here step by step.
+#[test]
+fn settle_window_is_the_fewest_steps_below_f32_roundoff() {
+    use trri::engine::plan::{MAX_CHUNK, SETTLE_TOL};
+    let norm = |m: &[[f64; 4]; 4]| m.iter().map(|r| r.iter().map(|x| x.abs()).sum::<f64>()).fold(0.0, f64::max);
+    let mul = |a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]| {
+        let mut c = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                c[i][j] = (0..4).map(|k| a[i][k] * b[k][j]).sum();
+            }
+        }
+        c
+    };
+    assert_eq!(SETTLE_TOL, 2f64.powi(-24));
+    for (v, speed, dx) in
+        [(Vehicle::golden_car(), 80.0, 0.25), (Vehicle::trri_truck(), 64.0, 0.025), (Vehicle::trri_truck(), 100.0, 0.1524)]
+    {
+        let d = Discrete::new(&v, speed / 3.6, dx);
+        let n = d.settle_steps(SETTLE_TOL, MAX_CHUNK);
+        let mut p = d.st;
+        for k in 1..n {
+            assert!(norm(&p) >= SETTLE_TOL, "{} at {speed} km/h: ‖ST^{k}‖ below the tolerance before the window {n}", v.name);
+            p = mul(&p, &d.st);
+        }
+        assert!(norm(&p) < SETTLE_TOL, "{}: ‖ST^{n}‖ = {:.2e}", v.name, norm(&p));
+        eprintln!("{} at {speed} km/h, dx {dx} m: window {n} steps", v.name);
+    }
+}

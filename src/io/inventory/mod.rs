@@ -85,6 +85,9 @@ pub struct InventoryReader {
     long: Option<LongRun>,
     seen: HashSet<String>,
     /// Rows in the file (runs for the wide layout, samples for the long one).
+    /// Elevation values over all paths, from the file's metadata (the
+    /// job's size before decoding: `--backend auto` weighs it).
+    pub path_samples: u64,
     pub rows: u64,
     done: bool,
     /// Schema indices of the projected columns (to build the reader again).
@@ -288,6 +291,7 @@ impl InventoryReader {
             Layout::Long => 65_536,
         };
         let row_group_rows = builder.metadata().row_groups().iter().map(|g| g.num_rows().max(0) as u64).collect();
+        let path_samples = elev_fields.iter().map(|&root| elevation_values(builder.metadata(), root).unwrap_or(rows)).sum();
         check_pages(path, &source, builder.metadata(), &keep)?;
         let projected = keep.iter().map(|&i| (i, schema.field(i).name().clone())).collect();
         let reader = match crate::io::plumbing::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
@@ -313,6 +317,7 @@ impl InventoryReader {
             long: None,
             seen: HashSet::new(),
             rows,
+            path_samples,
             done: false,
             roots: keep,
             selection: None,
@@ -322,6 +327,18 @@ impl InventoryReader {
             long_ranges: Vec::new(),
         })
     }
+}
+
+/// Values of the leaf column under top-level field `root`, from the
+/// row groups' metadata (`None` when the field has no single leaf).
+fn elevation_values(md: &parquet::file::metadata::ParquetMetaData, root: usize) -> Option<u64> {
+    let schema = md.file_metadata().schema_descr();
+    let mut leaves = (0..schema.num_columns()).filter(|&c| schema.get_column_root_idx(c) == root);
+    let leaf = leaves.next()?;
+    if leaves.next().is_some() {
+        return None;
+    }
+    Some(md.row_groups().iter().map(|g| g.column(leaf).num_values().max(0) as u64).sum())
 }
 
 impl InventoryReader {
