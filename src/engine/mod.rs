@@ -10,6 +10,7 @@
 
 pub mod counters;
 pub mod cpu;
+pub mod device_queue;
 pub mod gpu;
 pub mod plan;
 pub mod reference;
@@ -252,11 +253,13 @@ pub enum EngineError {
     TooLarge(usize),
     #[error(transparent)]
     Interrupted(#[from] crate::interrupt::Interrupted),
+    #[error("the GPU's host thread stopped before it answered (an internal error: please report it with the command line)")]
+    DeviceThread,
 }
 
 /// Runs `plan` on `backend`: per series, per variant, the sums of each slot;
 /// `cancel` is polled between the passes and the waves.
-pub fn execute(backend: &Backend, plan: &LanePlan, cancel: &crate::interrupt::Cancel) -> Result<Vec<Vec<Vec<Sums>>>, EngineError> {
+pub fn execute(backend: &Backend, plan: &LanePlan, cancel: &crate::interrupt::Cancel) -> Result<device_queue::PlanSums, EngineError> {
     if plan.input.len() >= u32::MAX as usize {
         return Err(EngineError::TooLarge(plan.input.len()));
     }

@@ -3,12 +3,13 @@
 use rayon::prelude::*;
 
 use super::finish::finish_run;
-use super::fleet_spectra::{run_spectra, spectral_variances};
+use super::fleet_spectra::{run_spectra, spectral_variances, RunSpectra};
 use super::intervals::Interval;
 use super::plan::{plan_run, PlannedRun};
 use super::results::RunResult;
 use super::settings::{FleetMethod, Settings};
-use super::statistics::profile_statistics;
+use super::statistics::{profile_statistics, ProfileStatistics};
+use crate::engine::device_queue::{DeviceQueue, PlanSums, Ticket};
 use crate::engine::{self, Backend, EngineError, LanePlan};
 use crate::interrupt::Cancel;
 use crate::model::FleetEntry;
@@ -32,6 +33,35 @@ pub fn analyze_runs(
     settings: &Settings,
     cancel: &Cancel,
 ) -> Result<Vec<RunResult>, EngineError> {
+    start_runs(backend, None, runs, fleet, settings, cancel).finish(backend, fleet, settings, cancel)
+}
+
+/// A group of runs whose simulations are under way (or done): see [`start_runs`].
+pub struct StartedRuns {
+    planned: Vec<PlannedRun>,
+    stats: Vec<ProfileStatistics>,
+    spectra: Option<Vec<RunSpectra>>,
+    sums: PendingSums,
+}
+
+enum PendingSums {
+    Done(Result<PlanSums, EngineError>),
+    /// On the device queue's thread.
+    Queued(Ticket),
+}
+
+/// Plans a group of runs and starts their simulations: on `device` (a GPU
+/// backend's queue) the plan is queued and this returns once the CPU-side
+/// statistics are done, so that the caller can prepare the next group while
+/// the device works; otherwise the plan is executed here. [`StartedRuns::finish`] completes it.
+pub fn start_runs(
+    backend: &Backend,
+    device: Option<&DeviceQueue>,
+    runs: Vec<RunInput>,
+    fleet: &[FleetEntry],
+    settings: &Settings,
+    cancel: &Cancel,
+) -> StartedRuns {
     let mut planned: Vec<PlannedRun> = runs.into_par_iter().map(|r| plan_run(r.profile, r.intervals, fleet, settings)).collect();
     let mut plan = LanePlan::new();
     for run in &mut planned {
@@ -42,37 +72,61 @@ pub fn analyze_runs(
     plan.fit_chunks_within(backend.target_lanes(), backend.max_lane_steps());
     let spectral = settings.method == FleetMethod::Spectral;
     let ratio = node_ratio(fleet);
-    let cpu_side = || {
+    let cpu_side = |planned: &[PlannedRun]| {
         rayon::join(
             || planned.par_iter().map(|run| profile_statistics(run, settings)).collect::<Vec<_>>(),
             || spectral.then(|| planned.par_iter().map(|run| run_spectra(run, ratio, settings)).collect::<Vec<_>>()),
         )
     };
-    let (sums, (stats, spectra)) = match backend {
-        Backend::Cpu(_) => rayon::join(|| engine::execute(backend, &plan, cancel), cpu_side),
+    let (sums, (stats, spectra)) = match (backend, device) {
+        (Backend::Gpu(_), Some(queue)) => {
+            let ticket = queue.submit(plan, cancel);
+            (PendingSums::Queued(ticket), cpu_side(&planned))
+        }
+        (Backend::Cpu(_), _) => {
+            let (sums, cpu) = rayon::join(|| engine::execute(backend, &plan, cancel), || cpu_side(&planned));
+            (PendingSums::Done(sums), cpu)
+        }
         // The GPU's host side waits on the device: on a thread of its own,
         // so that every rayon worker stays free for the CPU-side indices.
         // (Where no thread can be started, it runs here, before the CPU side.)
-        Backend::Gpu(_) => std::thread::scope(|scope| {
+        (Backend::Gpu(_), None) => std::thread::scope(|scope| {
             match std::thread::Builder::new().name("trri-gpu".into()).spawn_scoped(scope, || engine::execute(backend, &plan, cancel)) {
                 Ok(device) => {
-                    let cpu = cpu_side();
-                    (device.join().unwrap_or_else(|p| std::panic::resume_unwind(p)), cpu)
+                    let cpu = cpu_side(&planned);
+                    (PendingSums::Done(device.join().unwrap_or_else(|p| std::panic::resume_unwind(p))), cpu)
                 }
-                Err(_) => (engine::execute(backend, &plan, cancel), cpu_side()),
+                Err(_) => (PendingSums::Done(engine::execute(backend, &plan, cancel)), cpu_side(&planned)),
             }
         }),
     };
-    let sums = sums?;
-    drop(plan);
-    cancel.check()?;
-    let variances = spectra.map(|s| spectral_variances(backend, s, ratio, fleet)).transpose()?;
-    Ok(planned
-        .par_iter()
-        .zip(stats)
-        .enumerate()
-        .map(|(k, (run, st))| finish_run(run, st, &sums, variances.as_ref().map(|v| &v[k]), fleet, settings))
-        .collect())
+    StartedRuns { planned, stats, spectra, sums }
+}
+
+impl StartedRuns {
+    /// Waits for the simulations and computes every index.
+    pub fn finish(
+        self,
+        backend: &Backend,
+        fleet: &[FleetEntry],
+        settings: &Settings,
+        cancel: &Cancel,
+    ) -> Result<Vec<RunResult>, EngineError> {
+        let StartedRuns { planned, stats, spectra, sums } = self;
+        let sums = match sums {
+            PendingSums::Done(s) => s?,
+            PendingSums::Queued(t) => t.wait()?,
+        };
+        cancel.check()?;
+        let ratio = node_ratio(fleet);
+        let variances = spectra.map(|s| spectral_variances(backend, s, ratio, fleet)).transpose()?;
+        Ok(planned
+            .par_iter()
+            .zip(stats)
+            .enumerate()
+            .map(|(k, (run, st))| finish_run(run, st, &sums, variances.as_ref().map(|v| &v[k]), fleet, settings))
+            .collect())
+    }
 }
 
 /// Every index of one run on the CPU backend (see [`analyze_runs`]).

@@ -1,16 +1,19 @@
 //! The computing stage: a group's runs prepared each on its own (profile and
 //! reporting intervals), then all their simulations in one lane plan on the
 //! job's backend; past the row budget, run by run with the fleet in slices.
+//! A group is started, then finished: on a GPU the next group is prepared
+//! while the device computes the last.
 
 use rayon::prelude::*;
 
 use super::estimate::{self, response_paths};
 use super::groups::JobRun;
 use super::{JobConfig, JobError, Reporting};
+use crate::engine::device_queue::DeviceQueue;
 use crate::engine::Backend;
 use crate::indices::intervals::on_measure;
+use crate::indices::run::{start_runs, StartedRuns};
 use crate::indices::{analyze_runs, RunInput, RunResult};
-use crate::model::FleetEntry;
 use crate::profile::{Limits, RawRun, RunFailure, Stations};
 
 /// What became of one run (or of one fleet slice of it).
@@ -29,7 +32,7 @@ pub(super) enum Computed {
 }
 
 /// Why a run has nothing for the engine (see [`Computed`]).
-enum Skipped {
+pub(super) enum Skipped {
     NoIntervals(String),
     Failed(RunFailure),
 }
@@ -44,7 +47,7 @@ impl From<Skipped> for Computed {
 }
 
 /// A run ready for the engine: its profile and reporting intervals.
-struct Prepared {
+pub(super) struct Prepared {
     input: RunInput,
     /// The run's measured sample spacing [m] (median for irregular stations).
     measured_dx: f64,
@@ -87,79 +90,129 @@ fn prepare(input: ToCompute, cfg: &JobConfig, limits: &Limits) -> Result<Prepare
     Ok(Prepared { input: RunInput { profile, intervals }, measured_dx, segment_ids })
 }
 
-/// Computes a group of runs and hands each result to `emit` in run order;
-/// past `row_budget` response rows, run by run with the fleet in slices
-/// (`emit` then gets a run's interval rows with its first slice, and each
-/// slice's responses in fleet order).
-pub(super) fn compute_group(
+/// A group of runs started by [`start_group`]: its simulations under way (or
+/// its runs prepared, for the run-by-run path), to be finished in order.
+pub(super) enum StartedGroup {
+    /// All runs in one plan.
+    Whole { rest: Vec<Result<PreparedInfo, Skipped>>, started: StartedRuns },
+    /// Past the row budget: run by run with the fleet in slices, when finished.
+    Sliced(Vec<Result<Prepared, Skipped>>),
+}
+
+/// What the writer needs of a prepared run besides its result.
+pub(super) struct PreparedInfo {
+    dx: f64,
+    measured_dx: f64,
+    start_station_m: f64,
+    segment_ids: Option<Vec<String>>,
+}
+
+/// Prepares a group of runs and starts their simulations (on `device`, a
+/// GPU's queue, they run while the caller goes on; see
+/// [`crate::indices::run::start_runs`]). Past `row_budget` response rows the
+/// group is left for [`StartedGroup::finish`] to compute run by run, its
+/// fleet in slices.
+pub(super) fn start_group(
     runs: Vec<ToCompute>,
     cfg: &JobConfig,
     limits: &Limits,
     backend: &Backend,
+    device: Option<&DeviceQueue>,
     row_budget: u64,
-    emit: &mut dyn FnMut(usize, Computed, std::ops::Range<usize>) -> Result<(), JobError>,
-) -> Result<(), JobError> {
+) -> StartedGroup {
     let each: Vec<Result<Prepared, Skipped>> = runs.into_par_iter().map(|run| prepare(run, cfg, limits)).collect();
-    let rows_of = |p: &Prepared| {
-        let prof = &p.input.profile;
-        estimate::response_rows(p.input.intervals.len() as u64, prof.left.is_some(), prof.right.is_some(), 1)
-    };
-    let whole = 0..cfg.fleet.len();
     let rows: u64 = each.iter().flatten().map(|p| rows_of(p) * cfg.fleet.len() as u64).sum();
-    let analyze = |inputs: Vec<RunInput>, fleet: &[FleetEntry]| {
-        analyze_runs(backend, inputs, fleet, &cfg.settings, &cfg.cancel).map_err(|e| JobError::engine(backend, e))
-    };
-    if rows <= row_budget || cfg.fleet.len() == 1 {
-        // The profiles move into the engine's plan (no second copy of the group).
-        let mut inputs = Vec::new();
-        let mut rest = Vec::with_capacity(each.len());
-        for p in each {
-            rest.push(p.map(|p| {
-                let (dx, start) = (p.input.profile.dx, p.input.profile.start_station_m);
-                inputs.push(p.input);
-                (dx, p.measured_dx, start, p.segment_ids)
-            }));
-        }
-        let mut results = analyze(inputs, &cfg.fleet)?.into_iter();
-        for (k, p) in rest.into_iter().enumerate() {
-            let c = match p {
-                Ok((dx, measured_dx, start_station_m, segment_ids)) => Computed::Ok {
-                    result: results.next().expect("one result per prepared run"),
-                    dx,
-                    measured_dx,
-                    start_station_m,
-                    segment_ids,
-                },
-                Err(c) => c.into(),
+    if rows > row_budget && cfg.fleet.len() > 1 {
+        return StartedGroup::Sliced(each);
+    }
+    // The profiles move into the engine's plan (no second copy of the group).
+    let mut inputs = Vec::new();
+    let mut rest = Vec::with_capacity(each.len());
+    for p in each {
+        rest.push(p.map(|p| {
+            let info = PreparedInfo {
+                dx: p.input.profile.dx,
+                measured_dx: p.measured_dx,
+                start_station_m: p.input.profile.start_station_m,
+                segment_ids: p.segment_ids,
             };
-            emit(k, c, whole.clone())?;
-        }
-        return Ok(());
+            inputs.push(p.input);
+            info
+        }));
     }
-    for (k, p) in each.into_iter().enumerate() {
-        let p = match p {
-            Ok(p) => p,
-            Err(c) => {
-                emit(k, c.into(), whole.clone())?;
-                continue;
+    StartedGroup::Whole { rest, started: start_runs(backend, device, inputs, &cfg.fleet, &cfg.settings, &cfg.cancel) }
+}
+
+/// Response rows of a prepared run for one fleet entry.
+fn rows_of(p: &Prepared) -> u64 {
+    let prof = &p.input.profile;
+    estimate::response_rows(p.input.intervals.len() as u64, prof.left.is_some(), prof.right.is_some(), 1)
+}
+
+impl StartedGroup {
+    /// Completes the group and hands each result to `emit` in run order
+    /// (run by run: a run's interval rows with its first slice, and each
+    /// slice's responses in fleet order).
+    pub(super) fn finish(
+        self,
+        cfg: &JobConfig,
+        backend: &Backend,
+        row_budget: u64,
+        emit: &mut dyn FnMut(usize, Computed, std::ops::Range<usize>) -> Result<(), JobError>,
+    ) -> Result<(), JobError> {
+        let whole = 0..cfg.fleet.len();
+        let engine_error = |e| JobError::engine(backend, e);
+        match self {
+            StartedGroup::Whole { rest, started } => {
+                let mut results = started.finish(backend, &cfg.fleet, &cfg.settings, &cfg.cancel).map_err(engine_error)?.into_iter();
+                for (k, p) in rest.into_iter().enumerate() {
+                    let c = match p {
+                        Ok(PreparedInfo { dx, measured_dx, start_station_m, segment_ids }) => Computed::Ok {
+                            result: results.next().expect("one result per prepared run"),
+                            dx,
+                            measured_dx,
+                            start_station_m,
+                            segment_ids,
+                        },
+                        Err(c) => c.into(),
+                    };
+                    emit(k, c, whole.clone())?;
+                }
+                Ok(())
             }
-        };
-        let step = (row_budget / rows_of(&p).max(1)).max(1) as usize;
-        let (dx, start_station_m) = (p.input.profile.dx, p.input.profile.start_station_m);
-        let mut input = Some(p.input);
-        let mut first = 0;
-        while first < cfg.fleet.len() {
-            let slice = first..(first + step).min(cfg.fleet.len());
-            cfg.cancel.check()?;
-            let this =
-                if slice.end == cfg.fleet.len() { input.take().expect("kept for the last slice") } else { input.clone().expect("kept") };
-            let result = analyze(vec![this], &cfg.fleet[slice.clone()])?.remove(0);
-            let segment_ids = p.segment_ids.clone();
-            emit(k, Computed::Ok { result, dx, measured_dx: p.measured_dx, start_station_m, segment_ids }, slice.clone())?;
-            first = slice.end;
+            StartedGroup::Sliced(each) => {
+                for (k, p) in each.into_iter().enumerate() {
+                    let p = match p {
+                        Ok(p) => p,
+                        Err(c) => {
+                            emit(k, c.into(), whole.clone())?;
+                            continue;
+                        }
+                    };
+                    let step = (row_budget / rows_of(&p).max(1)).max(1) as usize;
+                    let (dx, start_station_m) = (p.input.profile.dx, p.input.profile.start_station_m);
+                    let mut input = Some(p.input);
+                    let mut first = 0;
+                    while first < cfg.fleet.len() {
+                        let slice = first..(first + step).min(cfg.fleet.len());
+                        cfg.cancel.check()?;
+                        let this = if slice.end == cfg.fleet.len() {
+                            input.take().expect("kept for the last slice")
+                        } else {
+                            input.clone().expect("kept")
+                        };
+                        let result = analyze_runs(backend, vec![this], &cfg.fleet[slice.clone()], &cfg.settings, &cfg.cancel)
+                            .map_err(engine_error)?
+                            .remove(0);
+                        let segment_ids = p.segment_ids.clone();
+                        emit(k, Computed::Ok { result, dx, measured_dx: p.measured_dx, start_station_m, segment_ids }, slice.clone())?;
+                        first = slice.end;
+                    }
+                }
+                Ok(())
+            }
         }
     }
-    Ok(())
 }
 
 /// The runs of a group taken out for computing (their ids and passthrough values stay for writing).

@@ -71,15 +71,18 @@ impl Budget {
     /// The budget of a job; `fill_device`: its backend is a hardware GPU,
     /// which needs ~10⁵ lanes in flight and gets groups as large as the
     /// memory budget allows.
-    pub fn of(cfg: &JobConfig, fill_device: bool) -> Self {
+    pub fn of(cfg: &JobConfig, fill_device: bool, pipelined: bool) -> Self {
         // One group is computed while the next is read and decoded on its own
-        // thread, and a third may wait in the queue: each gets a third of the budget.
+        // thread, and a third may wait in the queue: each gets a third of the
+        // budget; a quarter where a GPU computes one group while the next is
+        // prepared (`pipelined`).
         // On the CPU, groups are also kept small enough (a few million points)
         // that the first read and the last computation, which cannot overlap, stay short.
         let most = if fill_device { u64::MAX } else { MAX_GROUP_POINTS };
+        let shares = if pipelined { 4 } else { 3 };
         Budget {
-            points: (cfg.memory_budget / BYTES_PER_POINT / 3).clamp(1, most),
-            rows: (cfg.memory_budget / 3 / BYTES_PER_ROW).clamp(4096, MAX_GROUP_ROWS),
+            points: (cfg.memory_budget / BYTES_PER_POINT / shares).clamp(1, most),
+            rows: (cfg.memory_budget / shares / BYTES_PER_ROW).clamp(4096, MAX_GROUP_ROWS),
         }
     }
 }

@@ -9,7 +9,8 @@ use std::collections::HashSet;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::engine::BackendChoice;
+use crate::engine::device_queue::DeviceQueue;
+use crate::engine::{Backend, BackendChoice};
 use crate::indices::Settings;
 use crate::interrupt::Cancel;
 use crate::io::results::writer::RunMilepost;
@@ -123,7 +124,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     if sink.leftovers_removed() > 0 {
         summary.notes.push(format!("{}: removed {} leftovers of interrupted jobs", cfg.outdir.display(), sink.leftovers_removed()));
     }
-    let budget = groups::Budget::of(cfg, backend.fills_a_device());
+    let budget = groups::Budget::of(cfg, backend.fills_a_device(), matches!(backend, Backend::Gpu(_)));
     // One run alone may take the whole budget (it is then its own group).
     let limits = Limits { memory: Some((cfg.memory_budget, groups::BYTES_PER_POINT)), ..cfg.limits };
     let input_rows = inputs.input_rows;
@@ -140,53 +141,78 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
             .name("trri-writer".into())
             .spawn_scoped(scope, move || writer::write_all(sink, wrx, &cfg.fleet))
             .map_err(|e| JobError::Internal(format!("cannot start the writer thread: {e}")))?;
+        // On a GPU, plans go to a device thread: group n+1 is prepared while the device computes group n.
+        let device = match &backend {
+            Backend::Gpu(_) => {
+                Some(DeviceQueue::start(backend.clone()).map_err(|e| JobError::Internal(format!("cannot start the GPU thread: {e}")))?)
+            }
+            Backend::Cpu(_) => None,
+        };
+        let mut finish = |group: Vec<groups::JobRun>, started: compute::StartedGroup| -> Result<(), JobError> {
+            let group = &group;
+            started.finish(cfg, &backend, budget.rows, &mut |k, c, slice| {
+                let run = &group[k];
+                let first = slice.start == 0;
+                let outcome = match c {
+                    Computed::Ok { result, dx, measured_dx, start_station_m, segment_ids } => {
+                        summary.count_computed(&run.run_id, run.ordinal, &result, dx, measured_dx, first);
+                        let milepost = milepost.and_then(|(k, metres_per_unit)| {
+                            Some(RunMilepost { start_mp: run.start_mp(k)?, start_station_m, metres_per_unit })
+                        });
+                        RunOutcome::Computed { result, dx_m: dx, segment_ids, with_intervals: first, milepost }
+                    }
+                    Computed::NoIntervals(status) => {
+                        summary.count_uncomputed(&run.run_id, run.ordinal, None);
+                        RunOutcome::NoIntervals { status }
+                    }
+                    Computed::Failed(why) => {
+                        summary.count_uncomputed(&run.run_id, run.ordinal, Some(&why));
+                        RunOutcome::NoIntervals { status: format!("failed: {why}") }
+                    }
+                };
+                let job = writer::WriteJob {
+                    run_id: run.run_id.clone(),
+                    passthrough: run.passthrough.clone(),
+                    extra: segment_table.and_then(|t| t.extra.get(&run.run_id)).cloned(),
+                    outcome,
+                    fleet: slice,
+                };
+                // A closed queue means the writer stopped on an error, reported below.
+                wtx.send(job).map_err(|_| JobError::Internal("the result writer stopped".into()))
+            })?;
+            cfg.observer.emit(JobEvent::Progress {
+                runs: summary.runs,
+                failed: summary.failed.len(),
+                samples: summary.samples,
+                seconds: start.elapsed().as_secs_f64(),
+                input_rows,
+            });
+            Ok(())
+        };
         let computed = (|| -> Result<(), JobError> {
+            let mut in_flight: Option<(Vec<groups::JobRun>, compute::StartedGroup)> = None;
             for group in groups {
                 cfg.cancel.check()?;
                 let mut group = group?;
                 seen.extend(group.iter().map(|run| run.run_id.clone()));
                 let runs = compute::take_runs(&mut group, milepost);
-                let group = &group;
-                compute::compute_group(runs, cfg, &limits, &backend, budget.rows, &mut |k, c, slice| {
-                    let run = &group[k];
-                    let first = slice.start == 0;
-                    let outcome = match c {
-                        Computed::Ok { result, dx, measured_dx, start_station_m, segment_ids } => {
-                            summary.count_computed(&run.run_id, run.ordinal, &result, dx, measured_dx, first);
-                            let milepost = milepost.and_then(|(k, metres_per_unit)| {
-                                Some(RunMilepost { start_mp: run.start_mp(k)?, start_station_m, metres_per_unit })
-                            });
-                            RunOutcome::Computed { result, dx_m: dx, segment_ids, with_intervals: first, milepost }
-                        }
-                        Computed::NoIntervals(status) => {
-                            summary.count_uncomputed(&run.run_id, run.ordinal, None);
-                            RunOutcome::NoIntervals { status }
-                        }
-                        Computed::Failed(why) => {
-                            summary.count_uncomputed(&run.run_id, run.ordinal, Some(&why));
-                            RunOutcome::NoIntervals { status: format!("failed: {why}") }
-                        }
-                    };
-                    let job = writer::WriteJob {
-                        run_id: run.run_id.clone(),
-                        passthrough: run.passthrough.clone(),
-                        extra: segment_table.and_then(|t| t.extra.get(&run.run_id)).cloned(),
-                        outcome,
-                        fleet: slice,
-                    };
-                    // A closed queue means the writer stopped on an error, reported below.
-                    wtx.send(job).map_err(|_| JobError::Internal("the result writer stopped".into()))
-                })?;
-                cfg.observer.emit(JobEvent::Progress {
-                    runs: summary.runs,
-                    failed: summary.failed.len(),
-                    samples: summary.samples,
-                    seconds: start.elapsed().as_secs_f64(),
-                    input_rows,
-                });
+                let started = compute::start_group(runs, cfg, &limits, &backend, device.as_ref(), budget.rows);
+                if let Some((g, s)) = in_flight.take() {
+                    finish(g, s)?;
+                }
+                if device.is_some() {
+                    in_flight = Some((group, started));
+                } else {
+                    finish(group, started)?;
+                }
+            }
+            if let Some((g, s)) = in_flight.take() {
+                finish(g, s)?;
             }
             Ok(())
         })();
+        drop(finish);
+        drop(device);
         drop(wtx);
         let written = writer.join().map_err(|_| JobError::Internal("the result writer panicked".into()))?;
         // The writer's own error explains a stopped queue; else the job's.

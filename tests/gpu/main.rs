@@ -478,6 +478,7 @@ fn buffers_per_job() -> Result<(), Failed> {
     let _ = std::fs::remove_dir_all(&dir);
     let run = |memory_gb: &str| -> Result<(serde_json::Value, String), Failed> {
         let out = dir.join(format!("m{memory_gb}"));
+        let _ = std::fs::remove_dir_all(&out);
         let o = Command::new(env!("CARGO_BIN_EXE_trri"))
             .args(["run", repo("datasets/demo-network.parquet").to_str().unwrap(), "--backend", "gpu", "--memory-gb", memory_gb])
             .args(["-o", out.to_str().unwrap()])
@@ -489,6 +490,14 @@ fn buffers_per_job() -> Result<(), Failed> {
     };
     let (one, _) = run("4")?;
     let (many, err) = run("0.02")?;
+    // Groups are pipelined on a GPU (the next prepared while the device computes
+    // the last): the results are the same, bit for bit, in the same order.
+    for file in ["intervals.parquet", "responses.parquet"] {
+        let (a, b) = (read_parquet(&dir.join("m4").join(file))?, read_parquet(&dir.join("m0.02").join(file))?);
+        let a = arrow_select::concat::concat_batches(&a[0].schema(), &a).unwrap();
+        let b = arrow_select::concat::concat_batches(&b[0].schema(), &b).unwrap();
+        ensure(a == b, || format!("{file}: one group and many groups differ"))?;
+    }
     let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or(u64::MAX);
     eprintln!(
         "one group: {one}
