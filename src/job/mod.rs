@@ -211,7 +211,6 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
             }
             Ok(())
         })();
-        drop(finish);
         drop(device);
         drop(wtx);
         let written = writer.join().map_err(|_| JobError::Internal("the result writer panicked".into()))?;
