@@ -21,6 +21,12 @@ pub struct GpuCounts {
     pub bytes_read_back: u64,
     /// Host time turning read-back records into lane sums [ns].
     pub host_reduce_ns: u64,
+    /// Device time of the timed submissions, from timestamp queries [ns].
+    #[serde(default)]
+    pub device_ns: u64,
+    /// Submissions timed by timestamp queries (0: the adapter has none).
+    #[serde(default)]
+    pub timed_submissions: u64,
 }
 
 impl GpuCounts {
@@ -35,6 +41,8 @@ impl GpuCounts {
             bytes_uploaded: self.bytes_uploaded - earlier.bytes_uploaded,
             bytes_read_back: self.bytes_read_back - earlier.bytes_read_back,
             host_reduce_ns: self.host_reduce_ns - earlier.host_reduce_ns,
+            device_ns: self.device_ns - earlier.device_ns,
+            timed_submissions: self.timed_submissions - earlier.timed_submissions,
         }
     }
 
@@ -49,6 +57,8 @@ impl GpuCounts {
             bytes_uploaded: self.bytes_uploaded + o.bytes_uploaded,
             bytes_read_back: self.bytes_read_back + o.bytes_read_back,
             host_reduce_ns: self.host_reduce_ns + o.host_reduce_ns,
+            device_ns: self.device_ns + o.device_ns,
+            timed_submissions: self.timed_submissions + o.timed_submissions,
         }
     }
 
@@ -68,10 +78,23 @@ impl GpuCounts {
     /// use trri::engine::counters::GpuCounts;
     /// let c = GpuCounts { lane_steps: 1000, bytes_read_back: 110, dispatches: 3, ..Default::default() };
     /// assert!(c.describe().contains("0.110 B read back and 0.000 B uploaded per lane-step"));
+    /// assert!(c.describe().ends_with("no device time (the adapter has no timestamp queries)"));
+    /// let t = GpuCounts { lane_steps: 2_000_000_000, device_ns: 1_000_000_000, timed_submissions: 4, ..c };
+    /// assert!(t.describe().ends_with("1.000 s of device time over 4 submissions (2.00 G lane-steps/s)"));
     /// ```
     pub fn describe(&self) -> String {
+        let device = if self.timed_submissions == 0 {
+            "no device time (the adapter has no timestamp queries)".to_string()
+        } else {
+            format!(
+                "{:.3} s of device time over {} submissions ({:.2} G lane-steps/s)",
+                self.device_ns as f64 * 1e-9,
+                self.timed_submissions,
+                self.lane_steps as f64 / (self.device_ns.max(1) as f64)
+            )
+        };
         format!(
-            "{:.3e} lane-steps ({:.3e} settling), {:.3} B read back and {:.3} B uploaded per lane-step, {} dispatches, {} buffers and {} bind groups created, {:.3} s of host reduction",
+            "{:.3e} lane-steps ({:.3e} settling), {:.3} B read back and {:.3} B uploaded per lane-step, {} dispatches, {} buffers and {} bind groups created, {:.3} s of host reduction, {device}",
             self.lane_steps as f64,
             self.settle_lane_steps as f64,
             self.read_back_per_lane_step(),
@@ -95,6 +118,8 @@ pub struct GpuCounters {
     bytes_uploaded: AtomicU64,
     bytes_read_back: AtomicU64,
     host_reduce_ns: AtomicU64,
+    device_ns: AtomicU64,
+    timed_submissions: AtomicU64,
 }
 
 impl GpuCounters {
@@ -108,6 +133,8 @@ impl GpuCounters {
             bytes_uploaded: self.bytes_uploaded.load(Relaxed),
             bytes_read_back: self.bytes_read_back.load(Relaxed),
             host_reduce_ns: self.host_reduce_ns.load(Relaxed),
+            device_ns: self.device_ns.load(Relaxed),
+            timed_submissions: self.timed_submissions.load(Relaxed),
         }
     }
     pub fn buffer_created(&self) {
@@ -128,6 +155,10 @@ impl GpuCounters {
     pub fn lane_steps(&self, accumulate: u64, settle: u64) {
         self.lane_steps.fetch_add(accumulate, Relaxed);
         self.settle_lane_steps.fetch_add(settle, Relaxed);
+    }
+    pub fn device_time(&self, ns: u64) {
+        self.device_ns.fetch_add(ns, Relaxed);
+        self.timed_submissions.fetch_add(1, Relaxed);
     }
     pub fn reduced(&self, took: std::time::Duration) {
         self.host_reduce_ns.fetch_add(took.as_nanos() as u64, Relaxed);

@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 
 pub use adapter::{adapters, AdapterSummary};
 use adapter::{choose, summary};
-use pool::{CachedBind, Pending, Pool, Pooled};
+use pool::{CachedBind, Pending, Pool, Pooled, Stamps};
 pub use session::PlanSession;
 
 use super::counters::{GpuCounters, GpuCounts};
@@ -79,6 +79,8 @@ pub struct GpuContext {
     pool: Mutex<Pool>,
     /// What this context has moved and made.
     counters: GpuCounters,
+    /// Nanoseconds per timestamp tick, where the adapter has timestamp queries.
+    timestamp_period_ns: Option<f64>,
 }
 
 impl GpuContext {
@@ -101,7 +103,10 @@ impl GpuContext {
         // Ask for everything the adapter offers: the storage-binding and
         // buffer limits size the batches.
         let limits = adapter.limits();
-        let desc = wgpu::DeviceDescriptor { label: Some("trri"), required_limits: limits.clone(), ..Default::default() };
+        // Timestamp queries, where the adapter has them, time the device's work (the counters' device time).
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
+        let required_features = if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() };
+        let desc = wgpu::DeviceDescriptor { label: Some("trri"), required_limits: limits.clone(), required_features, ..Default::default() };
         let (device, queue) =
             pollster::block_on(adapter.request_device(&desc)).map_err(|source| GpuError::Device { adapter: info.name.clone(), source })?;
         let error = Arc::new(Mutex::new(None));
@@ -129,6 +134,7 @@ impl GpuContext {
         // A CPU adapter shares the host's memory: it keeps the CPU backend's blocks.
         let block_len = if info.is_hardware() { GPU_BLOCK } else { CPU_BLOCK };
         let binding_limit = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
+        let timestamp_period_ns = timestamps.then(|| queue.get_timestamp_period() as f64);
         let ctx = GpuContext {
             adapter: info,
             device,
@@ -143,6 +149,7 @@ impl GpuContext {
             binding_limit,
             pool: Mutex::new(Pool::default()),
             counters: GpuCounters::default(),
+            timestamp_period_ns,
         };
         ctx.check("building the compute pipelines")?;
         Ok(ctx)
@@ -260,9 +267,50 @@ impl GpuContext {
         group
     }
 
-    /// Records one dispatch of `lanes` invocations into `enc`.
-    fn dispatch(&self, enc: &mut wgpu::CommandEncoder, pipeline: &wgpu::ComputePipeline, bind: &wgpu::BindGroup, lanes: usize) {
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes: None });
+    /// A buffer set's timestamp queries (made on first use), where the adapter has them.
+    fn stamps(&self, slot: &mut Option<Stamps>) -> Option<Stamps> {
+        self.timestamp_period_ns?;
+        if slot.is_none() {
+            let set =
+                self.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("trri"), ty: wgpu::QueryType::Timestamp, count: 2 });
+            let resolve = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps"),
+                size: 16,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            self.counters.buffer_created();
+            *slot = Some(Stamps { set, resolve });
+        }
+        slot.clone()
+    }
+
+    /// Bytes a readback buffer needs for `bytes` of output and, where the
+    /// adapter has them, the submission's two timestamps after it.
+    fn readback_bytes(&self, bytes: u64) -> u64 {
+        if self.timestamp_period_ns.is_some() {
+            bytes.next_multiple_of(8) + 16
+        } else {
+            bytes
+        }
+    }
+
+    /// Records one dispatch of `lanes` invocations into `enc`; `stamp`
+    /// writes the start (`first`) and/or the end (`last`) of the pass.
+    fn dispatch(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        pipeline: &wgpu::ComputePipeline,
+        bind: &wgpu::BindGroup,
+        lanes: usize,
+        stamp: Option<(&Stamps, bool, bool)>,
+    ) {
+        let timestamp_writes = stamp.map(|(s, first, last)| wgpu::ComputePassTimestampWrites {
+            query_set: &s.set,
+            beginning_of_pass_write_index: first.then_some(0),
+            end_of_pass_write_index: last.then_some(1),
+        });
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: None, timestamp_writes });
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, bind, &[]);
         let (x, y) = self.grid(lanes);
@@ -270,15 +318,32 @@ impl GpuContext {
         self.counters.dispatch();
     }
 
-    /// Copies `bytes` of `from` into `readback`, submits `enc` and asks for the copy to be mapped.
-    fn submit_readback(&self, mut enc: wgpu::CommandEncoder, from: &wgpu::Buffer, readback: &wgpu::Buffer, bytes: u64) -> Pending {
+    /// Copies `bytes` of `from` into `readback` (with the timestamps after
+    /// them, where `stamps`), submits `enc` and asks for the copy to be mapped.
+    fn submit_readback(
+        &self,
+        mut enc: wgpu::CommandEncoder,
+        from: &wgpu::Buffer,
+        readback: &wgpu::Buffer,
+        bytes: u64,
+        stamps: Option<&Stamps>,
+    ) -> Pending {
         enc.copy_buffer_to_buffer(from, 0, readback, 0, bytes);
+        let mut mapped = bytes;
+        let mut stamps_at = None;
+        if let Some(s) = stamps {
+            let at = bytes.next_multiple_of(8);
+            enc.resolve_query_set(&s.set, 0..2, &s.resolve, 0);
+            enc.copy_buffer_to_buffer(&s.resolve, 0, readback, at, 16);
+            mapped = at + 16;
+            stamps_at = Some(at);
+        }
         let index = self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
-        readback.map_async(wgpu::MapMode::Read, ..bytes, move |r| {
+        readback.map_async(wgpu::MapMode::Read, ..mapped, move |r| {
             let _ = tx.send(r);
         });
-        Pending { index, readback: readback.clone(), bytes, rx }
+        Pending { index, readback: readback.clone(), bytes: mapped, stamps_at, rx }
     }
 
     /// Waits for a submitted dispatch and returns its `n` records. The
@@ -297,7 +362,12 @@ impl GpuContext {
         self.counters.read_back(p.bytes);
         let out = {
             let view = p.readback.get_mapped_range(..p.bytes).map_err(|e| self.runtime(what, e))?;
-            bytemuck::cast_slice::<u8, T>(&view[..bytes]).to_vec()
+            if let (Some(at), Some(period)) = (p.stamps_at, self.timestamp_period_ns) {
+                let tick = |k: usize| u64::from_le_bytes(view[at as usize + 8 * k..at as usize + 8 * k + 8].try_into().expect("8 bytes"));
+                self.counters.device_time((tick(1).saturating_sub(tick(0)) as f64 * period) as u64);
+            }
+            // The output may sit at any offset of the mapped bytes: copied out whole, not cast in place.
+            bytemuck::pod_collect_to_vec::<u8, T>(&view[..bytes])
         };
         p.readback.unmap();
         Ok(out)
@@ -326,11 +396,12 @@ impl GpuContext {
         self.upload(&block_buf.1, blocks);
         let bytes = std::mem::size_of_val(spans) as u64 * 4;
         let records = self.buffer(&mut set.records, bytes);
-        let readback = self.buffer(&mut set.readback, bytes);
+        let readback = self.buffer(&mut set.readback, self.readback_bytes(bytes));
+        let stamps = self.stamps(&mut set.stamps);
         let bind = self.bind(&mut set.reduce_bind, &self.reduce_blocks, &[&params, &span_buf, &block_buf, &records]);
         let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("reduce_blocks") });
-        self.dispatch(&mut enc, &self.reduce_blocks, &bind, spans.len());
-        let p = self.submit_readback(enc, &records.1, &readback.1, bytes);
+        self.dispatch(&mut enc, &self.reduce_blocks, &bind, spans.len(), stamps.as_ref().map(|s| (s, true, true)));
+        let p = self.submit_readback(enc, &records.1, &readback.1, bytes, stamps.as_ref());
         self.collect::<BlockSums>(p, spans.len(), "reduce_blocks")
     }
 
@@ -366,11 +437,12 @@ impl GpuContext {
             self.upload(&params_buf.1, &[SpectralParams { rows: n as u32, ..*params }]);
             let out_bytes = (n * cols * 4) as u64;
             let out_buf = self.buffer(&mut set.out, out_bytes);
-            let readback = self.buffer(&mut set.readback, out_bytes);
+            let readback = self.buffer(&mut set.readback, self.readback_bytes(out_bytes));
+            let stamps = self.stamps(&mut set.stamps);
             let bind = self.bind(&mut set.bind, &self.spectral_response, &[&params_buf, &power_buf, &weight_buf, &out_buf]);
             let mut enc = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("spectral_response") });
-            self.dispatch(&mut enc, &self.spectral_response, &bind, n * cols);
-            let pending = self.submit_readback(enc, &out_buf.1, &readback.1, out_bytes);
+            self.dispatch(&mut enc, &self.spectral_response, &bind, n * cols, stamps.as_ref().map(|s| (s, true, true)));
+            let pending = self.submit_readback(enc, &out_buf.1, &readback.1, out_bytes, stamps.as_ref());
             out.extend(self.collect::<f32>(pending, n * cols, "spectral response")?);
             first += n;
         }

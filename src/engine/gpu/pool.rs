@@ -49,6 +49,14 @@ impl Pooled {
     }
 }
 
+/// Two timestamp queries (start of a submission's first pass, end of its
+/// last) and the buffer they resolve into, for one buffer set.
+#[derive(Clone)]
+pub(super) struct Stamps {
+    pub(super) set: wgpu::QuerySet,
+    pub(super) resolve: wgpu::Buffer,
+}
+
 /// A bind group and the buffers it was made over.
 pub(super) struct CachedBind {
     pub(super) key: Vec<u64>,
@@ -62,6 +70,7 @@ pub(super) struct SettleSet {
     pub(super) states: Pooled,
     pub(super) readback: Pooled,
     pub(super) bind: Option<CachedBind>,
+    pub(super) stamps: Option<Stamps>,
 }
 
 /// One in-flight pass-2 wave's buffers (two sets alternate).
@@ -79,6 +88,7 @@ pub(super) struct WaveSet {
     pub(super) readback: Pooled,
     pub(super) accumulate_bind: Option<CachedBind>,
     pub(super) reduce_bind: Option<CachedBind>,
+    pub(super) stamps: Option<Stamps>,
 }
 
 /// The spectral response stage's buffers.
@@ -89,6 +99,7 @@ pub(super) struct SpectralSet {
     pub(super) out: Pooled,
     pub(super) readback: Pooled,
     pub(super) bind: Option<CachedBind>,
+    pub(super) stamps: Option<Stamps>,
 }
 
 /// Everything a context keeps between dispatches.
@@ -115,6 +126,7 @@ impl Default for Pool {
             readback: Pooled::readback(),
             accumulate_bind: None,
             reduce_bind: None,
+            stamps: None,
         };
         Pool {
             coeffs: Pooled::storage(),
@@ -125,6 +137,7 @@ impl Default for Pool {
                 states: Pooled::storage(),
                 readback: Pooled::readback(),
                 bind: None,
+                stamps: None,
             },
             waves: [wave(), wave()],
             spectral: SpectralSet {
@@ -134,6 +147,7 @@ impl Default for Pool {
                 out: Pooled::storage(),
                 readback: Pooled::readback(),
                 bind: None,
+                stamps: None,
             },
         }
     }
@@ -144,5 +158,7 @@ pub(super) struct Pending {
     pub(super) index: wgpu::SubmissionIndex,
     pub(super) readback: wgpu::Buffer,
     pub(super) bytes: u64,
+    /// The two timestamps follow the output in the readback buffer, at this offset.
+    pub(super) stamps_at: Option<u64>,
     pub(super) rx: std::sync::mpsc::Receiver<Result<(), wgpu::BufferAsyncError>>,
 }

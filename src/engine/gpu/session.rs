@@ -94,11 +94,12 @@ impl PlanSession<'_> {
             ctx.upload(&lanes_buf.1, &wave);
             let state_bytes = (n * std::mem::size_of::<LaneState>()) as u64;
             let states = ctx.buffer(&mut set.states, state_bytes);
-            let readback = ctx.buffer(&mut set.readback, state_bytes);
+            let readback = ctx.buffer(&mut set.readback, ctx.readback_bytes(state_bytes));
+            let stamps = ctx.stamps(&mut set.stamps);
             let bind = ctx.bind(&mut set.bind, &ctx.settle, &[&params, &input_buf, &self.coeffs, &lanes_buf, &states]);
             let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("settle") });
-            ctx.dispatch(&mut enc, &ctx.settle, &bind, n);
-            let p = ctx.submit_readback(enc, &states.1, &readback.1, state_bytes);
+            ctx.dispatch(&mut enc, &ctx.settle, &bind, n, stamps.as_ref().map(|s| (s, true, true)));
+            let p = ctx.submit_readback(enc, &states.1, &readback.1, state_bytes, stamps.as_ref());
             out.extend(ctx.collect::<LaneState>(p, n, "pass 1 (settle)")?);
             i = j;
         }
@@ -162,14 +163,15 @@ impl PlanSession<'_> {
         let blocks = ctx.buffer(&mut set.blocks, wave.n_blocks as u64 * std::mem::size_of::<BlockSums>() as u64);
         let record_bytes = (spans.len() * std::mem::size_of::<BlockSums>()) as u64;
         let records = ctx.buffer(&mut set.records, record_bytes);
-        let readback = ctx.buffer(&mut set.readback, record_bytes);
+        let readback = ctx.buffer(&mut set.readback, ctx.readback_bytes(record_bytes));
+        let stamps = ctx.stamps(&mut set.stamps);
         let acc_bind =
             ctx.bind(&mut set.accumulate_bind, &ctx.accumulate, &[&acc_params, &input_buf, &self.coeffs, &lanes_buf, &seg_buf, &blocks]);
         let reduce_bind = ctx.bind(&mut set.reduce_bind, &ctx.reduce_blocks, &[&reduce_params, &span_buf, &blocks, &records]);
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("accumulate") });
-        ctx.dispatch(&mut enc, &ctx.accumulate, &acc_bind, lanes.len());
-        ctx.dispatch(&mut enc, &ctx.reduce_blocks, &reduce_bind, spans.len());
-        Some(ctx.submit_readback(enc, &records.1, &readback.1, record_bytes))
+        ctx.dispatch(&mut enc, &ctx.accumulate, &acc_bind, lanes.len(), stamps.as_ref().map(|s| (s, true, false)));
+        ctx.dispatch(&mut enc, &ctx.reduce_blocks, &reduce_bind, spans.len(), stamps.as_ref().map(|s| (s, false, true)));
+        Some(ctx.submit_readback(enc, &records.1, &readback.1, record_bytes, stamps.as_ref()))
     }
 
     /// Reads a wave's records back and hands its lanes' sums to `done`.
