@@ -91,3 +91,30 @@ pub(super) fn bench(a: BenchArgs) -> anyhow::Result<ExitCode> {
     })?;
     Ok(ExitCode::SUCCESS)
 }
+
+/// `trri bench --parity INVENTORY [--fleet FILE]`.
+pub(super) fn parity(inventory: &Path, fleet: Option<&Path>) -> anyhow::Result<ExitCode> {
+    let bin = std::env::current_exe().map_err(|e| anyhow::anyhow!("cannot find this binary to run it: {e}"))?;
+    let work = std::env::temp_dir().join(format!("trri-parity-{}", std::process::id()));
+    let result = crate::dev::parity::check(&bin, inventory, fleet, &work);
+    let _ = std::fs::remove_dir_all(&work);
+    let mut ok = true;
+    for f in result? {
+        outln!(
+            "{}: {} rows × {} columns; worst relative difference {:.2e} ({}); lightly damped vehicles {:.2e} ({})",
+            f.file,
+            f.rows,
+            f.columns,
+            f.worst.0,
+            if f.worst.1.is_empty() { "-" } else { &f.worst.1 },
+            f.worst_lightly_damped.0,
+            if f.worst_lightly_damped.1.is_empty() { "-" } else { &f.worst_lightly_damped.1 }
+        );
+        for fail in &f.failures {
+            outln!("  OUTSIDE THE CONTRACT: {fail}");
+            ok = false;
+        }
+    }
+    outln!("parity {} (cpu vs gpu on {})", if ok { "holds" } else { "FAILS" }, inventory.display());
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}

@@ -233,6 +233,13 @@ pub(crate) enum Command {
         /// List the wgpu adapters and exit.
         #[arg(long)]
         list: bool,
+        /// Instead of timing: run `trri run INVENTORY` on the CPU and on the GPU backend and compare both result files
+        /// within the parity contract (1e-5 relative; 1e-4 for lightly damped vehicles); exit 1 on a difference.
+        #[arg(long, value_name = "INVENTORY")]
+        parity: Option<PathBuf>,
+        /// The fleet file of --parity's runs (default: the default fleet).
+        #[arg(long, requires = "parity")]
+        fleet: Option<PathBuf>,
     },
 }
 
@@ -292,7 +299,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
         Command::Transfer { vehicle, fleet, speed, output, overwrite, plot } => {
             transfer::transfer(&vehicle, fleet.as_deref(), speed, &output, overwrite, plot.as_deref())
         }
-        Command::Bench { backend, adapter, lane_km, dx, vehicles, speeds, repeat, list } => {
+        Command::Bench { parity: Some(inventory), fleet, .. } => dev::parity(&inventory, fleet.as_deref()),
+        Command::Bench { backend, adapter, lane_km, dx, vehicles, speeds, repeat, list, parity: None, fleet: _ } => {
             dev::bench(dev::BenchArgs { backend, adapter, lane_km, dx, vehicles, speeds, repeat, list })
         }
     }

@@ -75,7 +75,7 @@ fn plan(series: &[(Vec<f32>, Vec<Segment>, usize)], variants: &[Variant], backen
     for (s, segs, n_slots) in series {
         plan.add(s, variants.to_vec(), segs.clone(), *n_slots, DEFAULT_CHUNK);
     }
-    plan.fit_chunks_within(backend.target_lanes(), backend.max_lane_steps());
+    backend.fit_chunks(&mut plan);
     plan
 }
 

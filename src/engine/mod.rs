@@ -26,6 +26,10 @@ use gpu::{GpuContext, GpuError};
 use wave::WaveBuilder;
 pub use wave::{LaneSums, Wave, WaveLimits};
 
+/// A wide fleet's chunks on a hardware GPU, in pass-1 windows: pass 1 costs
+/// at most a quarter of pass 2 (docs/backends.md, the H100 model).
+pub const HARDWARE_SETTLE_WINDOWS_PER_CHUNK: usize = 4;
+
 /// Lane length on a CPU Vulkan adapter (half of llvmpipe's 65 535 loop iterations).
 pub const LLVMPIPE_MAX_LANE_STEPS: usize = 1 << 15;
 
@@ -81,6 +85,14 @@ impl Backend {
             Backend::Cpu(isa) => 8 * rayon::current_num_threads() * isa.lanes(),
             Backend::Gpu(g) => g.target_lanes(),
         }
+    }
+
+    /// Cuts `plan`'s series into chunks for this backend: lanes enough to
+    /// keep it busy, none longer than it allows, and on a hardware GPU a wide
+    /// fleet's chunks at least [`HARDWARE_SETTLE_WINDOWS_PER_CHUNK`] pass-1 windows long.
+    pub fn fit_chunks(&self, plan: &mut LanePlan) {
+        let windows = if self.fills_a_device() { HARDWARE_SETTLE_WINDOWS_PER_CHUNK } else { 0 };
+        plan.fit_chunks_within(self.target_lanes(), self.max_lane_steps(), windows);
     }
 
     /// A hardware GPU, which wants groups as large as memory allows (to have lanes enough in flight).

@@ -20,6 +20,11 @@ pub const DEFAULT_CHUNK: usize = 8192;
 /// binding limit (4 MiB of slopes).
 pub const MAX_CHUNK: usize = 1 << 20;
 
+/// Variants per series from which a hardware GPU lengthens chunks to a few
+/// pass-1 windows ([`LanePlan::fit_chunks_within`]): each chunk then still
+/// brings a warp of lanes.
+pub const WIDE_FLEET_VARIANTS: usize = 32;
+
 /// Memory tolerance of the pass-1 window: f32's unit roundoff (2⁻²⁴). The
 /// chunk end state it leaves out is below the rounding of the f32 state itself.
 pub const SETTLE_TOL: f64 = f32::EPSILON as f64 / 2.0;
@@ -141,19 +146,29 @@ impl LanePlan {
     /// run's numbers do not depend on how runs are grouped: a shard of a job
     /// (`--shard K/N`) computes every run bit for bit as the whole job does.
     pub fn fit_chunks(&mut self, target_lanes: usize) {
-        self.fit_chunks_within(target_lanes, MAX_CHUNK);
+        self.fit_chunks_within(target_lanes, MAX_CHUNK, 0);
     }
 
     /// [`Self::fit_chunks`] with no chunk longer than `max_chunk` steps (a
     /// backend's limit on the steps one lane may take: see
-    /// [`crate::engine::Backend::max_lane_steps`]).
-    pub fn fit_chunks_within(&mut self, target_lanes: usize, max_chunk: usize) {
+    /// [`crate::engine::Backend::max_lane_steps`]), and, where
+    /// `windows_per_chunk` > 0, every series of a wide fleet (at least
+    /// [`WIDE_FLEET_VARIANTS`] variants) in chunks of at least that many of
+    /// its longest pass-1 window: pass 1 then costs at most 1/`windows_per_chunk`
+    /// of pass 2, where short chunks would settle almost every step twice
+    /// (a hardware GPU, whose lanes such a fleet fills anyway).
+    pub fn fit_chunks_within(&mut self, target_lanes: usize, max_chunk: usize, windows_per_chunk: usize) {
         // A series alone gets an eighth of the plan's target: a long run
         // alone still fills every SIMD lane of every thread, and a plan of
         // many series keeps its chunks long (each chunk costs pass-1 work).
         let per_series = target_lanes.div_ceil(8).max(1);
         for s in &mut self.series {
-            s.chunk = auto_chunk(s.len, s.variants.len(), s.chunk, per_series).min(max_chunk.max(1));
+            let mut chunk = auto_chunk(s.len, s.variants.len(), s.chunk, per_series);
+            if windows_per_chunk > 0 && s.variants.len() >= WIDE_FLEET_VARIANTS {
+                let window = s.variants.iter().map(|v| v.settle).max().unwrap_or(0);
+                chunk = chunk.max(window.saturating_mul(windows_per_chunk).min(s.len));
+            }
+            s.chunk = chunk.clamp(1, max_chunk.max(1));
         }
     }
 }

@@ -69,7 +69,7 @@ pub fn start_runs(
         let base = plan.append(std::mem::take(&mut run.plan));
         run.series = base..base + n;
     }
-    plan.fit_chunks_within(backend.target_lanes(), backend.max_lane_steps());
+    backend.fit_chunks(&mut plan);
     let spectral = settings.method == FleetMethod::Spectral;
     let ratio = node_ratio(fleet);
     let cpu_side = |planned: &[PlannedRun]| {

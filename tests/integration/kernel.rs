@@ -259,3 +259,34 @@ fn settle_window_is_the_fewest_steps_below_f32_roundoff() {
         eprintln!("{} at {speed} km/h, dx {dx} m: window {n} steps", v.name);
     }
 }
+
+/// On a hardware GPU (`windows_per_chunk` 4) a wide fleet's series get
+/// chunks of at least four pass-1 windows, so pass 1 costs at most a quarter
+/// of pass 2; a narrow fleet keeps its short chunks (lanes to fill the card).
+#[test]
+fn a_wide_fleet_gets_chunks_of_four_settle_windows_on_a_hardware_gpu() {
+    use trri::engine::plan::{LanePlan, DEFAULT_CHUNK, MAX_CHUNK, WIDE_FLEET_VARIANTS};
+    let dx = 0.025;
+    let n = 400_000;
+    let slopes = vec![0.0f32; n];
+    let truck = |k1: f64| Vehicle::new("t", k1, 118.0, 4.7, 0.146, 4536.0).unwrap();
+    let wide: Vec<Variant> = (0..WIDE_FLEET_VARIANTS)
+        .map(|k| {
+            let v = truck(300.0 + 10.0 * k as f64);
+            Variant::new(&v, &Discrete::new(&v, 80.0 / 3.6, dx), [0.0; 4])
+        })
+        .collect();
+    let narrow = wide[..4].to_vec();
+    let window = wide.iter().map(|v| v.settle).max().unwrap();
+    assert!(window > DEFAULT_CHUNK / 4, "the truck's window ({window} steps) is what makes short chunks costly");
+    let mut plan = LanePlan::new();
+    let seg = vec![Segment { len: n as u32, slot: 0 }];
+    plan.add(&slopes, wide, seg.clone(), 1, DEFAULT_CHUNK);
+    plan.add(&slopes, narrow, seg, 1, DEFAULT_CHUNK);
+    let mut gpu = plan.clone();
+    gpu.fit_chunks_within(1 << 19, MAX_CHUNK, 4);
+    plan.fit_chunks_within(1 << 19, MAX_CHUNK, 0);
+    assert_eq!(plan.series[0].chunk, DEFAULT_CHUNK);
+    assert_eq!(gpu.series[0].chunk, 4 * window, "wide fleet: four windows");
+    assert_eq!(gpu.series[1].chunk, DEFAULT_CHUNK, "narrow fleet: unchanged");
+}
