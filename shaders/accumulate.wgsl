@@ -41,18 +41,25 @@ fn accumulate(@builtin(workgroup_id) wg: vec3<u32>, @builtin(num_workgroups) gro
     var acc = zero_block();
     var block = lane.first_block;
     var t = 0u;
+    // Steps to the next multiple of the block length (a countdown, not an
+    // integer modulo per step: a GPU emulates u32 division in ~20 instructions).
+    var to_block = params.block_len;
     for (var k = 0u; k < lane.segment_count; k = k + 1u) {
         let seg = segments[lane.first_segment + k];
         for (var j = 0u; j < seg.len; j = j + 1u) {
             z = advance(c, z, input[lane.input_start + t]);
             acc = accumulate_signals(c, z, acc);
             t = t + 1u;
-            if (t % params.block_len == 0u || j + 1u == seg.len) {
+            to_block = to_block - 1u;
+            if (to_block == 0u || j + 1u == seg.len) {
                 if (seg.keep != 0u) {
                     blocks[block] = acc;
                     block = block + 1u;
                 }
                 acc = zero_block();
+                if (to_block == 0u) {
+                    to_block = params.block_len;
+                }
             }
         }
     }
