@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Prepares, on a machine with the toolchain and the Debian archive, what
-# scripts/gpu-bench.sh needs on a GPU machine that has neither: the release
+# scripts/gpu-check.sh needs on a GPU machine that has neither: the release
 # binary and Debian's Vulkan loader (libvulkan1, amd64) as a .deb, in .gl/
 # (ignored by git; a device run carries it).
 set -euo pipefail

@@ -34,7 +34,7 @@ pub fn tolerance(v: &Vehicle) -> f64 {
 /// ```
 /// use trri::dev::parity::difference;
 /// assert_eq!(difference(Some(1.0), Some(1.0 + 1e-9)), Some(0.0));
-/// assert!((difference(Some(2.0), Some(2.0002)).unwrap() - 1e-4).abs() < 1e-9);
+/// assert!((difference(Some(2.0), Some(2.0002)).unwrap() - 1e-4).abs() < 1e-7); // 0.0002 / 2.0002
 /// assert_eq!(difference(Some(1.0), None), None);
 /// ```
 pub fn difference(a: Option<f64>, b: Option<f64>) -> Option<f64> {

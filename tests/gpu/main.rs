@@ -65,6 +65,7 @@ fn main() {
         gpu("gpu_parity_spectral_method_corpus_fleet_8_vehicles_3_speeds", parity_spectral_corpus),
         gpu("gpu_spectral_response_stage_matches_its_twin_across_dispatches", spectral_stage),
         gpu("gpu_reduce_blocks_stage_matches_its_twin_bit_for_bit", reduce_stage),
+        gpu("gpu_bench_parity_command_compares_both_result_files_and_holds", bench_parity),
         gpu("gpu_job_buffers_do_not_grow_with_its_groups_and_readback_is_one_record_per_lane_and_slot", buffers_per_job),
     ];
     if !has_adapter {
@@ -460,6 +461,22 @@ fn reduce_stage() -> Result<(), Failed> {
         ensure(a.map(f32::to_bits) == b.map(f32::to_bits), || format!("span {k} ({} blocks): CPU {a:?}, GPU {b:?}", spans[k].blocks))?;
     }
     eprintln!("reduce_blocks: {} spans, {} blocks: GPU and CPU twin agree bit for bit", spans.len(), first);
+    Ok(())
+}
+
+/// `trri bench --parity`: both backends' `trri run` compared file by file, in the binary alone.
+fn bench_parity() -> Result<(), Failed> {
+    let o = Command::new(env!("CARGO_BIN_EXE_trri"))
+        .args(["bench", "--parity", repo("datasets/demo-network.parquet").to_str().unwrap()])
+        .args(["--fleet", repo("datasets/fleets/sixteen-entries.toml").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    eprintln!("{out}");
+    ensure(o.status.success(), || format!("trri bench --parity failed:\n{out}{}", String::from_utf8_lossy(&o.stderr)))?;
+    for file in ["intervals.parquet: 124 rows", "responses.parquet: 5952 rows", "parity holds"] {
+        ensure(out.contains(file), || format!("no '{file}' in:\n{out}"))?;
+    }
     Ok(())
 }
 
