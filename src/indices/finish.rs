@@ -66,8 +66,19 @@ pub(super) fn finish_run(
         let i = run.paths.iter().position(|(k, _)| *k == path)?;
         sims[i].usable(0, slot).map(|s| 1000.0 * s.mean_r())
     };
-    let mut results =
-        RunResult { samples: run.samples, rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(), ..Default::default() };
+    let localized = settings.continuous.as_ref().map(|c| {
+        let cells = |kind: PathKind| {
+            run.continuous.iter().find(|(k, _)| *k == kind).map(|(_, p)| p.sums(results, 1, run.n_cells).sums.swap_remove(0))
+        };
+        let (left, right) = (cells(PathKind::Left), cells(PathKind::Right));
+        super::localized::localized(left.as_deref(), right.as_deref(), x0, dx, c)
+    });
+    let mut results = RunResult {
+        samples: run.samples,
+        rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(),
+        localized,
+        ..Default::default()
+    };
     for (slot, iv) in intervals.iter().enumerate() {
         let valid = if total[slot] > 0 { measured[slot] as f64 / total[slot] as f64 } else { 0.0 };
         let mut r = IntervalResult { from_m: iv.from_m, to_m: iv.to_m, valid_fraction: valid, ..Default::default() };

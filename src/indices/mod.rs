@@ -7,6 +7,7 @@ pub mod finish;
 pub mod fleet_spectra;
 pub mod intervals;
 pub mod iso8608;
+pub mod localized;
 pub mod plan;
 pub mod results;
 pub mod rmsva;

@@ -163,6 +163,9 @@ pub struct PlannedRun {
     /// Per present path (left, right, mean order): its kind and its plan.
     pub(super) paths: Vec<(PathKind, PathPlan)>,
     pub(super) trri: TrriPlan,
+    /// The IRI car over cells of the continuous IRI (`--continuous`): per wheel path, its plan; and the cells.
+    pub(super) continuous: Vec<(PathKind, PathPlan)>,
+    pub(super) n_cells: usize,
     pub(super) bases: Vec<usize>,
     /// The run's own lane plan (moved into the group's by [`analyze_runs`]).
     pub(super) plan: LanePlan,
@@ -230,6 +233,31 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     }
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
     let trri = plan_trri(trri_path, dx, x0, &loc, n_slots, settings, &mut plan);
+    // Continuous IRI: the IRI car again, its sums kept per cell (a window is k cells).
+    let mut continuous = Vec::new();
+    let mut n_cells = 0;
+    if let Some(c) = &settings.continuous {
+        let cells = c.cells(x0, end_station_m);
+        n_cells = cells.len();
+        let cell_loc = Locator::new(&cells);
+        for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right)] {
+            if let (Some(p), true) = (p, n_cells > 0) {
+                let pp = plan_path(
+                    p,
+                    dx,
+                    x0,
+                    settings.enveloping_base_m,
+                    &models[..1],
+                    settings.lead_in_s,
+                    &cell_loc,
+                    n_cells,
+                    settings.chunk,
+                    &mut plan,
+                );
+                continuous.push((kind, pp));
+            }
+        }
+    }
     let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
     PlannedRun {
         intervals,
@@ -245,6 +273,8 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         mean,
         paths,
         trri,
+        continuous,
+        n_cells,
         bases,
         plan,
         series: 0..0,

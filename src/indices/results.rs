@@ -151,6 +151,8 @@ pub struct RunResult {
     pub rmsva_bases_used_m: Vec<f64>,
     /// Elevation samples read (all paths).
     pub samples: u64,
+    /// Continuous IRI and its areas of localized roughness (`--continuous`).
+    pub localized: Option<super::localized::Localized>,
 }
 
 /// Why an interval's computed row has null indices (`partial: …`).

@@ -24,6 +24,9 @@ pub struct Settings {
     pub chunk: usize,
     /// How the fleet's responses are computed (the interval indices always by their own definitions).
     pub method: FleetMethod,
+    /// Continuous IRI and areas of localized roughness (`--continuous`); `None`: not computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continuous: Option<super::localized::ContinuousSettings>,
 }
 
 /// How the fleet's responses are computed (SPEC §6).
@@ -57,6 +60,7 @@ impl Default for Settings {
             rmsva_bases_m: rmsva::DEFAULT_BASES_M.to_vec(),
             chunk: DEFAULT_CHUNK,
             method: FleetMethod::Time,
+            continuous: None,
         }
     }
 }

@@ -144,3 +144,50 @@ impl ResultTable {
         (0..a.len()).map(|i| a.is_valid(i).then(|| a.value(i).to_string())).collect()
     }
 }
+
+/// The IRI car's rectified slope step by step, written independently of the
+/// engine as [`independent_iri`] is (RK4 in 64 substeps, the same lead-in and
+/// attribution): per step, its span's midpoint station and |z3 − z1|.
+pub fn independent_iri_steps(y: &[f64], dx: f64, x0: f64) -> Vec<(f64, f64)> {
+    let (k1, k2, c, mu, v) = (653.0, 63.3, 6.0, 0.15, 80.0 / 3.6);
+    let deriv = |z: [f64; 4], s: f64| -> [f64; 4] {
+        [z[1], -k2 * z[0] - c * z[1] + k2 * z[2] + c * z[3], z[3], (k2 * z[0] + c * z[1] - (k1 + k2) * z[2] - c * z[3] + k1 * s) / mu]
+    };
+    let h = dx / v / 64.0;
+    let add = |a: [f64; 4], b: [f64; 4], f: f64| [a[0] + f * b[0], a[1] + f * b[1], a[2] + f * b[2], a[3] + f * b[3]];
+    let ibase = ((0.25 / dx).round() as usize).max(1);
+    let lead = 0.5 * v;
+    let n = y.len();
+    let p = lead / dx;
+    let i = p.floor() as usize;
+    let s0 = if lead <= (n - 1) as f64 * dx {
+        let yl = if i + 1 < n { y[i] + (p - i as f64) * (y[i + 1] - y[i]) } else { y[n - 1] };
+        (yl - y[0]) / lead
+    } else {
+        (y[n - 1] - y[0]) / ((n - 1) as f64 * dx)
+    };
+    let mut z = [s0, 0.0, s0, 0.0];
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n.saturating_sub(ibase) {
+        let s = (y[k + ibase] - y[k]) / (ibase as f64 * dx);
+        for _ in 0..64 {
+            let q1 = deriv(z, s);
+            let q2 = deriv(add(z, q1, h / 2.0), s);
+            let q3 = deriv(add(z, q2, h / 2.0), s);
+            let q4 = deriv(add(z, q3, h), s);
+            for i in 0..4 {
+                z[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i]);
+            }
+        }
+        out.push((x0 + (k as f64 + ibase as f64 / 2.0) * dx, (z[2] - z[0]).abs()));
+    }
+    out
+}
+
+/// Continuous IRI at `station` over base `b` from [`independent_iri_steps`]: the mean over
+/// steps whose midpoint lies in [station − b/2, station + b/2), × 1000 [m/km].
+pub fn independent_continuous(steps: &[(f64, f64)], station: f64, b: f64) -> f64 {
+    let (lo, hi) = (station - b / 2.0, station + b / 2.0);
+    let inside: Vec<f64> = steps.iter().filter(|(x, _)| *x >= lo - 1e-9 && *x < hi - 1e-9).map(|s| s.1).collect();
+    1000.0 * inside.iter().sum::<f64>() / inside.len() as f64
+}

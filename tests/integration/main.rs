@@ -10,6 +10,7 @@ mod edges;
 mod fuzz_corpus;
 mod indices;
 mod kernel;
+mod localized;
 mod location;
 mod model;
 mod real_profiles;

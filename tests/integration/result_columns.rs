@@ -88,7 +88,13 @@ fn every_result_column_reads_back_by_name() {
     let car = Vehicle { name: "car_b".into(), ..Vehicle::golden_car() };
     let fleet = vec![FleetEntry { vehicle: Vehicle::trri_truck(), speed_kmh: 71.0 }, FleetEntry { vehicle: car, speed_kmh: 83.0 }];
     let responses = vec![response(0, 0, 0, PathKind::Left), response(1, 1, 1, PathKind::Right), response(2, 1, 0, PathKind::Mean)];
-    let result = RunResult { intervals: vec![interval(0), interval(1)], responses, rmsva_bases_used_m: BASES_M.to_vec(), samples: 10 };
+    let result = RunResult {
+        intervals: vec![interval(0), interval(1)],
+        responses,
+        rmsva_bases_used_m: BASES_M.to_vec(),
+        samples: 10,
+        localized: None,
+    };
     let mut sink = ResultSink::create(
         &dir,
         false,

@@ -1,0 +1,106 @@
+//! Continuous IRI and areas of localized roughness (SPEC §5.2) against an
+//! implementation written in the tests, and defects at known stations found
+//! as one area each.
+
+use trri::indices::intervals::fixed;
+use trri::indices::localized::{ContinuousSettings, DEFAULT_THRESHOLD_M_PER_KM};
+use trri::indices::{analyze_run, Settings};
+use trri::io::profiles::text::read_text;
+use trri::io::UnitFlags;
+use trri::profile::{LengthUnit, RunProfile};
+
+use crate::common::{independent_continuous, independent_iri_steps, rel_diff, repo_path};
+
+fn settings(base_m: f64) -> Settings {
+    Settings { continuous: Some(ContinuousSettings::new(base_m, None, DEFAULT_THRESHOLD_M_PER_KM).unwrap()), ..Settings::default() }
+}
+
+/// Every station's continuous IRI of `p`'s left path against the independent
+/// implementation, within 1e-3 relative; returns the number of stations compared.
+fn compare_with_independent(what: &str, p: &RunProfile, base_m: f64) -> usize {
+    let iv = fixed(p.start_station_m, p.end_station_m(), 100.0, 1 << 20).unwrap();
+    let got = analyze_run(p, &iv, &[], &settings(base_m));
+    let loc = got.localized.expect("--continuous computes the trace");
+    let steps = independent_iri_steps(p.left.as_ref().unwrap(), p.dx, p.start_station_m);
+    let mut worst: f64 = 0.0;
+    let mut compared = 0;
+    for (j, (&s, v)) in loc.trace.station_m.iter().zip(&loc.trace.iri_left).enumerate() {
+        let v = v.unwrap_or_else(|| panic!("{what}: station {j} ({s} m) has no value"));
+        let want = independent_continuous(&steps, s, base_m);
+        let e = rel_diff(v, want, 1e-6);
+        worst = worst.max(e);
+        assert!(e < 1e-3, "{what}: station {s:.3} m: engine {v} vs independent {want} m/km (rel {e:.1e})");
+        compared += 1;
+    }
+    eprintln!("{what}: {compared} stations, worst relative deviation from the independent continuous IRI {worst:.1e}");
+    compared
+}
+
+#[test]
+fn continuous_iri_matches_an_independent_implementation_on_a_real_profile() {
+    let units = UnitFlags { elev: Some(LengthUnit::M), station: Some(LengthUnit::M) };
+    let p = read_text(&repo_path("datasets/real/profile_1.txt"), units).unwrap().to_profile(None).unwrap();
+    let n = compare_with_independent("profile_1, 25-ft base", &p, 7.62);
+    // Windows wholly inside the run, every 5 ft.
+    let want = (((p.end_station_m() - p.start_station_m) / 1.524 + 1e-9).floor() as usize + 1).saturating_sub(5);
+    assert_eq!(n, want);
+}
+
+/// A smooth road (1 km, 25 mm, both paths) with a bump, a dip and a faulted
+/// joint at known stations.
+fn road_with_defects() -> (RunProfile, [f64; 3]) {
+    let dx = 0.025;
+    let n = (1000.0 / dx) as usize + 1;
+    let defects = [250.0, 520.0, 810.0];
+    let mut rng = crate::common::Rng::new(4);
+    let mut base = 0.0;
+    let mut y = Vec::with_capacity(n);
+    for i in 0..n {
+        let x = i as f64 * dx;
+        // A gentle random walk: a very smooth road (about 0.6 m/km).
+        base += 2.0e-5 * rng.normal();
+        let bump = 0.020 * (1.0 - ((x - defects[0]) / 0.5).abs()).max(0.0); // 20 mm over 1 m
+        let dip =
+            -0.025 * (0.5 + 0.5 * (std::f64::consts::PI * (x - defects[1]) / 1.0).cos()) * (((x - defects[1]).abs() < 1.0) as u8 as f64);
+        let fault = if x >= defects[2] { 0.012 } else { 0.0 }; // a 12-mm step
+        y.push(base + bump + dip + fault);
+    }
+    let right: Vec<f64> = y.iter().map(|v| v + 1e-4).collect();
+    (RunProfile { dx, start_station_m: 0.0, left: Some(y), right: Some(right) }, defects)
+}
+
+#[test]
+fn continuous_iri_matches_an_independent_implementation_on_a_synthetic_profile() {
+    let (p, _) = road_with_defects();
+    compare_with_independent("synthetic road with defects, 25-ft base", &p, 7.62);
+}
+
+#[test]
+fn every_defect_is_one_area_at_its_station_and_nothing_else_is_found() {
+    let (p, defects) = road_with_defects();
+    let iv = fixed(0.0, p.end_station_m(), 160.9344, 1 << 20).unwrap();
+    let got = analyze_run(&p, &iv, &[], &settings(7.62));
+    let loc = got.localized.unwrap();
+    let mri: Vec<_> = loc.areas.iter().filter(|a| a.metric == "mri").collect();
+    for a in &mri {
+        eprintln!(
+            "area {:.1}–{:.1} m, peak {:.2} m/km at {:.1} m, mean {:.2}",
+            a.from_m, a.to_m, a.peak_value, a.peak_station_m, a.mean_value
+        );
+    }
+    assert_eq!(mri.len(), defects.len(), "one MRI area per defect: {mri:?}");
+    for (a, &d) in mri.iter().zip(&defects) {
+        assert!(a.from_m <= d && d <= a.to_m, "the area {:.1}–{:.1} m holds the defect at {d} m", a.from_m, a.to_m);
+        assert!((a.peak_station_m - d).abs() <= 7.62, "peak at {:.1} m, within the base of {d} m", a.peak_station_m);
+        assert!(a.peak_value > DEFAULT_THRESHOLD_M_PER_KM && a.mean_value <= a.peak_value);
+        assert!(a.length_m() < 40.0, "a defect's area is short: {:.1} m", a.length_m());
+    }
+    // Each path sees the same defects.
+    for metric in ["iri_left", "iri_right"] {
+        assert_eq!(loc.areas.iter().filter(|a| a.metric == metric).count(), 3, "{metric}");
+    }
+    // The smooth road between them stays below the limit.
+    let smooth = loc.trace.mri.iter().zip(&loc.trace.station_m).filter(|(_, s)| defects.iter().all(|d| (*s - d).abs() > 20.0));
+    let top = smooth.filter_map(|(v, _)| *v).fold(0.0, f64::max);
+    assert!(top < DEFAULT_THRESHOLD_M_PER_KM / 2.0, "smooth road's highest continuous MRI {top:.2} m/km");
+}
