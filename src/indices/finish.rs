@@ -71,7 +71,7 @@ pub(super) fn finish_run(
             run.continuous.iter().find(|(k, _)| *k == kind).map(|(_, p)| p.sums(results, 1, run.n_cells).sums.swap_remove(0))
         };
         let (left, right) = (cells(PathKind::Left), cells(PathKind::Right));
-        super::localized::localized(left.as_deref(), right.as_deref(), x0, dx, c)
+        Box::new(super::localized::localized(left.as_deref(), right.as_deref(), x0, dx, c))
     });
     let mut results = RunResult {
         samples: run.samples,

@@ -152,7 +152,7 @@ pub struct RunResult {
     /// Elevation samples read (all paths).
     pub samples: u64,
     /// Continuous IRI and its areas of localized roughness (`--continuous`).
-    pub localized: Option<super::localized::Localized>,
+    pub localized: Option<Box<super::localized::Localized>>,
 }
 
 /// Why an interval's computed row has null indices (`partial: …`).
