@@ -113,6 +113,17 @@ pub(crate) struct RunArgs {
     /// Shard by this passthrough column instead of run_id (all runs of one district on one shard).
     #[arg(long, requires = "shard")]
     partition_by: Option<String>,
+    /// Continuous IRI over this moving base, with its unit (25ft, 7.62m): writes continuous.parquet (a value every
+    /// --continuous-step) and localized.parquet (the areas above --localized-threshold).
+    #[arg(long, value_parser = crate::profile::units::parse_distance_m)]
+    continuous: Option<f64>,
+    /// Distance between the continuous IRI's stations, with its unit; the base must be a whole number of steps (default: a fifth of the base).
+    #[arg(long, requires = "continuous", value_parser = crate::profile::units::parse_distance_m)]
+    continuous_step: Option<f64>,
+    /// An area of localized roughness is where the continuous IRI (MRI, or a path's IRI) exceeds this, with its unit
+    /// (170in/mi, 2.7m/km; default 170in/mi, FHWA's "poor" IRI).
+    #[arg(long, requires = "continuous", value_parser = crate::indices::localized::parse_roughness)]
+    localized_threshold: Option<f64>,
 }
 
 /// The defaults of `trri run`'s options.
@@ -156,6 +167,9 @@ impl RunArgs {
             max_run_rows: self.max_run_rows,
             shard: self.shard,
             partition_by: self.partition_by,
+            continuous_base_m: self.continuous,
+            continuous_step_m: self.continuous_step,
+            localized_threshold_m_per_km: self.localized_threshold,
         }
     }
 }

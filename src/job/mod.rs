@@ -114,6 +114,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
             rmsva_bases_m: &cfg.settings.rmsva_bases_m,
             fleet: &cfg.fleet,
             milepost_unit: inputs.milepost.as_ref().map(|(_, unit)| unit.as_str()),
+            continuous_base_m: cfg.settings.continuous.as_ref().map(|c| c.base_m),
         },
     )?;
     // Where each run's start_mp is among its passthrough values, and metres per milepost unit.

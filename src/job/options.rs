@@ -64,6 +64,12 @@ pub struct RunOptions {
     pub partition_by: Option<String>,
     /// The short pieces at a run's ends (`--tail merge|keep`).
     pub tail: crate::indices::intervals::Tail,
+    /// Continuous IRI's base [m] (`--continuous`); `None`: not computed.
+    pub continuous_base_m: Option<f64>,
+    /// Its stations' spacing [m]; `None`: a fifth of the base.
+    pub continuous_step_m: Option<f64>,
+    /// Areas' limit [m/km]; `None`: 170 in/mi.
+    pub localized_threshold_m_per_km: Option<f64>,
 }
 
 /// Default memory for profiles in flight [GB].
@@ -98,6 +104,9 @@ impl RunOptions {
             shard: None,
             partition_by: None,
             tail: crate::indices::intervals::Tail::default(),
+            continuous_base_m: None,
+            continuous_step_m: None,
+            localized_threshold_m_per_km: None,
         }
     }
 
@@ -180,7 +189,22 @@ impl RunOptions {
             Some(p) => crate::fleet::read(p)?,
             None => crate::fleet::default_fleet(),
         };
+        let continuous = match self.continuous_base_m {
+            Some(base) => Some(
+                crate::indices::localized::ContinuousSettings::new(
+                    base,
+                    self.continuous_step_m,
+                    self.localized_threshold_m_per_km.unwrap_or(crate::indices::localized::DEFAULT_THRESHOLD_M_PER_KM),
+                )
+                .map_err(JobError::Invalid)?,
+            ),
+            None if self.continuous_step_m.is_some() || self.localized_threshold_m_per_km.is_some() => {
+                bail!("--continuous-step and --localized-threshold shape the continuous IRI: give --continuous BASE too")
+            }
+            None => None,
+        };
         let settings = Settings {
+            continuous,
             enveloping_base_m: self.enveloping_base_m,
             max_gap_m: self.max_gap_m,
             lead_in_s: self.lead_in_s,

@@ -104,3 +104,80 @@ fn every_defect_is_one_area_at_its_station_and_nothing_else_is_found() {
     let top = smooth.filter_map(|(v, _)| *v).fold(0.0, f64::max);
     assert!(top < DEFAULT_THRESHOLD_M_PER_KM / 2.0, "smooth road's highest continuous MRI {top:.2} m/km");
 }
+
+/// `trri run --continuous 25ft` on the bundled network (US units, mileposts):
+/// both optional files in the set, one row per station and per area, the
+/// route measure on both; a later job without the flag drops their names; a
+/// base the step does not divide, and a limit without its unit, are refused;
+/// merging such shards is refused, never done without them.
+#[test]
+fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
+    use crate::cli::{outdir, stderr, trri};
+    let out = outdir("continuous-run");
+    let inv = repo_path("datasets/demo-network.parquet");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--continuous", "25ft", "--localized-threshold", "170in/mi"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |name: &str| {
+        let f = std::fs::File::open(out.join(name)).unwrap();
+        let r = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap();
+        let b: Vec<arrow_array::RecordBatch> = r.map(Result::unwrap).collect();
+        arrow_select::concat::concat_batches(&b[0].schema(), &b).unwrap()
+    };
+    let c = read("continuous.parquet");
+    let l = read("localized.parquet");
+    for col in ["run_id", "route", "station_m", "from_mp", "to_mp", "iri_left_m_per_km", "iri_right_m_per_km", "mri_m_per_km"] {
+        assert!(c.schema().index_of(col).is_ok(), "continuous.parquet has {col}");
+    }
+    for col in [
+        "metric",
+        "wheel_path",
+        "vehicle",
+        "speed_kmh",
+        "from_m",
+        "to_m",
+        "from_mp",
+        "length_m",
+        "peak_station_m",
+        "peak_value",
+        "mean_value",
+    ] {
+        assert!(l.schema().index_of(col).is_ok(), "localized.parquet has {col}");
+    }
+    // A station every 5 ft over 20 km of runs: about 13 000 rows.
+    assert!(c.num_rows() > 12_000 && c.num_rows() < 14_000, "{} stations", c.num_rows());
+    assert!(l.num_rows() > 0, "the bundled network's poor sections give areas");
+    let unit = c.schema().field_with_name("from_mp").unwrap().metadata().get("unit").cloned();
+    assert_eq!(unit.as_deref(), Some("mi"));
+    let cfg = std::fs::read_to_string(out.join("_config.json")).unwrap();
+    assert!(cfg.contains("\"continuous\"") && cfg.contains("7.62"), "trri.config records the base: {cfg}");
+    let info = trri(&["info", out.join("localized.parquet").to_str().unwrap()]);
+    assert!(info.status.success() && String::from_utf8_lossy(&info.stdout).contains("rows"), "{}", stderr(&info));
+
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--overwrite"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("continuous.parquet").symlink_metadata().is_err(), "a set without --continuous has no continuous.parquet");
+    assert!(out.join("localized.parquet").symlink_metadata().is_err());
+
+    let bad =
+        trri(&["run", inv.to_str().unwrap(), "-o", out.join("x").to_str().unwrap(), "--continuous", "25ft", "--continuous-step", "2m"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("whole number of steps"), "{}", stderr(&bad));
+    let bad = trri(&[
+        "run",
+        inv.to_str().unwrap(),
+        "-o",
+        out.join("x").to_str().unwrap(),
+        "--continuous",
+        "25ft",
+        "--localized-threshold",
+        "170",
+    ]);
+    assert!(!bad.status.success() && stderr(&bad).contains("170in/mi"), "{}", stderr(&bad));
+
+    let shard = out.join("shard");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", shard.to_str().unwrap(), "--continuous", "25ft", "--shard", "1/1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = trri(&["merge", shard.to_str().unwrap(), "-o", out.join("merged").to_str().unwrap()]);
+    assert!(!m.status.success() && stderr(&m).contains("continuous"), "{}", stderr(&m));
+    assert!(!out.join("merged").join("intervals.parquet").exists(), "nothing merged");
+}

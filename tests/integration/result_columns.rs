@@ -98,7 +98,15 @@ fn every_result_column_reads_back_by_name() {
     let mut sink = ResultSink::create(
         &dir,
         false,
-        &SinkColumns { passthrough: &[], segments: false, segment_extra: &[], rmsva_bases_m: &BASES_M, fleet: &fleet, milepost_unit: None },
+        &SinkColumns {
+            passthrough: &[],
+            segments: false,
+            segment_extra: &[],
+            rmsva_bases_m: &BASES_M,
+            fleet: &fleet,
+            milepost_unit: None,
+            continuous_base_m: None,
+        },
     )
     .unwrap();
     let outcome = RunOutcome::Computed { result, dx_m: 0.0625, segment_ids: None, with_intervals: true, milepost: None };

@@ -58,6 +58,13 @@ fn open_shard(dir: &Path) -> Result<ShardSet, MergeError> {
     let config = crate::io::results::describe::result_config(&verified.file(INTERVALS_FILE))?
         .ok_or_else(|| err("its intervals.parquet has no trri.config: not written by trri run".into()))?;
     let record = config.shard.clone().ok_or_else(|| err("is not a shard (its job ran without --shard K/N)".into()))?;
+    // Merging the optional files is not built: refused, never dropped.
+    if let Some(f) = verified.manifest.files.iter().find(|f| crate::io::results::publish::OPTIONAL_SET_FILES.contains(&f.name.as_str())) {
+        return Err(err(format!(
+            "holds {} (trri run --continuous): `trri merge` does not merge the continuous IRI's files yet; run the job without --shard, or without --continuous",
+            f.name
+        )));
+    }
     Ok(ShardSet { dir: dir.to_path_buf(), files: verified, config, record })
 }
 

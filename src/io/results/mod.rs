@@ -10,6 +10,7 @@ use std::path::{Path, PathBuf};
 pub mod config;
 pub mod describe;
 pub mod job_columns;
+pub mod localized_files;
 pub mod merge;
 pub mod publish;
 pub mod schema;

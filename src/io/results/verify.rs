@@ -70,7 +70,7 @@ pub fn verify(path: &Path) -> Result<Option<Verified>, InputError> {
         ));
     }
     check_listing(path, &dir, &manifest)?;
-    if only.as_ref().is_some_and(|o| !SET_FILES.contains(&o.as_str())) {
+    if only.as_ref().is_some_and(|o| !SET_FILES.contains(&o.as_str()) && !OPTIONAL_SET_FILES.contains(&o.as_str())) {
         return Ok(None);
     }
     let mut config: Option<String> = None;
@@ -123,6 +123,7 @@ fn check_listing(path: &Path, dir: &Path, manifest: &Manifest) -> Result<(), Inp
     }
     names.sort_unstable();
     let mut expected = SET_FILES.to_vec();
+    expected.extend(OPTIONAL_SET_FILES.iter().filter(|n| names.contains(n)));
     expected.sort_unstable();
     if names != expected {
         return Err(bad(format!("the manifest lists [{}], not the set's files [{}]", names.join(", "), expected.join(", "))));

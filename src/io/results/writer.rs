@@ -305,6 +305,8 @@ pub struct SinkColumns<'a> {
     pub fleet: &'a [FleetEntry],
     /// The unit of `start_mp` (`mi`, `km`), where the runs have one: adds `from_mp`/`to_mp`.
     pub milepost_unit: Option<&'a str>,
+    /// The continuous IRI's base [m] (`--continuous`): adds `continuous.parquet` and `localized.parquet`.
+    pub continuous_base_m: Option<f64>,
 }
 
 /// Writer of both result files of a job.
@@ -313,6 +315,8 @@ pub struct ResultSink {
     responses: Part,
     /// Types of the segment table's extra columns (for null rows).
     segment_extra_types: Vec<DataType>,
+    /// `continuous.parquet` and `localized.parquet` (`--continuous`), and the base.
+    localized: Option<(super::localized_files::LocalizedSink, f64)>,
     /// The set being written; dropped unpublished, it removes itself.
     staging: crate::io::results::publish::Staging,
 }
@@ -325,7 +329,7 @@ impl ResultSink {
 
     /// Checks the output directory and opens both files under temporary names.
     pub fn create(outdir: &Path, overwrite: bool, columns: &SinkColumns<'_>) -> Result<Self, OutputError> {
-        let SinkColumns { passthrough, segments, segment_extra, rmsva_bases_m, fleet, milepost_unit } = *columns;
+        let SinkColumns { passthrough, segments, segment_extra, rmsva_bases_m, fleet, milepost_unit, continuous_base_m } = *columns;
         for f in segment_extra {
             let name = f.name().as_str();
             if schema::lookup(name).is_some() || passthrough.iter().any(|p| p.name() == name) {
@@ -395,7 +399,11 @@ impl ResultSink {
         }
         let responses = Self::part(&staging, RESPONSES_FILE, f, &tail, head_len, passthrough.len(), segments, n_extra)?;
         let segment_extra_types = if segments { segment_extra.iter().map(|f| f.data_type().clone()).collect() } else { Vec::new() };
-        Ok(ResultSink { intervals, responses, segment_extra_types, staging })
+        let localized = match continuous_base_m {
+            Some(b) => Some((super::localized_files::LocalizedSink::create(&staging, passthrough, milepost_unit)?, b)),
+            None => None,
+        };
+        Ok(ResultSink { intervals, responses, segment_extra_types, localized, staging })
     }
 
     /// Opens one file; columns after the first `head_len` are `tail`'s.
@@ -515,6 +523,9 @@ impl ResultSink {
                 for (i, iv) in result.intervals.iter().enumerate().filter(|_| *with_intervals) {
                     c.push_interval(run_id, seg(i), i as u32, &IntervalRow { iv, dx_m: *dx_m }, milepost.as_ref());
                 }
+                if let (Some((sink, base)), Some(loc), true) = (&mut self.localized, &result.localized, *with_intervals) {
+                    sink.write_run(run_id, passthrough, loc, *base, milepost.as_ref())?;
+                }
                 let r = &mut self.responses.cols;
                 let m = result.responses.len();
                 for (k, a) in passthrough.iter().enumerate() {
@@ -558,7 +569,10 @@ impl ResultSink {
                 .map_err(|e| out_err(&part.final_path, format!("cannot write: {e}")))?;
             std::fs::remove_file(&part.tmp_path).map_err(|e| out_err(&part.tmp_path, format!("cannot remove: {e}")))?;
         }
-        let files = [(self.intervals.name, self.intervals.rows_written), (self.responses.name, self.responses.rows_written)];
+        let mut files = vec![(self.intervals.name, self.intervals.rows_written), (self.responses.name, self.responses.rows_written)];
+        if let Some((sink, _)) = self.localized.take() {
+            files.extend(sink.finish(config_json)?);
+        }
         self.staging.publish(&files, config_json, overwrite)
     }
 }

@@ -1,0 +1,214 @@
+//! The optional files of a result set written under `--continuous` (SPEC
+//! §8): `continuous.parquet`, the continuous IRI at every station of every
+//! run, and `localized.parquet`, one row per area of localized roughness.
+//! Keyed like the other files (run_id, the passthrough columns), with the
+//! route measure of both window edges where the runs have one.
+
+use std::collections::HashMap;
+use std::fs::File;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
+use parquet::file::metadata::KeyValue;
+
+use super::job_columns::RunMilepost;
+use super::writer::{writer_properties, MAX_ROW_GROUP_ROWS};
+use super::{out_err, OutputError, CONFIG_KEY};
+use crate::indices::localized::Localized;
+use crate::io::plumbing::column_writer::ParallelWriter;
+
+pub const CONTINUOUS_FILE: &str = "continuous.parquet";
+pub const LOCALIZED_FILE: &str = "localized.parquet";
+
+fn field(name: &str, ty: DataType, nullable: bool, unit: Option<&str>, description: &str) -> Field {
+    let mut meta = HashMap::from([("description".to_string(), description.to_string())]);
+    if let Some(u) = unit {
+        meta.insert("unit".to_string(), u.to_string());
+    }
+    Field::new(name, ty, nullable).with_metadata(meta)
+}
+
+/// One optional file being written.
+struct OptionalPart {
+    name: &'static str,
+    final_path: PathBuf,
+    tmp_path: PathBuf,
+    writer: Option<ParallelWriter>,
+    schema: SchemaRef,
+    rows: u64,
+}
+
+impl OptionalPart {
+    fn open(staging: &super::publish::Staging, name: &'static str, fields: Vec<Field>) -> Result<Self, OutputError> {
+        let (final_path, tmp_path) = (staging.path(name), staging.scratch(name));
+        let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
+        let props = writer_properties(&fields);
+        let schema = Arc::new(Schema::new(fields));
+        let writer =
+            ParallelWriter::try_new(file, schema.clone(), props, MAX_ROW_GROUP_ROWS).map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        Ok(OptionalPart { name, final_path, tmp_path, writer: Some(writer), schema, rows: 0 })
+    }
+
+    fn write(&mut self, columns: Vec<ArrayRef>) -> Result<(), OutputError> {
+        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| out_err(&self.tmp_path, e.to_string()))?;
+        self.rows += batch.num_rows() as u64;
+        self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, e.to_string()))
+    }
+
+    /// Closes the file with the job's configuration in its footer and schema, and adds page CRCs.
+    fn finish(&mut self, config_json: &str) -> Result<(&'static str, u64), OutputError> {
+        let mut w = self.writer.take().expect("open until finish");
+        w.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.to_string()));
+        let with_config = self.schema.as_ref().clone().with_metadata(HashMap::from([(CONFIG_KEY.to_string(), config_json.to_string())]));
+        w.append_key_value_metadata(KeyValue::new(
+            parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
+            parquet::arrow::encode_arrow_schema(&with_config),
+        ));
+        w.close().map_err(|e| out_err(&self.tmp_path, format!("cannot finish the file: {e}")))?;
+        crate::io::plumbing::page_crc::add_page_checksums(&self.tmp_path, &self.final_path)
+            .map_err(|e| out_err(&self.final_path, format!("cannot write: {e}")))?;
+        std::fs::remove_file(&self.tmp_path).map_err(|e| out_err(&self.tmp_path, format!("cannot remove: {e}")))?;
+        Ok((self.name, self.rows))
+    }
+}
+
+/// Writer of both optional files of a job.
+pub struct LocalizedSink {
+    continuous: OptionalPart,
+    localized: OptionalPart,
+    milepost: bool,
+}
+
+impl LocalizedSink {
+    /// Opens both files; `milepost_unit`: the runs' `start_mp` unit (adds `from_mp`/`to_mp`).
+    pub fn create(staging: &super::publish::Staging, passthrough: &[FieldRef], milepost_unit: Option<&str>) -> Result<Self, OutputError> {
+        let head = || {
+            let mut f = vec![field("run_id", DataType::Utf8, false, None, "the run's id")];
+            f.extend(passthrough.iter().map(|p| p.as_ref().clone()));
+            f
+        };
+        let mp = |f: &mut Vec<Field>| {
+            if let Some(u) = milepost_unit {
+                f.push(field("from_mp", DataType::Float64, true, Some(u), "route measure of the window's (area's) start"));
+                f.push(field("to_mp", DataType::Float64, true, Some(u), "route measure of the window's (area's) end"));
+            }
+        };
+        let mut c = head();
+        c.push(field("station_m", DataType::Float64, false, Some("m"), "station of the window's centre"));
+        mp(&mut c);
+        for (name, what) in [("iri_left_m_per_km", "left wheel path"), ("iri_right_m_per_km", "right wheel path")] {
+            c.push(field(
+                name,
+                DataType::Float64,
+                true,
+                Some("m/km"),
+                &format!("continuous IRI of the {what} over the base (null: a dropout in the window)"),
+            ));
+        }
+        c.push(field("mri_m_per_km", DataType::Float64, true, Some("m/km"), "continuous MRI: the mean of both paths' continuous IRI"));
+        let mut l = head();
+        l.push(field("area_index", DataType::UInt32, false, None, "the area's number within the run and metric"));
+        l.push(field("metric", DataType::Utf8, false, None, "what exceeds the limit: mri, iri_left or iri_right"));
+        l.push(field("wheel_path", DataType::Utf8, false, None, "left, right, or both (MRI)"));
+        l.push(field("vehicle", DataType::Utf8, true, None, "the fleet entry of a truck hot spot (null: the IRI's car)"));
+        l.push(field("speed_kmh", DataType::Float64, true, Some("km/h"), "the fleet entry's speed (null: the IRI's 80 km/h)"));
+        l.push(field("from_m", DataType::Float64, false, Some("m"), "window edge of the area's first exceeding station"));
+        l.push(field("to_m", DataType::Float64, false, Some("m"), "window edge of the area's last exceeding station"));
+        mp(&mut l);
+        l.push(field("length_m", DataType::Float64, false, Some("m"), "to_m − from_m"));
+        l.push(field("peak_station_m", DataType::Float64, false, Some("m"), "station of the highest continuous value"));
+        l.push(field("peak_value", DataType::Float64, false, Some("m/km"), "the highest continuous value in the area"));
+        l.push(field(
+            "mean_value",
+            DataType::Float64,
+            false,
+            Some("m/km"),
+            "mean of the continuous values from the first to the last exceeding station",
+        ));
+        Ok(LocalizedSink {
+            continuous: OptionalPart::open(staging, CONTINUOUS_FILE, c)?,
+            localized: OptionalPart::open(staging, LOCALIZED_FILE, l)?,
+            milepost: milepost_unit.is_some(),
+        })
+    }
+
+    /// Appends one run's stations and areas.
+    pub fn write_run(
+        &mut self,
+        run_id: &str,
+        passthrough: &[ArrayRef],
+        loc: &Localized,
+        base_m: f64,
+        milepost: Option<&RunMilepost>,
+    ) -> Result<(), OutputError> {
+        let tmp = self.continuous.tmp_path.clone();
+        let repeat = |a: &ArrayRef, n: usize| -> Result<ArrayRef, OutputError> {
+            arrow_select::take::take(a.as_ref(), &UInt32Array::from(vec![0u32; n]), None).map_err(|e| out_err(&tmp, e.to_string()))
+        };
+        let with_mp = self.milepost;
+        let mps = |from: &[f64], to: &[f64]| -> Vec<ArrayRef> {
+            if !with_mp {
+                return Vec::new();
+            }
+            let at =
+                |x: &[f64]| -> ArrayRef { Arc::new(Float64Array::from(x.iter().map(|&s| milepost.map(|m| m.at(s))).collect::<Vec<_>>())) };
+            vec![at(from), at(to)]
+        };
+        let t = &loc.trace;
+        let n = t.station_m.len();
+        if n > 0 {
+            let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![run_id; n]))];
+            for a in passthrough {
+                cols.push(repeat(a, n)?);
+            }
+            cols.push(Arc::new(Float64Array::from(t.station_m.clone())));
+            let from: Vec<f64> = t.station_m.iter().map(|s| s - 0.5 * base_m).collect();
+            let to: Vec<f64> = t.station_m.iter().map(|s| s + 0.5 * base_m).collect();
+            cols.extend(mps(&from, &to));
+            for v in [&t.iri_left, &t.iri_right, &t.mri] {
+                cols.push(Arc::new(Float64Array::from(v.clone())));
+            }
+            self.continuous.write(cols)?;
+        }
+        let a = &loc.areas;
+        if !a.is_empty() {
+            let m = a.len();
+            let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![run_id; m]))];
+            for p in passthrough {
+                cols.push(repeat(p, m)?);
+            }
+            let mut index = Vec::with_capacity(m);
+            for (k, area) in a.iter().enumerate() {
+                index.push(a[..k].iter().filter(|b| b.metric == area.metric).count() as u32);
+            }
+            cols.push(Arc::new(UInt32Array::from(index)));
+            cols.push(Arc::new(StringArray::from(a.iter().map(|x| x.metric).collect::<Vec<_>>())));
+            let path = |metric: &str| match metric {
+                "iri_left" => "left",
+                "iri_right" => "right",
+                _ => "both",
+            };
+            cols.push(Arc::new(StringArray::from(a.iter().map(|x| path(x.metric)).collect::<Vec<_>>())));
+            cols.push(Arc::new(StringArray::from(vec![None::<&str>; m])));
+            cols.push(Arc::new(Float64Array::from(vec![None::<f64>; m])));
+            let (from, to): (Vec<f64>, Vec<f64>) = a.iter().map(|x| (x.from_m, x.to_m)).unzip();
+            cols.push(Arc::new(Float64Array::from(from.clone())));
+            cols.push(Arc::new(Float64Array::from(to.clone())));
+            cols.extend(mps(&from, &to));
+            type Of = fn(&crate::indices::localized::Area) -> f64;
+            let values: [Of; 4] = [|x| x.length_m(), |x| x.peak_station_m, |x| x.peak_value, |x| x.mean_value];
+            for f in values {
+                cols.push(Arc::new(Float64Array::from(a.iter().map(f).collect::<Vec<_>>())));
+            }
+            self.localized.write(cols)?;
+        }
+        Ok(())
+    }
+
+    /// Closes both files; their names and rows for the set's manifest.
+    pub fn finish(mut self, config_json: &str) -> Result<[(&'static str, u64); 2], OutputError> {
+        Ok([self.continuous.finish(config_json)?, self.localized.finish(config_json)?])
+    }
+}
