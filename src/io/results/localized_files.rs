@@ -13,14 +13,12 @@ use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array}
 use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
+use super::encoding::{writer_properties, MAX_ROW_GROUP_ROWS};
 use super::job_columns::RunMilepost;
-use super::writer::{writer_properties, MAX_ROW_GROUP_ROWS};
 use super::{out_err, OutputError, CONFIG_KEY};
+pub use super::{CONTINUOUS_FILE, LOCALIZED_FILE};
 use crate::indices::localized::Localized;
 use crate::io::plumbing::column_writer::ParallelWriter;
-
-pub const CONTINUOUS_FILE: &str = "continuous.parquet";
-pub const LOCALIZED_FILE: &str = "localized.parquet";
 
 fn field(name: &str, ty: DataType, nullable: bool, unit: Option<&str>, description: &str) -> Field {
     let mut meta = HashMap::from([("description".to_string(), description.to_string())]);

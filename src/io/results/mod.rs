@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 
 pub mod config;
 pub mod describe;
+pub mod encoding;
 pub mod job_columns;
 pub mod localized_files;
 pub mod merge;
@@ -26,6 +27,12 @@ pub const CONFIG_KEY: &str = "trri.config";
 
 pub const INTERVALS_FILE: &str = "intervals.parquet";
 pub const RESPONSES_FILE: &str = "responses.parquet";
+/// The continuous IRI at every station (`trri run --continuous`).
+pub const CONTINUOUS_FILE: &str = "continuous.parquet";
+/// One row per area of localized roughness (`trri run --continuous`).
+pub const LOCALIZED_FILE: &str = "localized.parquet";
+/// Files a set holds when its job asked for them.
+pub const OPTIONAL_SET_FILES: [&str; 2] = [CONTINUOUS_FILE, LOCALIZED_FILE];
 
 /// Output failures, naming the path.
 #[derive(Debug, thiserror::Error)]

@@ -43,6 +43,7 @@ use std::time::{Duration, SystemTime};
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::io::results::OPTIONAL_SET_FILES;
 use crate::io::results::{OutputError, FORMAT_VERSION, INTERVALS_FILE, RESPONSES_FILE};
 
 pub const MANIFEST_FILE: &str = "manifest.json";
@@ -52,9 +53,6 @@ pub const CONFIG_FILE: &str = "_config.json";
 pub const COLUMNS_FILE: &str = "_columns.csv";
 /// The files of every set, by the names readers see.
 pub const SET_FILES: [&str; 4] = [INTERVALS_FILE, RESPONSES_FILE, CONFIG_FILE, COLUMNS_FILE];
-/// Files a set holds when its job asked for them (`--continuous`).
-pub const OPTIONAL_SET_FILES: [&str; 2] =
-    [crate::io::results::localized_files::CONTINUOUS_FILE, crate::io::results::localized_files::LOCALIZED_FILE];
 /// The hidden directory of an output directory.
 pub const STORE: &str = ".trri";
 /// What a set's files are stored as: their visible name and this (so that no glob matches them).
@@ -524,15 +522,13 @@ impl Staging {
         // made), so that no reader meets a previous set's file or a dangling name.
         let present: Vec<&str> = files.iter().map(|(n, _)| *n).collect();
         for name in OPTIONAL_SET_FILES.iter().filter(|n| !present.contains(n)) {
-            let link = self.root.join(name);
-            let ours = Path::new(STORE).join(CURRENT).join(stored_name(name));
+            let (link, ours) = (self.root.join(name), Path::new(STORE).join(CURRENT).join(stored_name(name)));
             if std::fs::read_link(&link).ok().as_deref() == Some(ours.as_path()) {
                 let _ = std::fs::remove_file(&link);
             }
         }
         let mut out = Vec::new();
-        let parquet_first = present.iter().copied().chain([CONFIG_FILE, COLUMNS_FILE]).collect::<Vec<_>>();
-        for name in parquet_first {
+        for name in present.iter().copied().chain([CONFIG_FILE, COLUMNS_FILE]) {
             let link = self.root.join(name);
             let target = Path::new(STORE).join(CURRENT).join(stored_name(name));
             if std::fs::read_link(&link).ok().as_deref() != Some(target.as_path()) {

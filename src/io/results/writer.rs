@@ -12,9 +12,7 @@ use std::sync::Arc;
 use arrow_array::builder::{Float64Builder, StringBuilder, UInt32Builder};
 use arrow_array::{ArrayRef, RecordBatch, UInt32Array};
 use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
-use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 
 pub use super::job_columns::{base_tag, metres_per_mp_unit, passthrough_fields, RunMilepost, START_MP};
 use super::schema::{self, IntervalRow, ResponseView, ResultColumn, Value};
@@ -23,25 +21,7 @@ use crate::indices::{ResponseRow, RunResult};
 use crate::io::plumbing::dict_column::{dictionary_of_utf8, DictColumn};
 use crate::model::FleetEntry;
 
-/// Rows per row group.
-pub(crate) const MAX_ROW_GROUP_ROWS: usize = 1 << 20;
-
-/// How both result files are encoded (the merged files of `trri merge` too).
-pub(crate) fn writer_properties(fields: &[Field]) -> WriterProperties {
-    let mut props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(1).expect("valid level")))
-        .set_dictionary_enabled(true)
-        .set_max_row_group_row_count(Some(MAX_ROW_GROUP_ROWS));
-    // The indices are nearly all distinct: a dictionary would be built,
-    // hashed and abandoned for every page of them. Ids, stations, speeds
-    // and strings repeat, and keep theirs.
-    for f in fields {
-        if schema::lookup(f.name()).is_some_and(|c| c.index) {
-            props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
-        }
-    }
-    props.build()
-}
+pub(crate) use super::encoding::{writer_properties, MAX_ROW_GROUP_ROWS};
 
 /// Rows buffered before a record batch is written.
 const FLUSH_ROWS: usize = 65_536;
