@@ -9,7 +9,8 @@ use std::fs::File;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, Float64Array, RecordBatch, StringArray, UInt32Array};
+use arrow_array::types::Int32Type;
+use arrow_array::{Array, ArrayRef, DictionaryArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array};
 use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
@@ -19,6 +20,7 @@ use super::{out_err, OutputError, CONFIG_KEY};
 pub use super::{CONTINUOUS_FILE, LOCALIZED_FILE};
 use crate::indices::localized::Localized;
 use crate::io::plumbing::column_writer::ParallelWriter;
+use crate::io::plumbing::dict_column::dictionary_of_utf8;
 
 fn field(name: &str, ty: DataType, nullable: bool, unit: Option<&str>, description: &str) -> Field {
     let mut meta = HashMap::from([("description".to_string(), description.to_string())]);
@@ -34,23 +36,46 @@ struct OptionalPart {
     final_path: PathBuf,
     tmp_path: PathBuf,
     writer: Option<ParallelWriter>,
+    /// As readers see it (strings as utf8), and as it is written (strings as dictionaries: hashed once per row group).
     schema: SchemaRef,
+    write_schema: SchemaRef,
     rows: u64,
+}
+
+/// A string column of `n` rows of one value (a run's id or passthrough string): one dictionary entry.
+fn repeated_text(value: Option<&str>, n: usize) -> ArrayRef {
+    let keys = Int32Array::from(vec![value.map(|_| 0); n]);
+    let values: ArrayRef = Arc::new(StringArray::from(vec![value.unwrap_or("")]));
+    Arc::new(DictionaryArray::<Int32Type>::try_new(keys, values).expect("keys index the one value"))
+}
+
+/// A short string column as a dictionary.
+fn text<'a>(values: impl Iterator<Item = Option<&'a str>>) -> ArrayRef {
+    Arc::new(values.collect::<DictionaryArray<Int32Type>>())
 }
 
 impl OptionalPart {
     fn open(staging: &super::publish::Staging, name: &'static str, fields: Vec<Field>) -> Result<Self, OutputError> {
         let (final_path, tmp_path) = (staging.path(name), staging.scratch(name));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
-        let props = writer_properties(&fields);
+        // Stations and values are all distinct: no dictionary for numbers.
+        let mut props = writer_properties(&fields).into_builder();
+        for f in fields.iter().filter(|f| f.data_type().is_numeric()) {
+            props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
+        }
+        let write_fields: Vec<Field> = fields
+            .iter()
+            .map(|f| if *f.data_type() == DataType::Utf8 { f.clone().with_data_type(dictionary_of_utf8()) } else { f.clone() })
+            .collect();
         let schema = Arc::new(Schema::new(fields));
-        let writer =
-            ParallelWriter::try_new(file, schema.clone(), props, MAX_ROW_GROUP_ROWS).map_err(|e| out_err(&tmp_path, e.to_string()))?;
-        Ok(OptionalPart { name, final_path, tmp_path, writer: Some(writer), schema, rows: 0 })
+        let write_schema = Arc::new(Schema::new(write_fields));
+        let writer = ParallelWriter::try_new(file, write_schema.clone(), props.build(), MAX_ROW_GROUP_ROWS)
+            .map_err(|e| out_err(&tmp_path, e.to_string()))?;
+        Ok(OptionalPart { name, final_path, tmp_path, writer: Some(writer), schema, write_schema, rows: 0 })
     }
 
     fn write(&mut self, columns: Vec<ArrayRef>) -> Result<(), OutputError> {
-        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| out_err(&self.tmp_path, e.to_string()))?;
+        let batch = RecordBatch::try_new(self.write_schema.clone(), columns).map_err(|e| out_err(&self.tmp_path, e.to_string()))?;
         self.rows += batch.num_rows() as u64;
         self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, e.to_string()))
     }
@@ -143,6 +168,9 @@ impl LocalizedSink {
     ) -> Result<(), OutputError> {
         let tmp = self.continuous.tmp_path.clone();
         let repeat = |a: &ArrayRef, n: usize| -> Result<ArrayRef, OutputError> {
+            if let Some(s) = a.as_any().downcast_ref::<StringArray>() {
+                return Ok(repeated_text(s.is_valid(0).then(|| s.value(0)), n));
+            }
             arrow_select::take::take(a.as_ref(), &UInt32Array::from(vec![0u32; n]), None).map_err(|e| out_err(&tmp, e.to_string()))
         };
         let with_mp = self.milepost;
@@ -157,7 +185,7 @@ impl LocalizedSink {
         let t = &loc.trace;
         let n = t.station_m.len();
         if n > 0 {
-            let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![run_id; n]))];
+            let mut cols: Vec<ArrayRef> = vec![repeated_text(Some(run_id), n)];
             for a in passthrough {
                 cols.push(repeat(a, n)?);
             }
@@ -173,7 +201,7 @@ impl LocalizedSink {
         let a = &loc.areas;
         if !a.is_empty() {
             let m = a.len();
-            let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![run_id; m]))];
+            let mut cols: Vec<ArrayRef> = vec![repeated_text(Some(run_id), m)];
             for p in passthrough {
                 cols.push(repeat(p, m)?);
             }
@@ -182,14 +210,14 @@ impl LocalizedSink {
                 index.push(a[..k].iter().filter(|b| b.metric == area.metric).count() as u32);
             }
             cols.push(Arc::new(UInt32Array::from(index)));
-            cols.push(Arc::new(StringArray::from(a.iter().map(|x| x.metric).collect::<Vec<_>>())));
+            cols.push(text(a.iter().map(|x| Some(x.metric))));
             let path = |metric: &str| match metric {
                 "iri_left" => "left",
                 "iri_right" => "right",
                 _ => "both",
             };
-            cols.push(Arc::new(StringArray::from(a.iter().map(|x| path(x.metric)).collect::<Vec<_>>())));
-            cols.push(Arc::new(StringArray::from(vec![None::<&str>; m])));
+            cols.push(text(a.iter().map(|x| Some(path(x.metric)))));
+            cols.push(text(std::iter::repeat_n(None, m)));
             cols.push(Arc::new(Float64Array::from(vec![None::<f64>; m])));
             let (from, to): (Vec<f64>, Vec<f64>) = a.iter().map(|x| (x.from_m, x.to_m)).unzip();
             cols.push(Arc::new(Float64Array::from(from.clone())));
