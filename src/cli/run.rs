@@ -124,6 +124,16 @@ pub(crate) struct RunArgs {
     /// (170in/mi, 2.7m/km; default 170in/mi, FHWA's "poor" IRI).
     #[arg(long, requires = "continuous", value_parser = crate::indices::localized::parse_roughness)]
     localized_threshold: Option<f64>,
+    /// Truck hot spots (time method): for every fleet entry and wheel path, the stretches where its DLC over
+    /// --hotspot-base exceeds --hotspot-dlc or its tyre lifts off, in localized.parquet.
+    #[arg(long)]
+    hotspots: bool,
+    /// Moving base of the hot spots' DLC, with its unit (default 10m; a value every fifth of it).
+    #[arg(long, requires = "hotspots", value_parser = crate::profile::units::parse_distance_m)]
+    hotspot_base: Option<f64>,
+    /// A hot spot's DLC limit, a plain number (default 0.1: twice a heavy truck's DLC on a smooth road).
+    #[arg(long, requires = "hotspots")]
+    hotspot_dlc: Option<f64>,
 }
 
 /// The defaults of `trri run`'s options.
@@ -170,6 +180,7 @@ impl RunArgs {
             continuous_base_m: self.continuous,
             continuous_step_m: self.continuous_step,
             localized_threshold_m_per_km: self.localized_threshold,
+            hotspots: self.hotspots.then_some((self.hotspot_base, self.hotspot_dlc)),
         }
     }
 }

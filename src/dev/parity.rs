@@ -63,6 +63,12 @@ pub struct FileParity {
 
 /// Runs `bin run INVENTORY` on both backends into `work` and compares the result files.
 pub fn check(bin: &Path, inventory: &Path, fleet_file: Option<&Path>, work: &Path) -> anyhow::Result<Vec<FileParity>> {
+    check_with(bin, inventory, fleet_file, &[], work)
+}
+
+/// [`check`] with more `trri run` arguments (`--continuous 25ft --hotspots`):
+/// the optional files the runs write are compared too.
+pub fn check_with(bin: &Path, inventory: &Path, fleet_file: Option<&Path>, extra: &[&str], work: &Path) -> anyhow::Result<Vec<FileParity>> {
     let fleet: Vec<FleetEntry> = match fleet_file {
         Some(f) => crate::fleet::read(f)?,
         None => crate::fleet::default_fleet(),
@@ -72,7 +78,7 @@ pub fn check(bin: &Path, inventory: &Path, fleet_file: Option<&Path>, work: &Pat
     for backend in ["cpu", "gpu"] {
         let out = work.join(backend);
         let mut cmd = Command::new(bin);
-        cmd.arg("run").arg(inventory).arg("-o").arg(&out).args(["--backend", backend, "--overwrite"]);
+        cmd.arg("run").arg(inventory).arg("-o").arg(&out).args(["--backend", backend, "--overwrite"]).args(extra);
         if let Some(f) = fleet_file {
             cmd.arg("--fleet").arg(f);
         }
@@ -82,7 +88,12 @@ pub fn check(bin: &Path, inventory: &Path, fleet_file: Option<&Path>, work: &Pat
         }
         outs.push(out);
     }
-    ["intervals.parquet", "responses.parquet"].into_iter().map(|file| compare_file(file, &outs[0], &outs[1], &tol_of)).collect()
+    let optional = crate::io::results::OPTIONAL_SET_FILES.into_iter().filter(|f| outs[0].join(f).exists());
+    ["intervals.parquet", "responses.parquet"]
+        .into_iter()
+        .chain(optional)
+        .map(|file| compare_file(file, &outs[0], &outs[1], &tol_of))
+        .collect()
 }
 
 fn read(path: &Path) -> anyhow::Result<RecordBatch> {

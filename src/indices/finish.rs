@@ -66,13 +66,24 @@ pub(super) fn finish_run(
         let i = run.paths.iter().position(|(k, _)| *k == path)?;
         sims[i].usable(0, slot).map(|s| 1000.0 * s.mean_r())
     };
-    let localized = settings.continuous.as_ref().map(|c| {
+    let mut localized = settings.continuous.as_ref().map(|c| {
         let cells = |kind: PathKind| {
             run.continuous.iter().find(|(k, _)| *k == kind).map(|(_, p)| p.sums(results, 1, run.n_cells).sums.swap_remove(0))
         };
         let (left, right) = (cells(PathKind::Left), cells(PathKind::Right));
         Box::new(super::localized::localized(left.as_deref(), right.as_deref(), x0, dx, c))
     });
+    if let (Some(h), false) = (&settings.hotspots, run.hotspots.is_empty()) {
+        let loc = localized.get_or_insert_with(Default::default);
+        for (kind, p) in &run.hotspots {
+            let per_model = p.sums(results, run.models.len(), run.n_hot_cells).sums;
+            let path = if *kind == PathKind::Left { "left" } else { "right" };
+            for (e, entry) in fleet.iter().enumerate() {
+                let static_load = (1.0 + entry.vehicle.mu) * G;
+                loc.areas.extend(super::localized::hot_spots(&per_model[run.model_of[e]], x0, dx, h, static_load, e, path));
+            }
+        }
+    }
     let mut results = RunResult {
         samples: run.samples,
         rmsva_bases_used_m: bases.iter().map(|&k| k as f64 * dx).collect(),

@@ -112,8 +112,12 @@ pub struct ContinuousTrace {
 /// A stretch whose continuous value exceeds the threshold.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Area {
-    /// `mri`, `iri_left` or `iri_right`.
+    /// `mri`, `iri_left` or `iri_right`; for a truck hot spot `dlc` or `lift_off`.
     pub metric: &'static str,
+    /// A hot spot's fleet entry (index into the job's fleet); `None`: the IRI's car.
+    pub fleet_entry: Option<usize>,
+    /// `left`, `right`, or `both` (MRI).
+    pub wheel_path: &'static str,
     /// The window edges of its first and last exceeding stations [m].
     pub from_m: f64,
     pub to_m: f64,
@@ -215,6 +219,12 @@ pub fn areas_above(station_m: &[f64], values: &[Option<f64>], threshold: f64, ba
             in_area.iter().copied().fold((f64::NAN, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
         out.push(Area {
             metric,
+            fleet_entry: None,
+            wheel_path: match metric {
+                "iri_left" => "left",
+                "iri_right" => "right",
+                _ => "both",
+            },
             from_m: station_m[first] - 0.5 * base,
             to_m: station_m[last] + 0.5 * base,
             peak_station_m,
@@ -222,6 +232,93 @@ pub fn areas_above(station_m: &[f64], values: &[Option<f64>], threshold: f64, ba
             mean_value: in_area.iter().map(|p| p.1).sum::<f64>() / in_area.len() as f64,
         });
         i += 1;
+    }
+    out
+}
+
+/// What `--hotspots` asks for (recorded in `trri.config`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HotspotSettings {
+    /// Moving base [m] of the windowed dynamic load.
+    pub base_m: f64,
+    /// Distance between stations [m]; the base is a whole number of steps.
+    pub step_m: f64,
+    /// A hot spot is where the windowed DLC exceeds this, or the tyre lifts off.
+    pub dlc_threshold: f64,
+}
+
+/// Default moving base of the truck hot spots [m].
+pub const DEFAULT_HOTSPOT_BASE_M: f64 = 10.0;
+
+/// Default DLC limit of a hot spot: 0.1, twice a heavy truck's DLC on a
+/// smooth road (OECD DIVINE, 1998: DLC 0.05–0.1 on smooth roads, 0.2–0.3 on
+/// rough ones). A 10-m window at a 25-mm dip gives the TRRI truck 0.11
+/// (`truck_hot_spots_sit_at_the_defects_with_dlc_above_the_intervals`).
+pub const DEFAULT_HOTSPOT_DLC: f64 = 0.1;
+
+impl HotspotSettings {
+    /// Checks the base against the step (default base / 5) and the limit.
+    ///
+    /// ```
+    /// use trri::indices::localized::HotspotSettings;
+    /// let h = HotspotSettings::new(10.0, None, 0.25).unwrap();
+    /// assert_eq!((h.step_m, h.windows_per_base()), (2.0, 5));
+    /// assert!(HotspotSettings::new(10.0, None, 0.0).is_err());
+    /// ```
+    pub fn new(base_m: f64, step_m: Option<f64>, dlc_threshold: f64) -> Result<Self, String> {
+        if !(dlc_threshold > 0.0 && dlc_threshold.is_finite()) {
+            return Err(format!("--hotspot-dlc {dlc_threshold}: must be > 0 (for example 0.25)"));
+        }
+        let c = ContinuousSettings::new(base_m, step_m, 1.0).map_err(|e| e.replace("--continuous", "--hotspot-base"))?;
+        Ok(HotspotSettings { base_m, step_m: c.step_m, dlc_threshold })
+    }
+
+    pub fn windows_per_base(&self) -> usize {
+        (self.base_m / self.step_m).round() as usize
+    }
+
+    /// The cells of a run (as [`ContinuousSettings::cells`]).
+    pub fn cells(&self, x0: f64, end: f64) -> Vec<Interval> {
+        ContinuousSettings { base_m: self.base_m, step_m: self.step_m, threshold_m_per_km: 1.0 }.cells(x0, end)
+    }
+}
+
+/// A fleet entry's hot spots on one wheel path from its sums per cell:
+/// areas where the windowed DLC (std of the tyre load over the base, per
+/// static load) exceeds the limit (`dlc`), and where the tyre left the
+/// road in the window (`lift_off`, its value the deepest lift per static load).
+pub fn hot_spots(
+    cells: &[Sums],
+    x0: f64,
+    dx: f64,
+    cfg: &HotspotSettings,
+    static_load: f64,
+    fleet_entry: usize,
+    wheel_path: &'static str,
+) -> Vec<Area> {
+    let k = cfg.windows_per_base();
+    let full = (MIN_SIMULATED_FRACTION * cfg.base_m / dx).ceil() as u64;
+    if cells.len() < k {
+        return Vec::new();
+    }
+    let n = cells.len() + 1 - k;
+    let mut dlc = Vec::with_capacity(n);
+    let mut lift = Vec::with_capacity(n);
+    for j in 0..n {
+        let mut w = Sums::default();
+        for c in &cells[j..j + k] {
+            w.merge(c);
+        }
+        let ok = w.n >= full && w.n > 0;
+        dlc.push(ok.then(|| w.load_std() / static_load));
+        lift.push(ok.then_some(w.lift));
+    }
+    let station_m: Vec<f64> = (0..n).map(|j| x0 + j as f64 * cfg.step_m + 0.5 * cfg.base_m).collect();
+    let mut out = areas_above(&station_m, &dlc, cfg.dlc_threshold, cfg.base_m, "dlc");
+    out.extend(areas_above(&station_m, &lift, 0.0, cfg.base_m, "lift_off"));
+    for a in &mut out {
+        a.fleet_entry = Some(fleet_entry);
+        a.wheel_path = wheel_path;
     }
     out
 }

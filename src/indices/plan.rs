@@ -166,6 +166,9 @@ pub struct PlannedRun {
     /// The IRI car over cells of the continuous IRI (`--continuous`): per wheel path, its plan; and the cells.
     pub(super) continuous: Vec<(PathKind, PathPlan)>,
     pub(super) n_cells: usize,
+    /// Every model over the cells of the truck hot spots (`--hotspots`): per wheel path, its plan; and the cells.
+    pub(super) hotspots: Vec<(PathKind, PathPlan)>,
+    pub(super) n_hot_cells: usize,
     pub(super) bases: Vec<usize>,
     /// The run's own lane plan (moved into the group's by [`analyze_runs`]).
     pub(super) plan: LanePlan,
@@ -258,6 +261,31 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
             }
         }
     }
+    // Truck hot spots: the fleet's models again, their sums kept per cell of the hot-spot base.
+    let mut hotspots = Vec::new();
+    let mut n_hot_cells = 0;
+    if let (Some(h), true) = (&settings.hotspots, settings.method == FleetMethod::Time && models.len() > 1) {
+        let cells = h.cells(x0, end_station_m);
+        n_hot_cells = cells.len();
+        let cell_loc = Locator::new(&cells);
+        for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right)] {
+            if let (Some(p), true) = (p, n_hot_cells > 0) {
+                let pp = plan_path(
+                    p,
+                    dx,
+                    x0,
+                    settings.enveloping_base_m,
+                    &models,
+                    settings.lead_in_s,
+                    &cell_loc,
+                    n_hot_cells,
+                    settings.chunk,
+                    &mut plan,
+                );
+                hotspots.push((kind, pp));
+            }
+        }
+    }
     let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
     PlannedRun {
         intervals,
@@ -275,6 +303,8 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         trri,
         continuous,
         n_cells,
+        hotspots,
+        n_hot_cells,
         bases,
         plan,
         series: 0..0,

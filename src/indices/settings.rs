@@ -27,6 +27,9 @@ pub struct Settings {
     /// Continuous IRI and areas of localized roughness (`--continuous`); `None`: not computed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub continuous: Option<super::localized::ContinuousSettings>,
+    /// Truck hot spots (`--hotspots`); `None`: not computed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hotspots: Option<super::localized::HotspotSettings>,
 }
 
 /// How the fleet's responses are computed (SPEC §6).
@@ -61,6 +64,7 @@ impl Default for Settings {
             chunk: DEFAULT_CHUNK,
             method: FleetMethod::Time,
             continuous: None,
+            hotspots: None,
         }
     }
 }

@@ -115,6 +115,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
             fleet: &cfg.fleet,
             milepost_unit: inputs.milepost.as_ref().map(|(_, unit)| unit.as_str()),
             continuous_base_m: cfg.settings.continuous.as_ref().map(|c| c.base_m),
+            hotspots: cfg.settings.hotspots.is_some(),
         },
     )?;
     // Where each run's start_mp is among its passthrough values, and metres per milepost unit.

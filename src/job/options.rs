@@ -70,6 +70,8 @@ pub struct RunOptions {
     pub continuous_step_m: Option<f64>,
     /// Areas' limit [m/km]; `None`: 170 in/mi.
     pub localized_threshold_m_per_km: Option<f64>,
+    /// Truck hot spots (`--hotspots`): their base [m] and DLC limit (`None`: the defaults).
+    pub hotspots: Option<(Option<f64>, Option<f64>)>,
 }
 
 /// Default memory for profiles in flight [GB].
@@ -107,6 +109,7 @@ impl RunOptions {
             continuous_base_m: None,
             continuous_step_m: None,
             localized_threshold_m_per_km: None,
+            hotspots: None,
         }
     }
 
@@ -203,8 +206,23 @@ impl RunOptions {
             }
             None => None,
         };
+        let hotspots = match self.hotspots {
+            Some(_) if self.method == FleetMethod::Spectral => {
+                bail!("--hotspots follows each vehicle step by step: use it with --method time (the spectral method has no positions)")
+            }
+            Some((base, dlc)) => Some(
+                crate::indices::localized::HotspotSettings::new(
+                    base.unwrap_or(crate::indices::localized::DEFAULT_HOTSPOT_BASE_M),
+                    None,
+                    dlc.unwrap_or(crate::indices::localized::DEFAULT_HOTSPOT_DLC),
+                )
+                .map_err(JobError::Invalid)?,
+            ),
+            None => None,
+        };
         let settings = Settings {
             continuous,
+            hotspots,
             enveloping_base_m: self.enveloping_base_m,
             max_gap_m: self.max_gap_m,
             lead_in_s: self.lead_in_s,

@@ -66,6 +66,7 @@ fn main() {
         gpu("gpu_spectral_response_stage_matches_its_twin_across_dispatches", spectral_stage),
         gpu("gpu_reduce_blocks_stage_matches_its_twin_bit_for_bit", reduce_stage),
         gpu("gpu_bench_parity_command_compares_both_result_files_and_holds", bench_parity),
+        gpu("gpu_parity_continuous_iri_and_truck_hot_spots", parity_continuous),
         gpu("gpu_job_buffers_do_not_grow_with_its_groups_and_readback_is_one_record_per_lane_and_slot", buffers_per_job),
     ];
     if !has_adapter {
@@ -476,6 +477,28 @@ fn bench_parity() -> Result<(), Failed> {
     ensure(o.status.success(), || format!("trri bench --parity failed:\n{out}{}", String::from_utf8_lossy(&o.stderr)))?;
     for file in ["intervals.parquet: 124 rows", "responses.parquet: 5952 rows", "parity holds"] {
         ensure(out.contains(file), || format!("no '{file}' in:\n{out}"))?;
+    }
+    Ok(())
+}
+
+/// `--continuous 25ft --hotspots` on both backends: the cells are output slots
+/// like intervals, so `continuous.parquet` and `localized.parquet` agree
+/// within the parity contract, row for row.
+fn parity_continuous() -> Result<(), Failed> {
+    let work = std::env::temp_dir().join(format!("trri-gpu-continuous-{}", std::process::id()));
+    let files = trri::dev::parity::check_with(
+        Path::new(env!("CARGO_BIN_EXE_trri")),
+        &repo("datasets/demo-network.parquet"),
+        None,
+        &["--continuous", "25ft", "--hotspots"],
+        &work,
+    )
+    .map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_dir_all(&work);
+    ensure(files.len() == 4, || format!("{} files compared (intervals, responses, continuous, localized)", files.len()))?;
+    for f in &files {
+        eprintln!("{}: {} rows, worst relative difference {:.2e} ({})", f.file, f.rows, f.worst.0, f.worst.1);
+        ensure(f.failures.is_empty() && f.rows > 0, || format!("{}: {:?}", f.file, f.failures))?;
     }
     Ok(())
 }

@@ -181,3 +181,42 @@ fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
     assert!(!m.status.success() && stderr(&m).contains("continuous"), "{}", stderr(&m));
     assert!(!out.join("merged").join("intervals.parquet").exists(), "nothing merged");
 }
+
+/// Truck hot spots (`--hotspots`): on the smooth road with three defects, the
+/// TRRI truck's windowed DLC (10-m base) marks each defect as one hot spot on
+/// each wheel path, its peak above the DLC of the 0.1-mi interval that holds
+/// it, and nothing on the smooth road between.
+#[test]
+fn truck_hot_spots_sit_at_the_defects_with_dlc_above_the_intervals() {
+    use trri::indices::localized::{HotspotSettings, DEFAULT_HOTSPOT_BASE_M};
+    use trri::model::{FleetEntry, Vehicle};
+    let (p, defects) = road_with_defects();
+    let iv = fixed(0.0, p.end_station_m(), 160.9344, 1 << 20).unwrap();
+    let fleet = [FleetEntry { vehicle: Vehicle::trri_truck(), speed_kmh: 80.0 }];
+    // These defects (20-25 mm over a metre, a 12-mm fault) give the truck a
+    // windowed DLC of 0.065–0.11 (0.01 between them): a limit of 0.05.
+    let s = Settings { hotspots: Some(HotspotSettings::new(DEFAULT_HOTSPOT_BASE_M, None, 0.05).unwrap()), ..Settings::default() };
+    let got = analyze_run(&p, &iv, &fleet, &s);
+    let areas = got.localized.expect("hot spots computed").areas;
+    for a in &areas {
+        eprintln!("{} {} {:.1}–{:.1} m, peak {:.3} at {:.1} m", a.metric, a.wheel_path, a.from_m, a.to_m, a.peak_value, a.peak_station_m);
+    }
+    for path in ["left", "right"] {
+        let dlc: Vec<_> = areas.iter().filter(|a| a.metric == "dlc" && a.wheel_path == path).collect();
+        assert_eq!(dlc.len(), defects.len(), "{path}: one hot spot per defect");
+        for (a, &d) in dlc.iter().zip(&defects) {
+            assert_eq!(a.fleet_entry, Some(0));
+            assert!(
+                a.from_m <= d && d <= a.to_m + DEFAULT_HOTSPOT_BASE_M,
+                "{path}: hot spot {:.1}–{:.1} m at the defect {d} m",
+                a.from_m,
+                a.to_m
+            );
+            let slot = iv.iter().position(|i| i.from_m <= d && d < i.to_m).unwrap();
+            let wp = if path == "left" { trri::indices::PathKind::Left } else { trri::indices::PathKind::Right };
+            let row = got.responses.iter().find(|r| r.interval == slot && r.path == wp).unwrap();
+            let interval_dlc = row.dlc.unwrap();
+            assert!(a.peak_value > interval_dlc, "{path}: hot-spot DLC {:.3} above the interval's {interval_dlc:.3}", a.peak_value);
+        }
+    }
+}

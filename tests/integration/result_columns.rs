@@ -106,6 +106,7 @@ fn every_result_column_reads_back_by_name() {
             fleet: &fleet,
             milepost_unit: None,
             continuous_base_m: None,
+            hotspots: false,
         },
     )
     .unwrap();

@@ -97,16 +97,22 @@ impl OptionalPart {
     }
 }
 
-/// Writer of both optional files of a job.
+/// Writer of the optional files of a job: `continuous.parquet` under
+/// `--continuous`, `localized.parquet` under it or `--hotspots`.
 pub struct LocalizedSink {
-    continuous: OptionalPart,
+    continuous: Option<OptionalPart>,
     localized: OptionalPart,
     milepost: bool,
 }
 
 impl LocalizedSink {
-    /// Opens both files; `milepost_unit`: the runs' `start_mp` unit (adds `from_mp`/`to_mp`).
-    pub fn create(staging: &super::publish::Staging, passthrough: &[FieldRef], milepost_unit: Option<&str>) -> Result<Self, OutputError> {
+    /// Opens the files (`continuous`: the continuous IRI's too); `milepost_unit`: the runs' `start_mp` unit (adds `from_mp`/`to_mp`).
+    pub fn create(
+        staging: &super::publish::Staging,
+        passthrough: &[FieldRef],
+        milepost_unit: Option<&str>,
+        continuous: bool,
+    ) -> Result<Self, OutputError> {
         let head = || {
             let mut f = vec![field("run_id", DataType::Utf8, false, None, "the run's id")];
             f.extend(passthrough.iter().map(|p| p.as_ref().clone()));
@@ -133,7 +139,13 @@ impl LocalizedSink {
         c.push(field("mri_m_per_km", DataType::Float64, true, Some("m/km"), "continuous MRI: the mean of both paths' continuous IRI"));
         let mut l = head();
         l.push(field("area_index", DataType::UInt32, false, None, "the area's number within the run and metric"));
-        l.push(field("metric", DataType::Utf8, false, None, "what exceeds the limit: mri, iri_left or iri_right"));
+        l.push(field(
+            "metric",
+            DataType::Utf8,
+            false,
+            None,
+            "what exceeds the limit: mri, iri_left, iri_right (continuous IRI); dlc, lift_off (a truck hot spot)",
+        ));
         l.push(field("wheel_path", DataType::Utf8, false, None, "left, right, or both (MRI)"));
         l.push(field("vehicle", DataType::Utf8, true, None, "the fleet entry of a truck hot spot (null: the IRI's car)"));
         l.push(field("speed_kmh", DataType::Float64, true, Some("km/h"), "the fleet entry's speed (null: the IRI's 80 km/h)"));
@@ -151,7 +163,7 @@ impl LocalizedSink {
             "mean of the continuous values from the first to the last exceeding station",
         ));
         Ok(LocalizedSink {
-            continuous: OptionalPart::open(staging, CONTINUOUS_FILE, c)?,
+            continuous: if continuous { Some(OptionalPart::open(staging, CONTINUOUS_FILE, c)?) } else { None },
             localized: OptionalPart::open(staging, LOCALIZED_FILE, l)?,
             milepost: milepost_unit.is_some(),
         })
@@ -165,8 +177,9 @@ impl LocalizedSink {
         loc: &Localized,
         base_m: f64,
         milepost: Option<&RunMilepost>,
+        fleet: &[crate::model::FleetEntry],
     ) -> Result<(), OutputError> {
-        let tmp = self.continuous.tmp_path.clone();
+        let tmp = self.localized.tmp_path.clone();
         let repeat = |a: &ArrayRef, n: usize| -> Result<ArrayRef, OutputError> {
             if let Some(s) = a.as_any().downcast_ref::<StringArray>() {
                 return Ok(repeated_text(s.is_valid(0).then(|| s.value(0)), n));
@@ -184,7 +197,7 @@ impl LocalizedSink {
         };
         let t = &loc.trace;
         let n = t.station_m.len();
-        if n > 0 {
+        if let (true, Some(part)) = (n > 0, self.continuous.as_mut()) {
             let mut cols: Vec<ArrayRef> = vec![repeated_text(Some(run_id), n)];
             for a in passthrough {
                 cols.push(repeat(a, n)?);
@@ -196,7 +209,7 @@ impl LocalizedSink {
             for v in [&t.iri_left, &t.iri_right, &t.mri] {
                 cols.push(Arc::new(Float64Array::from(v.clone())));
             }
-            self.continuous.write(cols)?;
+            part.write(cols)?;
         }
         let a = &loc.areas;
         if !a.is_empty() {
@@ -211,14 +224,10 @@ impl LocalizedSink {
             }
             cols.push(Arc::new(UInt32Array::from(index)));
             cols.push(text(a.iter().map(|x| Some(x.metric))));
-            let path = |metric: &str| match metric {
-                "iri_left" => "left",
-                "iri_right" => "right",
-                _ => "both",
-            };
-            cols.push(text(a.iter().map(|x| Some(path(x.metric)))));
-            cols.push(text(std::iter::repeat_n(None, m)));
-            cols.push(Arc::new(Float64Array::from(vec![None::<f64>; m])));
+            cols.push(text(a.iter().map(|x| Some(x.wheel_path))));
+            let entry = |x: &crate::indices::localized::Area| x.fleet_entry.and_then(|e| fleet.get(e));
+            cols.push(text(a.iter().map(|x| entry(x).map(|e| e.vehicle.name.as_str()))));
+            cols.push(Arc::new(Float64Array::from(a.iter().map(|x| entry(x).map(|e| e.speed_kmh)).collect::<Vec<_>>())));
             let (from, to): (Vec<f64>, Vec<f64>) = a.iter().map(|x| (x.from_m, x.to_m)).unzip();
             cols.push(Arc::new(Float64Array::from(from.clone())));
             cols.push(Arc::new(Float64Array::from(to.clone())));
@@ -233,8 +242,13 @@ impl LocalizedSink {
         Ok(())
     }
 
-    /// Closes both files; their names and rows for the set's manifest.
-    pub fn finish(mut self, config_json: &str) -> Result<[(&'static str, u64); 2], OutputError> {
-        Ok([self.continuous.finish(config_json)?, self.localized.finish(config_json)?])
+    /// Closes the files; their names and rows for the set's manifest.
+    pub fn finish(mut self, config_json: &str) -> Result<Vec<(&'static str, u64)>, OutputError> {
+        let mut out = Vec::new();
+        if let Some(c) = self.continuous.as_mut() {
+            out.push(c.finish(config_json)?);
+        }
+        out.push(self.localized.finish(config_json)?);
+        Ok(out)
     }
 }

@@ -287,6 +287,8 @@ pub struct SinkColumns<'a> {
     pub milepost_unit: Option<&'a str>,
     /// The continuous IRI's base [m] (`--continuous`): adds `continuous.parquet` and `localized.parquet`.
     pub continuous_base_m: Option<f64>,
+    /// Truck hot spots (`--hotspots`): adds `localized.parquet`.
+    pub hotspots: bool,
 }
 
 /// Writer of both result files of a job.
@@ -309,7 +311,8 @@ impl ResultSink {
 
     /// Checks the output directory and opens both files under temporary names.
     pub fn create(outdir: &Path, overwrite: bool, columns: &SinkColumns<'_>) -> Result<Self, OutputError> {
-        let SinkColumns { passthrough, segments, segment_extra, rmsva_bases_m, fleet, milepost_unit, continuous_base_m } = *columns;
+        let SinkColumns { passthrough, segments, segment_extra, rmsva_bases_m, fleet, milepost_unit, continuous_base_m, hotspots } =
+            *columns;
         for f in segment_extra {
             let name = f.name().as_str();
             if schema::lookup(name).is_some() || passthrough.iter().any(|p| p.name() == name) {
@@ -379,9 +382,12 @@ impl ResultSink {
         }
         let responses = Self::part(&staging, RESPONSES_FILE, f, &tail, head_len, passthrough.len(), segments, n_extra)?;
         let segment_extra_types = if segments { segment_extra.iter().map(|f| f.data_type().clone()).collect() } else { Vec::new() };
-        let localized = match continuous_base_m {
-            Some(b) => Some((super::localized_files::LocalizedSink::create(&staging, passthrough, milepost_unit)?, b)),
-            None => None,
+        let localized = match (continuous_base_m, hotspots) {
+            (None, false) => None,
+            (base, _) => Some((
+                super::localized_files::LocalizedSink::create(&staging, passthrough, milepost_unit, base.is_some())?,
+                base.unwrap_or(0.0),
+            )),
         };
         Ok(ResultSink { intervals, responses, segment_extra_types, localized, staging })
     }
@@ -504,7 +510,7 @@ impl ResultSink {
                     c.push_interval(run_id, seg(i), i as u32, &IntervalRow { iv, dx_m: *dx_m }, milepost.as_ref());
                 }
                 if let (Some((sink, base)), Some(loc), true) = (&mut self.localized, &result.localized, *with_intervals) {
-                    sink.write_run(run_id, passthrough, loc, *base, milepost.as_ref())?;
+                    sink.write_run(run_id, passthrough, loc, *base, milepost.as_ref(), fleet)?;
                 }
                 let r = &mut self.responses.cols;
                 let m = result.responses.len();
