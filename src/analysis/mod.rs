@@ -7,6 +7,7 @@ pub mod charts;
 pub mod compare;
 pub mod fleet_view;
 pub mod hpms;
+pub mod localized_view;
 pub mod plot;
 pub mod rank;
 pub mod report;

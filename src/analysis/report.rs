@@ -274,6 +274,17 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
         body += &html_table(&worst_stretches_table(&all, &on, by, b, 3).in_units(u));
     }
 
+    if let Some((areas, unit)) = super::localized_view::read_areas(set)? {
+        body += "<h2>Localized roughness and truck hot spots</h2>\n";
+        let tables = super::localized_view::worst_areas_tables(&areas, &unit, 3);
+        if tables.is_empty() {
+            body += &note(&["no area above the job's limits (continuous IRI, windowed DLC)".to_string()]);
+        }
+        for t in tables {
+            body += &html_table(&t.in_units(u));
+        }
+    }
+
     body += "<h2>Network summary</h2>\n";
     for (_, r) in &rankings {
         body += &html_table(&r.network.in_units(u));

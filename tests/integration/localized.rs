@@ -115,7 +115,17 @@ fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
     use crate::cli::{outdir, stderr, trri};
     let out = outdir("continuous-run");
     let inv = repo_path("datasets/demo-network.parquet");
-    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap(), "--continuous", "25ft", "--localized-threshold", "170in/mi"]);
+    let o = trri(&[
+        "run",
+        inv.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--continuous",
+        "25ft",
+        "--localized-threshold",
+        "170in/mi",
+        "--hotspots",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let read = |name: &str| {
         let f = std::fs::File::open(out.join(name)).unwrap();
@@ -150,6 +160,17 @@ fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
     assert_eq!(unit.as_deref(), Some("mi"));
     let cfg = std::fs::read_to_string(out.join("_config.json")).unwrap();
     assert!(cfg.contains("\"continuous\"") && cfg.contains("7.62"), "trri.config records the base: {cfg}");
+    // The truck hot spots, with their vehicle.
+    let metrics = l.column_by_name("metric").unwrap();
+    let metrics = metrics.as_any().downcast_ref::<arrow_array::StringArray>().unwrap();
+    assert!(metrics.iter().any(|m| m == Some("dlc")), "--hotspots adds dlc rows");
+    // The report lists the worst areas and hot spots per route.
+    let page = out.join("report.html");
+    let r = trri(&["report", out.to_str().unwrap(), "-o", page.to_str().unwrap(), "--units", "us"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let html = std::fs::read_to_string(&page).unwrap();
+    assert!(html.contains("Localized roughness and truck hot spots") && html.contains("trri_truck at 80 km/h"), "the report's section");
+    std::fs::remove_file(&page).unwrap();
     let info = trri(&["info", out.join("localized.parquet").to_str().unwrap()]);
     assert!(info.status.success() && String::from_utf8_lossy(&info.stdout).contains("rows"), "{}", stderr(&info));
 
