@@ -372,6 +372,12 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
         show(g, u)?;
     }
     show(&r.worst_intervals, u)?;
+    // A job run with --continuous or --hotspots: its worst areas and hot spots per route (terminal only).
+    if let Some((areas, unit)) = crate::analysis::localized_view::read_areas(&set)? {
+        for t in crate::analysis::localized_view::worst_areas_tables(&areas, &unit, 3) {
+            show(&t, u)?;
+        }
+    }
     if let Some(path) = &a.display.output {
         let all = every.as_ref().unwrap_or(&r);
         save(&all.worst_intervals, path, u, &[&set])?;
