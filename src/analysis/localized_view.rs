@@ -14,6 +14,7 @@ use crate::io::results::LOCALIZED_FILE;
 /// One row of `localized.parquet`.
 #[derive(Debug, Clone)]
 pub struct AreaRow {
+    pub run_id: String,
     /// Route, direction and lane where the runs have them, else the run id.
     pub location: String,
     pub metric: String,
@@ -86,6 +87,7 @@ pub fn read_areas(set: &ResultSet) -> Result<Option<(Vec<AreaRow>, String)>, Ana
                 _ => (from_m.value(i), to_m.value(i)),
             };
             out.push(AreaRow {
+                run_id: run.value(i).to_string(),
                 location,
                 metric: metric.value(i).to_string(),
                 wheel_path: path_col.value(i).to_string(),
@@ -172,4 +174,69 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
         ));
     }
     out
+}
+
+/// The continuous MRI along the run of the highest MRI area, each station a
+/// bar coloured by whether it exceeds the job's limit, the limit drawn
+/// across: `None` where the set has no continuous trace or no MRI area.
+pub fn trace_chart(
+    set: &ResultSet,
+    areas: &[AreaRow],
+    units: super::units::DisplayUnits,
+) -> Result<Option<super::plot::Chart>, AnalysisError> {
+    use super::units::{convert, Quantity};
+    let Some(worst) = areas.iter().filter(|a| a.metric == "mri").max_by(|a, b| a.peak.total_cmp(&b.peak)) else { return Ok(None) };
+    let Some(verified) = crate::io::results::verify::verify(&set.dir)? else { return Ok(None) };
+    if !verified.manifest.files.iter().any(|f| f.name == crate::io::results::CONTINUOUS_FILE) {
+        return Ok(None);
+    }
+    // (limit [m/km], step [m], base [m]).
+    let Some(limit) = set.config.settings.continuous.as_ref().map(|c| (c.threshold_m_per_km, c.step_m, c.base_m)) else { return Ok(None) };
+    let path = verified.file(crate::io::results::CONTINUOUS_FILE);
+    let file = std::fs::File::open(&path).map_err(|e| crate::io::InputError::file(&path, format!("cannot open: {e}")))?;
+    let reader = crate::io::plumbing::checked::builder_of(&path, file)?
+        .build()
+        .map_err(|e| crate::io::InputError::file(&path, format!("cannot read: {e}")))?;
+    let (_, f) = convert("m/km", Quantity::Value, units);
+    let shown_unit = convert("m/km", Quantity::Value, units).0;
+    let mut sections = Vec::new();
+    let mut mp_unit = None;
+    for b in reader {
+        let b = b.map_err(|e| crate::io::InputError::file(&path, format!("cannot read: {e}")))?;
+        let run = b.column_by_name("run_id").and_then(|c| c.as_any().downcast_ref::<StringArray>().cloned());
+        let num = |name: &str| b.column_by_name(name).and_then(|c| c.as_any().downcast_ref::<Float64Array>().cloned());
+        let (Some(run), Some(station), Some(mri)) = (run, num("station_m"), num("mri_m_per_km")) else { continue };
+        let (from_mp, to_mp) = (num("from_mp"), num("to_mp"));
+        if from_mp.is_some() {
+            mp_unit = b.schema().field_with_name("from_mp").ok().and_then(|f| f.metadata().get("unit").cloned());
+        }
+        for i in (0..b.num_rows()).filter(|&i| run.value(i) == worst.run_id && mri.is_valid(i)) {
+            let (a, z) = match (&from_mp, &to_mp) {
+                // The window's centre step on the measure (the window spans the base).
+                (Some(fm), Some(tm)) if fm.is_valid(i) && tm.is_valid(i) => {
+                    // The window spans the base on the measure; its bar, one step.
+                    let (c, half) = (0.5 * (fm.value(i) + tm.value(i)), 0.5 * (tm.value(i) - fm.value(i)) * limit.1 / limit.2);
+                    (c - half, c + half)
+                }
+                _ => (station.value(i) - 0.5 * limit.1, station.value(i) + 0.5 * limit.1),
+            };
+            let v = mri.value(i);
+            sections.push((a, z, v * f, usize::from(v > limit.0)));
+        }
+    }
+    if sections.is_empty() {
+        return Ok(None);
+    }
+    let x_label = match &mp_unit {
+        Some(u) => format!("milepost [{u}]"),
+        None => "station [m]".to_string(),
+    };
+    Ok(Some(super::plot::Chart::Condition {
+        title: format!("Continuous MRI along {} ({}), where its highest area is", worst.location, worst.run_id),
+        x_label,
+        y_label: format!("continuous MRI [{shown_unit}]"),
+        sections,
+        bands: vec!["below the limit".into(), "above: localized roughness".into()],
+        limits: vec![(limit.0 * f, "limit".into())],
+    }))
 }

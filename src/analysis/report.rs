@@ -280,6 +280,9 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
         if tables.is_empty() {
             body += &note(&["no area above the job's limits (continuous IRI, windowed DLC)".to_string()]);
         }
+        if let Some(chart) = super::localized_view::trace_chart(set, &areas, u)? {
+            body += &figure(to_svg(&chart)?);
+        }
         for t in tables {
             body += &html_table(&t.in_units(u));
         }

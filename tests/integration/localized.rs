@@ -170,10 +170,14 @@ fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
     assert!(r.status.success(), "{}", stderr(&r));
     let html = std::fs::read_to_string(&page).unwrap();
     assert!(html.contains("Localized roughness and truck hot spots") && html.contains("trri_truck at 80 km/h"), "the report's section");
+    assert!(html.contains("Continuous MRI along"), "the report draws the continuous trace with the limit");
     std::fs::remove_file(&page).unwrap();
     let rank = trri(&["rank", out.to_str().unwrap(), "--by", "mri_m_per_km"]);
     let text = String::from_utf8_lossy(&rank.stdout);
-    assert!(rank.status.success() && text.contains("Localized roughness") && text.contains("Truck hot spots"), "rank lists the areas:\n{text}");
+    assert!(
+        rank.status.success() && text.contains("Localized roughness") && text.contains("Truck hot spots"),
+        "rank lists the areas:\n{text}"
+    );
     let info = trri(&["info", out.join("localized.parquet").to_str().unwrap()]);
     assert!(info.status.success() && String::from_utf8_lossy(&info.stdout).contains("rows"), "{}", stderr(&info));
 
