@@ -120,6 +120,17 @@ impl LanePlan {
         self.series.len() - 1
     }
 
+    /// Adds a series over the slopes series `over` already holds (no copy):
+    /// other variants and reporting segments on the same input.
+    pub fn add_over(&mut self, over: usize, variants: Vec<Variant>, segments: Vec<Segment>, n_slots: usize, chunk: usize) -> usize {
+        let (input_start, len) = (self.series[over].input_start, self.series[over].len);
+        debug_assert_eq!(segments.iter().map(|s| s.len as usize).sum::<usize>(), len, "segments must cover the series");
+        let s = Series { input_start, len, coeff_start: self.coeffs.len(), variants, segments, n_slots, chunk: chunk.clamp(1, MAX_CHUNK) };
+        self.coeffs.extend(s.variants.iter().map(|v| v.coeffs));
+        self.series.push(s);
+        self.series.len() - 1
+    }
+
     /// Moves `other`'s series to the end of this plan; returns the index of its first series here.
     pub fn append(&mut self, other: LanePlan) -> usize {
         let base = self.series.len();

@@ -67,9 +67,7 @@ pub(super) fn finish_run(
         sims[i].usable(0, slot).map(|s| 1000.0 * s.mean_r())
     };
     let mut localized = settings.continuous.as_ref().map(|c| {
-        let cells = |kind: PathKind| {
-            run.continuous.iter().find(|(k, _)| *k == kind).map(|(_, p)| p.sums(results, 1, run.n_cells).sums.swap_remove(0))
-        };
+        let cells = |kind: PathKind| run.paths.iter().find(|(k, _)| *k == kind).map(|(_, p)| p.cell_sums(results, run.n_cells));
         let (left, right) = (cells(PathKind::Left), cells(PathKind::Right));
         Box::new(super::localized::localized(left.as_deref(), right.as_deref(), x0, dx, c))
     });

@@ -6,7 +6,7 @@ use super::results::PathKind;
 use super::rmsva;
 use super::settings::{FleetMethod, Settings};
 use super::trri::{resample_to_ref, Resampling, DX_REF_M};
-use crate::engine::{LanePlan, Sums, Variant, NO_SLOT};
+use crate::engine::{LanePlan, Segment, Sums, Variant, NO_SLOT};
 use crate::model::{Discrete, FleetEntry, Vehicle};
 use crate::profile::path::{mean_grade, mean_path, prepare_path, PathSeries};
 use crate::profile::{kernel_slopes, lead_in_slope, RunProfile};
@@ -27,25 +27,84 @@ impl PathSums {
 }
 
 /// A path's simulations in the plan: one series per sub-run (every model),
-/// and which slots a short lead-in touched.
+/// and which slots a short lead-in touched. Under `--continuous` the IRI's
+/// car has series of its own over the same slopes, whose slots are the
+/// pieces of the intervals cut at the cells (each piece: its interval and cell).
 pub(super) struct PathPlan {
     series: Vec<usize>,
     lead_in_short: Vec<bool>,
+    /// The IRI car's series apart, with each piece's (interval, cell); its
+    /// model (0) is then not among `series`' variants.
+    iri_apart: Vec<(usize, Vec<(u32, u32)>)>,
 }
 
 impl PathPlan {
     /// The path's sums, from the executed plan (`results[series][model][slot]`).
     pub(super) fn sums(&self, results: &[Vec<Vec<Sums>>], n_models: usize, n_slots: usize) -> PathSums {
         let mut sums = vec![vec![Sums::default(); n_slots]; n_models];
+        let first = usize::from(!self.iri_apart.is_empty());
         for &series in &self.series {
             for (m, per_slot) in results[series].iter().enumerate() {
-                for (acc, s) in sums[m].iter_mut().zip(per_slot) {
+                for (acc, s) in sums[m + first].iter_mut().zip(per_slot) {
                     acc.merge(s);
+                }
+            }
+        }
+        for (series, pieces) in &self.iri_apart {
+            for (s, &(interval, _)) in results[*series][0].iter().zip(pieces) {
+                if interval != NO_SLOT {
+                    sums[0][interval as usize].merge(s);
                 }
             }
         }
         PathSums { sums, lead_in_short: self.lead_in_short.clone() }
     }
+
+    /// The IRI car's sums per cell (`--continuous`), from its series apart.
+    pub(super) fn cell_sums(&self, results: &[Vec<Vec<Sums>>], n_cells: usize) -> Vec<Sums> {
+        let mut cells = vec![Sums::default(); n_cells];
+        for (series, pieces) in &self.iri_apart {
+            for (s, &(_, cell)) in results[*series][0].iter().zip(pieces) {
+                if cell != NO_SLOT {
+                    cells[cell as usize].merge(s);
+                }
+            }
+        }
+        cells
+    }
+}
+
+/// The pieces of two segmentations of one series (intervals and cells): a
+/// segment wherever either changes, its slot a piece number (or
+/// [`NO_SLOT`] where neither keeps it), with each piece's (interval, cell).
+fn pieces(a: &[Segment], b: &[Segment]) -> (Vec<Segment>, Vec<(u32, u32)>) {
+    let (mut out, mut map) = (Vec::new(), Vec::new());
+    let (mut i, mut j) = (0, 0);
+    let (mut left_a, mut left_b) = (a.first().map_or(0, |s| s.len), b.first().map_or(0, |s| s.len));
+    while i < a.len() && j < b.len() {
+        let take = left_a.min(left_b);
+        if take > 0 {
+            let (sa, sb) = (a[i].slot, b[j].slot);
+            let slot = if sa == NO_SLOT && sb == NO_SLOT {
+                NO_SLOT
+            } else {
+                map.push((sa, sb));
+                map.len() as u32 - 1
+            };
+            out.push(Segment { len: take, slot });
+        }
+        left_a -= take;
+        left_b -= take;
+        if left_a == 0 {
+            i += 1;
+            left_a = a.get(i).map_or(0, |s| s.len);
+        }
+        if left_b == 0 {
+            j += 1;
+            left_b = b.get(j).map_or(0, |s| s.len);
+        }
+    }
+    (out, map)
 }
 
 /// Adds every sub-run of a path, for every model, to the plan.
@@ -60,9 +119,10 @@ fn plan_path(
     loc: &Locator<'_>,
     n_slots: usize,
     chunk: usize,
+    cells: Option<&Locator<'_>>,
     plan: &mut LanePlan,
 ) -> PathPlan {
-    let mut out = PathPlan { series: Vec::new(), lead_in_short: vec![false; n_slots] };
+    let mut out = PathPlan { series: Vec::new(), lead_in_short: vec![false; n_slots], iri_apart: Vec::new() };
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
         // A constant slope moves z1 = z3 together and nothing else, so the
@@ -92,8 +152,19 @@ fn plan_path(
                 out.lead_in_short[seg.slot as usize] = true;
             }
         }
-        let index = plan.add(&series, variants, segments, n_slots, chunk);
-        out.series.push(index);
+        match cells {
+            None => out.series.push(plan.add(&series, variants, segments, n_slots, chunk)),
+            Some(cells) => {
+                // The IRI car (model 0) over the pieces of intervals and cells, on the same slopes.
+                let mut variants = variants;
+                let iri = variants.remove(0);
+                let (piece_segments, map) = pieces(&segments, &cells.segments(series.len(), first, dx));
+                let index = plan.add(&series, variants, segments, n_slots, chunk);
+                out.series.push(index);
+                let apart = plan.add_over(index, vec![iri], piece_segments, map.len(), chunk);
+                out.iri_apart.push((apart, map));
+            }
+        }
     }
     out
 }
@@ -163,8 +234,7 @@ pub struct PlannedRun {
     /// Per present path (left, right, mean order): its kind and its plan.
     pub(super) paths: Vec<(PathKind, PathPlan)>,
     pub(super) trri: TrriPlan,
-    /// The IRI car over cells of the continuous IRI (`--continuous`): per wheel path, its plan; and the cells.
-    pub(super) continuous: Vec<(PathKind, PathPlan)>,
+    /// Cells of the continuous IRI (`--continuous`; the wheel paths' plans hold the IRI car's sums per cell).
     pub(super) n_cells: usize,
     /// Every model over the cells of the truck hot spots (`--hotspots`): per wheel path, its plan; and the cells.
     pub(super) hotspots: Vec<(PathKind, PathPlan)>,
@@ -227,40 +297,31 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     let mean = if left.is_some() && right.is_some() { prepared(raw_mean) } else { None };
     let mut plan = LanePlan::new();
     let mut paths = Vec::new();
+    // Continuous IRI: the IRI car's sums also kept per cell (a window is k cells) on both wheel paths.
+    let cells = settings.continuous.as_ref().map(|c| c.cells(x0, end_station_m)).unwrap_or_default();
+    let n_cells = cells.len();
+    let cell_loc = Locator::new(&cells);
     for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
         if let Some(p) = p {
-            let pp =
-                plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, &loc, n_slots, settings.chunk, &mut plan);
+            let with_cells = (n_cells > 0 && kind != PathKind::Mean).then_some(&cell_loc);
+            let pp = plan_path(
+                p,
+                dx,
+                x0,
+                settings.enveloping_base_m,
+                &models,
+                settings.lead_in_s,
+                &loc,
+                n_slots,
+                settings.chunk,
+                with_cells,
+                &mut plan,
+            );
             paths.push((kind, pp));
         }
     }
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
     let trri = plan_trri(trri_path, dx, x0, &loc, n_slots, settings, &mut plan);
-    // Continuous IRI: the IRI car again, its sums kept per cell (a window is k cells).
-    let mut continuous = Vec::new();
-    let mut n_cells = 0;
-    if let Some(c) = &settings.continuous {
-        let cells = c.cells(x0, end_station_m);
-        n_cells = cells.len();
-        let cell_loc = Locator::new(&cells);
-        for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right)] {
-            if let (Some(p), true) = (p, n_cells > 0) {
-                let pp = plan_path(
-                    p,
-                    dx,
-                    x0,
-                    settings.enveloping_base_m,
-                    &models[..1],
-                    settings.lead_in_s,
-                    &cell_loc,
-                    n_cells,
-                    settings.chunk,
-                    &mut plan,
-                );
-                continuous.push((kind, pp));
-            }
-        }
-    }
     // Truck hot spots: the fleet's models again, their sums kept per cell of the hot-spot base.
     let mut hotspots = Vec::new();
     let mut n_hot_cells = 0;
@@ -280,6 +341,7 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
                     &cell_loc,
                     n_hot_cells,
                     settings.chunk,
+                    None,
                     &mut plan,
                 );
                 hotspots.push((kind, pp));
@@ -301,7 +363,6 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         mean,
         paths,
         trri,
-        continuous,
         n_cells,
         hotspots,
         n_hot_cells,

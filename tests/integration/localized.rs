@@ -73,6 +73,15 @@ fn road_with_defects() -> (RunProfile, [f64; 3]) {
 fn continuous_iri_matches_an_independent_implementation_on_a_synthetic_profile() {
     let (p, _) = road_with_defects();
     compare_with_independent("synthetic road with defects, 25-ft base", &p, 7.62);
+    // The IRI car then runs over interval-and-cell pieces of its own: the interval indices stay the same.
+    let iv = fixed(0.0, p.end_station_m(), 160.9344, 1 << 20).unwrap();
+    let (with, without) = (analyze_run(&p, &iv, &[], &settings(7.62)), analyze_run(&p, &iv, &[], &Settings::default()));
+    for (a, b) in with.intervals.iter().zip(&without.intervals) {
+        for (x, y) in [(a.iri_left, b.iri_left), (a.mri, b.mri), (a.hri, b.hri)] {
+            let (x, y) = (x.unwrap(), y.unwrap());
+            assert!(rel_diff(x, y, 0.0) < 1e-6, "interval {:.1} m: {x} with --continuous, {y} without", a.from_m);
+        }
+    }
 }
 
 #[test]
