@@ -58,45 +58,12 @@ impl Rng {
 ///   midpoint `x0 + (k + ibase/2)·dx`; intervals are `[from, to)`, the last
 ///   also holds its end.
 pub fn independent_iri(y: &[f64], dx: f64, x0: f64, bounds: &[(f64, f64)]) -> Vec<f64> {
-    let (k1, k2, c, mu, v) = (653.0, 63.3, 6.0, 0.15, 80.0 / 3.6);
-    let deriv = |z: [f64; 4], s: f64| -> [f64; 4] {
-        [z[1], -k2 * z[0] - c * z[1] + k2 * z[2] + c * z[3], z[3], (k2 * z[0] + c * z[1] - (k1 + k2) * z[2] - c * z[3] + k1 * s) / mu]
-    };
-    let step = |mut z: [f64; 4], s: f64| -> [f64; 4] {
-        let h = dx / v / 64.0;
-        for _ in 0..64 {
-            let add = |a: [f64; 4], b: [f64; 4], f: f64| [a[0] + f * b[0], a[1] + f * b[1], a[2] + f * b[2], a[3] + f * b[3]];
-            let q1 = deriv(z, s);
-            let q2 = deriv(add(z, q1, h / 2.0), s);
-            let q3 = deriv(add(z, q2, h / 2.0), s);
-            let q4 = deriv(add(z, q3, h), s);
-            for i in 0..4 {
-                z[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i]);
-            }
-        }
-        z
-    };
-    let ibase = ((0.25 / dx).round() as usize).max(1);
-    let lead = 0.5 * v;
-    let n = y.len();
-    let s0 = if lead <= (n - 1) as f64 * dx {
-        let p = lead / dx;
-        let i = p.floor() as usize;
-        let yl = if i + 1 < n { y[i] + (p - i as f64) * (y[i + 1] - y[i]) } else { y[n - 1] };
-        (yl - y[0]) / lead
-    } else {
-        (y[n - 1] - y[0]) / ((n - 1) as f64 * dx)
-    };
-    let mut z = [s0, 0.0, s0, 0.0];
     let mut sum = vec![0.0; bounds.len()];
     let mut count = vec![0usize; bounds.len()];
-    for k in 0..n.saturating_sub(ibase) {
-        let s = (y[k + ibase] - y[k]) / (ibase as f64 * dx);
-        z = step(z, s);
-        let x = x0 + (k as f64 + ibase as f64 / 2.0) * dx;
-        let last = bounds.len() - 1;
+    let last = bounds.len() - 1;
+    for (x, r) in independent_iri_steps(y, dx, x0) {
         if let Some(b) = bounds.iter().enumerate().position(|(i, &(lo, hi))| x >= lo && (x < hi || (i == last && x <= hi + 1e-9))) {
-            sum[b] += (z[2] - z[0]).abs();
+            sum[b] += r;
             count[b] += 1;
         }
     }
