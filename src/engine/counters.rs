@@ -27,6 +27,9 @@ pub struct GpuCounts {
     /// Submissions timed by timestamp queries (0: the adapter has none).
     #[serde(default)]
     pub timed_submissions: u64,
+    /// The most plans (groups) the device worked on at once.
+    #[serde(default)]
+    pub max_plans_in_flight: u64,
 }
 
 impl GpuCounts {
@@ -43,6 +46,7 @@ impl GpuCounts {
             host_reduce_ns: self.host_reduce_ns - earlier.host_reduce_ns,
             device_ns: self.device_ns - earlier.device_ns,
             timed_submissions: self.timed_submissions - earlier.timed_submissions,
+            max_plans_in_flight: self.max_plans_in_flight,
         }
     }
 
@@ -59,6 +63,7 @@ impl GpuCounts {
             host_reduce_ns: self.host_reduce_ns + o.host_reduce_ns,
             device_ns: self.device_ns + o.device_ns,
             timed_submissions: self.timed_submissions + o.timed_submissions,
+            max_plans_in_flight: self.max_plans_in_flight.max(o.max_plans_in_flight),
         }
     }
 
@@ -78,9 +83,9 @@ impl GpuCounts {
     /// use trri::engine::counters::GpuCounts;
     /// let c = GpuCounts { lane_steps: 1000, bytes_read_back: 110, dispatches: 3, ..Default::default() };
     /// assert!(c.describe().contains("0.110 B read back and 0.000 B uploaded per lane-step"));
-    /// assert!(c.describe().ends_with("no device time (the adapter has no timestamp queries)"));
+    /// assert!(c.describe().contains("no device time (the adapter has no timestamp queries)"));
     /// let t = GpuCounts { lane_steps: 2_000_000_000, device_ns: 1_000_000_000, timed_submissions: 4, ..c };
-    /// assert!(t.describe().ends_with("1.000 s of device time over 4 submissions (2.00 G lane-steps/s)"));
+    /// assert!(t.describe().contains("1.000 s of device time over 4 submissions (2.00 G lane-steps/s)"));
     /// ```
     pub fn describe(&self) -> String {
         let device = if self.timed_submissions == 0 {
@@ -94,7 +99,7 @@ impl GpuCounts {
             )
         };
         format!(
-            "{:.3e} lane-steps ({:.3e} settling), {:.3} B read back and {:.3} B uploaded per lane-step, {} dispatches, {} buffers and {} bind groups created, {:.3} s of host reduction, {device}",
+            "{:.3e} lane-steps ({:.3e} settling), {:.3} B read back and {:.3} B uploaded per lane-step, {} dispatches, {} buffers and {} bind groups created, {:.3} s of host reduction, {device}, at most {} plans at once",
             self.lane_steps as f64,
             self.settle_lane_steps as f64,
             self.read_back_per_lane_step(),
@@ -102,7 +107,8 @@ impl GpuCounts {
             self.dispatches,
             self.buffers_created,
             self.bind_groups_created,
-            self.host_reduce_ns as f64 * 1e-9
+            self.host_reduce_ns as f64 * 1e-9,
+            self.max_plans_in_flight
         )
     }
 }
@@ -120,6 +126,8 @@ pub struct GpuCounters {
     host_reduce_ns: AtomicU64,
     device_ns: AtomicU64,
     timed_submissions: AtomicU64,
+    plans_in_flight: AtomicU64,
+    max_plans_in_flight: AtomicU64,
 }
 
 impl GpuCounters {
@@ -135,6 +143,7 @@ impl GpuCounters {
             host_reduce_ns: self.host_reduce_ns.load(Relaxed),
             device_ns: self.device_ns.load(Relaxed),
             timed_submissions: self.timed_submissions.load(Relaxed),
+            max_plans_in_flight: self.max_plans_in_flight.load(Relaxed),
         }
     }
     pub fn buffer_created(&self) {
@@ -155,6 +164,15 @@ impl GpuCounters {
     pub fn lane_steps(&self, accumulate: u64, settle: u64) {
         self.lane_steps.fetch_add(accumulate, Relaxed);
         self.settle_lane_steps.fetch_add(settle, Relaxed);
+    }
+    /// A plan's session began (`true`) or ended.
+    pub fn plan_in_flight(&self, began: bool) {
+        if began {
+            let now = self.plans_in_flight.fetch_add(1, Relaxed) + 1;
+            self.max_plans_in_flight.fetch_max(now, Relaxed);
+        } else {
+            self.plans_in_flight.fetch_sub(1, Relaxed);
+        }
     }
     pub fn device_time(&self, ns: u64) {
         self.device_ns.fetch_add(ns, Relaxed);

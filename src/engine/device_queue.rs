@@ -1,7 +1,9 @@
-//! A GPU's host side on a thread of its own: plans are executed one after
-//! another in the order they were submitted, while the job prepares the next
-//! group and finishes the last one. No rayon worker waits on the device, and
-//! the device has the next group's plan as soon as it is done with one.
+//! A GPU's host side on threads of its own: plans are executed in the order
+//! they were submitted, two at once (each on its own set of the context's
+//! buffers: [`crate::engine::gpu::PLANS_IN_FLIGHT`]), so that group n+1
+//! uploads, settles and is scanned while group n's pass 2 runs, and the job
+//! prepares the next group and finishes the last meanwhile. No rayon worker
+//! waits on the device.
 
 use std::sync::mpsc::{channel, Receiver, Sender};
 
@@ -17,29 +19,38 @@ struct Job {
     reply: Sender<Result<PlanSums, EngineError>>,
 }
 
-/// The thread executing submitted plans on one backend.
+/// The threads executing submitted plans on one backend.
 pub struct DeviceQueue {
     tx: Option<Sender<Job>>,
-    thread: Option<std::thread::JoinHandle<()>>,
+    threads: Vec<std::thread::JoinHandle<()>>,
 }
 
 /// A submitted plan's sums, to come.
 pub struct Ticket(Receiver<Result<PlanSums, EngineError>>);
 
 impl DeviceQueue {
-    /// Starts the thread (named `trri-gpu`, for profilers).
+    /// Starts the threads (named `trri-gpu-K`, for profilers).
     pub fn start(backend: Backend) -> std::io::Result<Self> {
         let (tx, rx) = channel::<Job>();
-        let thread = std::thread::Builder::new().name("trri-gpu".into()).spawn(move || {
-            for job in rx {
+        let rx = std::sync::Arc::new(std::sync::Mutex::new(rx));
+        let mut threads = Vec::new();
+        for k in 0..crate::engine::gpu::PLANS_IN_FLIGHT {
+            let (rx, backend) = (rx.clone(), backend.clone());
+            threads.push(std::thread::Builder::new().name(format!("trri-gpu-{k}")).spawn(move || loop {
+                // One job at a time per thread; the lock is held only to take it.
+                let job = match rx.lock() {
+                    Ok(r) => r.recv(),
+                    Err(_) => return,
+                };
+                let Ok(job) = job else { return };
                 let out = execute(&backend, &job.plan, &job.cancel);
                 // The plan's slopes are freed before the caller hears back.
                 drop(job.plan);
                 // A caller that stopped waiting (an error elsewhere) needs no answer.
                 let _ = job.reply.send(out);
-            }
-        })?;
-        Ok(DeviceQueue { tx: Some(tx), thread: Some(thread) })
+            })?);
+        }
+        Ok(DeviceQueue { tx: Some(tx), threads })
     }
 
     /// Queues `plan`; its sums come with [`Ticket::wait`].
@@ -63,7 +74,7 @@ impl Ticket {
 impl Drop for DeviceQueue {
     fn drop(&mut self) {
         self.tx.take();
-        if let Some(t) = self.thread.take() {
+        for t in self.threads.drain(..) {
             let _ = t.join();
         }
     }

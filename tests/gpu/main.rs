@@ -551,10 +551,13 @@ many groups: {many}"
         )
     })?;
     ensure(n(&many, "lane_steps") == n(&one, "lane_steps"), || "the same lane-steps either way".into())?;
+    // Two plans may be on the device at once, each with its own set of buffers: at most two sets, however many groups.
+    let sets = trri::engine::gpu::PLANS_IN_FLIGHT as u64;
     for k in ["buffers_created", "bind_groups_created"] {
-        ensure(n(&many, k) <= n(&one, k), || format!("{k}: {} with many groups, {} with one", n(&many, k), n(&one, k)))?;
+        ensure(n(&many, k) <= sets * n(&one, k), || format!("{k}: {} with many groups, {} with one", n(&many, k), n(&one, k)))?;
         ensure(n(&one, k) <= 40, || format!("{k}: {} for one job (a fixed set of pooled buffers is ~20)", n(&one, k)))?;
     }
+    eprintln!("many groups: at most {} plans on the device at once", n(&many, "max_plans_in_flight"));
     // Blocks read back would be 32 B per 64 steps (0.5 B per lane-step); one
     // record per (lane, slot) is below 0.05 even with TRRI's 6-in series,
     // whose 0.1-mi intervals are 1056 steps long.

@@ -35,6 +35,10 @@ pub const REDUCE_BLOCKS_WGSL: &str =
 /// WGSL of the spectral method's response stage (self-contained).
 pub const SPECTRAL_RESPONSE_WGSL: &str = include_str!("../../../shaders/spectral_response.wgsl");
 
+/// Plans a context executes at once (each with its own buffers): one
+/// uploads, settles and scans while the other's pass 2 runs.
+pub const PLANS_IN_FLIGHT: usize = 2;
+
 /// Lanes a hardware GPU's plan aims at (see [`GpuContext::target_lanes`]).
 pub const HARDWARE_TARGET_LANES: usize = 1 << 19;
 
@@ -75,8 +79,9 @@ pub struct GpuContext {
     block_len: u32,
     /// Largest buffer one binding gets [bytes] (the adapter's limit, or less for tests).
     binding_limit: u64,
-    /// Buffers and bind groups kept from one dispatch, wave and group to the next.
-    pool: Mutex<Pool>,
+    /// Buffers and bind groups kept from one dispatch, wave and group to the
+    /// next: one set per plan in flight ([`PLANS_IN_FLIGHT`]).
+    pools: [Mutex<Pool>; PLANS_IN_FLIGHT],
     /// What this context has moved and made.
     counters: GpuCounters,
     /// Nanoseconds per timestamp tick, where the adapter has timestamp queries.
@@ -147,7 +152,7 @@ impl GpuContext {
             error,
             block_len,
             binding_limit,
-            pool: Mutex::new(Pool::default()),
+            pools: std::array::from_fn(|_| Mutex::new(Pool::default())),
             counters: GpuCounters::default(),
             timestamp_period_ns,
         };
@@ -373,6 +378,18 @@ impl GpuContext {
         Ok(out)
     }
 
+    /// A free set of buffers (waiting for the first where all are in use).
+    fn lock_pool(&self) -> std::sync::MutexGuard<'_, Pool> {
+        for p in &self.pools {
+            match p.try_lock() {
+                Ok(g) => return g,
+                Err(std::sync::TryLockError::Poisoned(e)) => return e.into_inner(),
+                Err(std::sync::TryLockError::WouldBlock) => {}
+            }
+        }
+        self.pools[0].lock().unwrap_or_else(|p| p.into_inner())
+    }
+
     /// What this context has moved and made so far.
     pub fn counts(&self) -> GpuCounts {
         self.counters.read()
@@ -386,7 +403,7 @@ impl GpuContext {
         if spans.is_empty() {
             return Ok(Vec::new());
         }
-        let mut pool = self.pool.lock().unwrap_or_else(|p| p.into_inner());
+        let mut pool = self.lock_pool();
         let set = &mut pool.waves[0];
         let params = self.buffer(&mut set.reduce_params, 16);
         self.upload(&params.1, &[DispatchParams { lane_count: spans.len() as u32, ..Default::default() }]);
@@ -423,7 +440,7 @@ impl GpuContext {
         if per_dispatch == 0 {
             return Err(too_big());
         }
-        let mut pool = self.pool.lock().unwrap_or_else(|p| p.into_inner());
+        let mut pool = self.lock_pool();
         let set = &mut pool.spectral;
         let weight_buf = self.buffer(&mut set.weights, std::mem::size_of_val(weights) as u64);
         self.upload(&weight_buf.1, weights);

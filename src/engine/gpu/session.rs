@@ -13,7 +13,8 @@ impl GpuContext {
     /// uploads its own span). The session holds the context's buffers
     /// until it ends.
     pub fn session(&self, input: &[f32], coeffs: &[LaneCoeffs]) -> PlanSession<'_> {
-        let mut pool = self.pool.lock().unwrap_or_else(|p| p.into_inner());
+        let mut pool = self.lock_pool();
+        self.counters.plan_in_flight(true);
         let coeffs_buf = self.buffer(&mut pool.coeffs, std::mem::size_of_val(coeffs) as u64);
         self.upload(&coeffs_buf.1, coeffs);
         let whole = (std::mem::size_of_val(input) as u64) <= self.binding_bytes();
@@ -41,6 +42,12 @@ pub struct PlanSession<'a> {
     coeffs: (u64, wgpu::Buffer),
     /// The whole plan's slopes, read by both passes; `None`: each wave uploads its span.
     whole_input: Option<(u64, wgpu::Buffer)>,
+}
+
+impl Drop for PlanSession<'_> {
+    fn drop(&mut self) {
+        self.ctx.counters.plan_in_flight(false);
+    }
 }
 
 impl PlanSession<'_> {
