@@ -89,7 +89,13 @@ pub fn describe_results(path: &Path, config: &ResultConfig) -> Result<String, In
     for (k, r) in &ranges {
         let f = schema.field(*k);
         let unit = f.metadata().get("unit").map_or(String::new(), |u| format!(" [{u}]"));
-        let about = crate::io::results::schema::lookup(f.name()).map_or(String::new(), |c| format!("  {}", c.description));
+        // The file's own word for its column first (the optional files' from_m is an area's, not an interval's).
+        let about = f
+            .metadata()
+            .get("description")
+            .cloned()
+            .or_else(|| crate::io::results::schema::lookup(f.name()).map(|c| c.description.to_string()))
+            .map_or(String::new(), |d| format!("  {d}"));
         if r.values > 0 {
             out += &format!("  {:<26} {:>14.6} … {:<14.6}{unit}  ({} values, {} null){about}\n", f.name(), r.min, r.max, r.values, r.nulls);
         } else {
