@@ -143,28 +143,13 @@ pub struct Localized {
 /// Window values [m/km] from per-cell sums: window j is cells j..j+k; a
 /// value needs at least `full` simulated steps (the whole window).
 fn windows(cells: &[Sums], k: usize, full: u64) -> Vec<Option<f64>> {
-    if cells.len() < k {
-        return Vec::new();
-    }
-    let (mut n, mut r) = (0u64, 0.0f64);
-    let mut out = Vec::with_capacity(cells.len() + 1 - k);
-    for (i, c) in cells.iter().enumerate() {
-        n += c.n;
-        r += c.r;
-        if i >= k {
-            n -= cells[i - k].n;
-            r -= cells[i - k].r;
-        }
-        if i + 1 >= k {
-            // Re-summed every k cells: no drift from the running subtraction.
-            if (i + 1) % k == 0 {
-                n = cells[i + 1 - k..=i].iter().map(|c| c.n).sum();
-                r = cells[i + 1 - k..=i].iter().map(|c| c.r).sum();
-            }
-            out.push((n >= full && n > 0).then(|| 1000.0 * r / n as f64));
-        }
-    }
-    out
+    cells
+        .windows(k)
+        .map(|w| {
+            let (n, r) = w.iter().fold((0u64, 0.0f64), |(n, r), c| (n + c.n, r + c.r));
+            (n >= full && n > 0).then(|| 1000.0 * r / n as f64)
+        })
+        .collect()
 }
 
 /// The trace and areas of a run whose IRI car's sums per cell are `left`
@@ -302,13 +287,12 @@ pub fn hot_spots(
         return Vec::new();
     }
     let n = cells.len() + 1 - k;
-    let mut dlc = Vec::with_capacity(n);
-    let mut lift = Vec::with_capacity(n);
-    for j in 0..n {
-        let mut w = Sums::default();
-        for c in &cells[j..j + k] {
+    let (mut dlc, mut lift) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    for window in cells.windows(k) {
+        let w = window.iter().fold(Sums::default(), |mut w, c| {
             w.merge(c);
-        }
+            w
+        });
         let ok = w.n >= full && w.n > 0;
         dlc.push(ok.then(|| w.load_std() / static_load));
         lift.push(ok.then_some(w.lift));

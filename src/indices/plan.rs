@@ -301,23 +301,14 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     let cells = settings.continuous.as_ref().map(|c| c.cells(x0, end_station_m)).unwrap_or_default();
     let n_cells = cells.len();
     let cell_loc = Locator::new(&cells);
+    // Every model over a path's sub-runs, its sums per `slots` (and, with `cells`, the IRI car's per cell too).
+    let add_path = |p: &PathSeries, slots: &Locator<'_>, n: usize, cells: Option<&Locator<'_>>, plan: &mut LanePlan| {
+        plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, slots, n, settings.chunk, cells, plan)
+    };
     for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
         if let Some(p) = p {
             let with_cells = (n_cells > 0 && kind != PathKind::Mean).then_some(&cell_loc);
-            let pp = plan_path(
-                p,
-                dx,
-                x0,
-                settings.enveloping_base_m,
-                &models,
-                settings.lead_in_s,
-                &loc,
-                n_slots,
-                settings.chunk,
-                with_cells,
-                &mut plan,
-            );
-            paths.push((kind, pp));
+            paths.push((kind, add_path(p, &loc, n_slots, with_cells, &mut plan)));
         }
     }
     let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
@@ -331,19 +322,7 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         let cell_loc = Locator::new(&cells);
         for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right)] {
             if let (Some(p), true) = (p, n_hot_cells > 0) {
-                let pp = plan_path(
-                    p,
-                    dx,
-                    x0,
-                    settings.enveloping_base_m,
-                    &models,
-                    settings.lead_in_s,
-                    &cell_loc,
-                    n_hot_cells,
-                    settings.chunk,
-                    None,
-                    &mut plan,
-                );
+                let pp = add_path(p, &cell_loc, n_hot_cells, None, &mut plan);
                 hotspots.push((kind, pp));
             }
         }
