@@ -32,6 +32,7 @@ struct BlockSums {
     q4: f32,
     a_max: f32,
     lift: f32,
+    q_max: f32,
 }
 
 // Lane index of this invocation in a 2-D grid of workgroups (at most 65 535
@@ -58,7 +59,7 @@ fn advance(c: LaneCoeffs, z: array<f32, 4>, s: f32) -> array<f32, 4> {
 }
 
 fn zero_block() -> BlockSums {
-    return BlockSums(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    return BlockSums(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
 }
 
 // Adds the signals of state z to a block's sums.
@@ -77,5 +78,6 @@ fn accumulate_signals(c: LaneCoeffs, z: array<f32, 4>, acc_in: BlockSums) -> Blo
     acc.q4 = acc.q4 + q2 * q2;
     acc.a_max = max(acc.a_max, abs(a));
     acc.lift = max(acc.lift, -q);
+    acc.q_max = max(acc.q_max, q);
     return acc;
 }

@@ -26,6 +26,7 @@ fn combine(a: BlockSums, b: BlockSums) -> BlockSums {
         a.q4 + b.q4,
         max(a.a_max, b.a_max),
         max(a.lift, b.lift),
+        max(a.q_max, b.q_max),
     );
 }
 

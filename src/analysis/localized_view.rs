@@ -27,6 +27,8 @@ pub struct AreaRow {
     pub length_m: f64,
     pub peak: f64,
     pub mean: f64,
+    /// A hot spot's peak tyre force [kN] (absent from sets written before it).
+    pub peak_tyre_force_kn: Option<f64>,
 }
 
 /// The set's areas, or `None` where its job wrote no `localized.parquet`; also the position's unit (`mi`, `km` or `m`).
@@ -63,7 +65,7 @@ pub fn read_areas(set: &ResultSet) -> Result<Option<(Vec<AreaRow>, String)>, Ana
                 msg: "localized.parquet lacks its columns: the file is damaged".into(),
             });
         };
-        let (vehicle, speed) = (text("vehicle"), num("speed_kmh"));
+        let (vehicle, speed, force) = (text("vehicle"), num("speed_kmh"), num("peak_tyre_force_kn"));
         let (route, direction, lane) = (text("route"), text("direction"), text("lane"));
         let (from_mp, to_mp) = (num("from_mp"), num("to_mp"));
         if from_mp.is_some() {
@@ -98,6 +100,7 @@ pub fn read_areas(set: &ResultSet) -> Result<Option<(Vec<AreaRow>, String)>, Ana
                 length_m: len.value(i),
                 peak: peak.value(i),
                 mean: mean.value(i),
+                peak_tyre_force_kn: mp(&force),
             });
         }
     }
@@ -137,6 +140,9 @@ fn table(title: String, rows: &[&AreaRow], unit: &str, value_unit: &str, with_ve
     }
     cols.push(TableColumn::number("peak", value_unit, 3, rows.iter().map(|r| Some(r.peak)).collect()));
     cols.push(TableColumn::number("mean", value_unit, 3, rows.iter().map(|r| Some(r.mean)).collect()));
+    if with_vehicle {
+        cols.push(TableColumn::number("peak tyre force", "kN", 1, rows.iter().map(|r| r.peak_tyre_force_kn).collect()));
+    }
     Table::new(title, cols)
 }
 

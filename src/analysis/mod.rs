@@ -258,11 +258,19 @@ impl ResultSet {
             return Ok(());
         }
         let indices: Vec<&str> = have.iter().map(String::as_str).filter(|c| is_index(c)).collect();
-        Err(AnalysisError::Column {
-            path: path.to_path_buf(),
-            column: column.to_string(),
-            msg: format!("is not an index of this file; choose one of: {}", indices.join(", ")),
-        })
+        let asked = self.config.settings.indices;
+        // A column of an index the job was not asked for is absent by design: say so, and how to get it.
+        let not_computed = schema::lookup(column).and_then(|c| c.computed_by).filter(|k| !asked.has(*k));
+        let msg = match (not_computed, indices.is_empty()) {
+            (Some(k), _) => format!(
+                "was not computed: this set's job ran with --indices {asked}; rerun it with {} among --indices{}",
+                k.name(),
+                if indices.is_empty() { String::new() } else { format!(" (this file has: {})", indices.join(", ")) }
+            ),
+            (None, true) => format!("is not an index of this file, which has none (its job ran with --indices {asked})"),
+            (None, false) => format!("is not an index of this file; choose one of: {}", indices.join(", ")),
+        };
+        Err(AnalysisError::Column { path: path.to_path_buf(), column: column.to_string(), msg })
     }
 
     /// Checks that `column` is in `intervals.parquet` (a passthrough id to group by).

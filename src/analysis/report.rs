@@ -175,6 +175,19 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
     let note = |notes: &[String]| notes.iter().map(|n| format!("<p class=\"note\">{}</p>\n", escape(n))).collect::<String>();
     let figure = |svg: String| format!("<figure>{svg}</figure>\n");
     let by = "mri_m_per_km";
+    // A set computed with --indices has only some columns: the report is the network by MRI, and shows the rest that is there.
+    let has = |name: &str| set.interval_columns.iter().any(|c| c == name);
+    if !has(by) {
+        return Err(AnalysisError::Column {
+            path: set.intervals.clone(),
+            column: by.into(),
+            msg: format!(
+                "the report shows the network by MRI, which this set's job did not compute (--indices {}): rerun it with mri among --indices; `trri fleet` and `trri rank` read what is there",
+                c.settings.indices
+            ),
+        });
+    }
+    let indices: Vec<&str> = ["mri_m_per_km", "trri_m_s2"].into_iter().filter(|c| has(c)).collect();
     let mri_bands = bands.for_column(by);
     let title = opts.title.clone().unwrap_or_else(|| "Road roughness report".into());
     let dates = survey_dates(set)?;
@@ -240,7 +253,7 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
     }
 
     let mut rankings = Vec::new();
-    for by in ["mri_m_per_km", "trri_m_s2"] {
+    for &by in &indices {
         let all_groups = RankOptions { by: by.into(), top: opts.top, group_by: group.clone(), group_top: u32::MAX as usize, units: u };
         rankings.push((by, rank(set, &all_groups, bands)?));
     }
@@ -293,7 +306,8 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
         body += &html_table(&r.network.in_units(u));
         body += &note(&r.notes);
     }
-    if let (Some(g), Some(t)) = (&group, &rankings[1].1.worst_groups) {
+    let trri_groups = rankings.iter().find(|(b, _)| *b == "trri_m_s2").and_then(|(_, r)| r.worst_groups.as_ref());
+    if let (Some(g), Some(t)) = (&group, trri_groups) {
         body += &format!("<h2>TRRI per {}</h2>\n", escape(g));
         body += &html_table(&t.in_units(u));
     }
@@ -301,42 +315,15 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
     for (_, r) in &rankings {
         body += &html_table(&r.worst_intervals.in_units(u));
     }
-    for (by, bands_of) in [("mri_m_per_km", bands.for_column("mri_m_per_km")), ("trri_m_s2", bands.for_column("trri_m_s2"))] {
-        body += &figure(to_svg(&charts::histogram(set, by, bands_of, u)?)?);
+    for &by in &indices {
+        body += &figure(to_svg(&charts::histogram(set, by, bands.for_column(by), u)?)?);
     }
-
-    body += "<h2>Truck against car</h2>\n";
-    let tc = truck_vs_car(set, &TruckCarOptions { top: opts.top, group_by: group.clone(), ..Default::default() })?;
-    body += &html_table(&tc.correlation.in_units(u));
-    if let Some(t) = &tc.group_correlation {
-        body += &html_table(&t.in_units(u));
+    if has("trri_m_s2") {
+        truck_and_car(set, opts, group.clone(), &mut body)?;
     }
-    body += &html_table(&tc.disagreements.in_units(u));
-    body += &figure(to_svg(&charts::scatter(set, "mri_m_per_km", "trri_m_s2", u)?)?);
-    // The fleet's first truck at one speed, simulated: it feels 10–20 m waves that the TRRI index weights like the IRI.
-    let trucks: Vec<_> = c.fleet.iter().filter(|f| f.name.contains("truck")).collect();
-    if let Some(t) = trucks.first().filter(|t| trucks.iter().filter(|x| x.name == t.name).count() == 1) {
-        let side = TruckSide::Vehicle {
-            name: t.name.clone(),
-            speed_kmh: Some(t.speed_kmh),
-            metric: "accel_rms_m_s2".into(),
-            wheel_path: "mean".into(),
-        };
-        if set.response_columns.iter().any(|c| c == "accel_rms_m_s2") {
-            let tc = truck_vs_car(set, &TruckCarOptions { truck: side, top: opts.top, group_by: None, ..Default::default() })?;
-            body += &html_table(&tc.correlation.in_units(u));
-            body += &html_table(&tc.disagreements.in_units(u));
-        }
+    if set.response_rows > 0 {
+        fleet_section(set, opts, &mut body)?;
     }
-
-    body += "<h2>Fleet</h2>\n";
-    let (fv, shortened) = fleet_view(set, &FleetOptions::default())?.summarised("road_stress_factor", opts.top);
-    body += &note(&shortened.into_iter().collect::<Vec<_>>());
-    for t in split_columns(&fv.distributions.in_units(u), 4, 4) {
-        body += &html_table(&t);
-    }
-    body += &html_table(&fv.sensitive.in_units(u));
-
     if let Some(cmp) = &previous {
         body += "<h2>Season over season, section by section</h2>\n";
         body += &note(&cmp.notes);
@@ -350,7 +337,7 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
         }
     }
     body += &format!(
-        "<h2>About these numbers</h2>\n<p class=\"note\">trri {} (result format {}), {} runs ({} failed), {}, method {}, backend {}; fleet: {}. Units: {}. Bands: {}. IRI per ASTM E1926 (the Golden Car at 80 km/h), MRI the mean of both wheel paths' IRI (AASHTO R 43), TRRI per the 1995 report.</p>\n",
+        "<h2>About these numbers</h2>\n<p class=\"note\">trri {} (result format {}), {} runs ({} failed), {}, method {}, backend {}; fleet: {}. Units: {}. Bands: {}.{} IRI per ASTM E1926 (the Golden Car at 80 km/h), MRI the mean of both wheel paths' IRI (AASHTO R 43), TRRI per the 1995 report.</p>\n",
         escape(&c.version),
         c.format_version,
         c.runs,
@@ -361,11 +348,58 @@ pub fn report(set: &ResultSet, opts: &ReportOptions, bands: &BandTable) -> Resul
         escape(&fleet_phrase(&c.fleet)),
         if u == DisplayUnits::Us { "US customary" } else { "SI" },
         escape(&bands.origin),
+        if c.settings.indices.is_all() { String::new() } else { format!(" Indices computed: {}.", c.settings.indices) },
     );
     Ok(format!(
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n{body}</body>\n</html>\n",
         escape(&format!("{title}{}", season_words(&dates).map(|s| format!(" · {s}")).unwrap_or_default()))
     ))
+}
+
+/// The report's truck-against-car section (where the set has TRRI).
+fn truck_and_car(set: &ResultSet, opts: &ReportOptions, group: Option<String>, body: &mut String) -> Result<(), AnalysisError> {
+    let (u, c) = (opts.units, &set.config);
+    let figure = |svg: String| format!("<figure>{svg}</figure>\n");
+    *body += "<h2>Truck against car</h2>\n";
+    let tc = truck_vs_car(set, &TruckCarOptions { top: opts.top, group_by: group, ..Default::default() })?;
+    *body += &html_table(&tc.correlation.in_units(u));
+    if let Some(t) = &tc.group_correlation {
+        *body += &html_table(&t.in_units(u));
+    }
+    *body += &html_table(&tc.disagreements.in_units(u));
+    *body += &figure(to_svg(&charts::scatter(set, "mri_m_per_km", "trri_m_s2", u)?)?);
+    // The fleet's first truck at one speed, simulated: it feels 10–20 m waves that the TRRI index weights like the IRI.
+    let trucks: Vec<_> = c.fleet.iter().filter(|f| f.name.contains("truck")).collect();
+    if let Some(t) = trucks.first().filter(|t| trucks.iter().filter(|x| x.name == t.name).count() == 1) {
+        let side = TruckSide::Vehicle {
+            name: t.name.clone(),
+            speed_kmh: Some(t.speed_kmh),
+            metric: "accel_rms_m_s2".into(),
+            wheel_path: "mean".into(),
+        };
+        if set.response_columns.iter().any(|c| c == "accel_rms_m_s2") {
+            let tc = truck_vs_car(set, &TruckCarOptions { truck: side, top: opts.top, group_by: None, ..Default::default() })?;
+            *body += &html_table(&tc.correlation.in_units(u));
+            *body += &html_table(&tc.disagreements.in_units(u));
+        }
+    }
+
+    Ok(())
+}
+
+/// The report's fleet section (where the set has the fleet's responses).
+fn fleet_section(set: &ResultSet, opts: &ReportOptions, body: &mut String) -> Result<(), AnalysisError> {
+    let u = opts.units;
+    let note = |notes: &[String]| notes.iter().map(|n| format!("<p class=\"note\">{}</p>\n", escape(n))).collect::<String>();
+    *body += "<h2>Fleet</h2>\n";
+    let (fv, shortened) = fleet_view(set, &FleetOptions::default())?.summarised("road_stress_factor", opts.top);
+    *body += &note(&shortened.into_iter().collect::<Vec<_>>());
+    for t in split_columns(&fv.distributions.in_units(u), 4, 4) {
+        *body += &html_table(&t);
+    }
+    *body += &html_table(&fv.sensitive.in_units(u));
+
+    Ok(())
 }
 
 /// Writes the page to `path` (.html), replacing it only when complete.

@@ -41,8 +41,11 @@ pub(super) fn info(path: &Path, units: UnitFlags) -> anyhow::Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
+    // A file of a result set is checked against its manifest before anything in it is parsed:
+    // a damaged byte is then named as damage, wherever it fell (data pages or footer).
+    let verified = crate::io::results::verify::verify(path)?;
     if let Some(config) = crate::io::results::describe::result_config(path)? {
-        match crate::io::results::verify::verify(path)? {
+        match verified {
             Some(v) => outln!("verified against the manifest of result set {}", v.manifest.set_id),
             None => crate::diagln!(
                 "note: {}: no manifest.json beside it, so it is not verified (a copied file, or one an older trri wrote)",

@@ -134,6 +134,10 @@ pub(crate) struct RunArgs {
     /// A hot spot's DLC limit, a plain number (default 0.1: twice a heavy truck's DLC on a smooth road).
     #[arg(long, requires = "hotspots")]
     hotspot_dlc: Option<f64>,
+    /// Compute and write only these indices, separated by commas: iri, mri, hri, trri, trri_td, rmsva, iso8608,
+    /// fleet (responses.parquet's indices), or all (default). The others' columns are absent from the files.
+    #[arg(long, value_parser = crate::indices::selection::IndexSet::parse)]
+    indices: Option<crate::indices::selection::IndexSet>,
 }
 
 /// The defaults of `trri run`'s options.
@@ -181,6 +185,7 @@ impl RunArgs {
             continuous_step_m: self.continuous_step,
             localized_threshold_m_per_km: self.localized_threshold,
             hotspots: self.hotspots.then_some((self.hotspot_base, self.hotspot_dlc)),
+            indices: self.indices.unwrap_or(run_defaults().indices),
         }
     }
 }
@@ -214,8 +219,9 @@ pub(super) fn run(args: RunArgs) -> anyhow::Result<ExitCode> {
 /// Joins shard sets (`trri merge`), stopping cleanly on SIGINT/SIGTERM.
 pub(super) fn merge(shards: &[PathBuf], output: &Path, overwrite: bool) -> anyhow::Result<ExitCode> {
     let m = crate::io::results::merge::merge(shards, output, overwrite, &Cancel::following_signals())?;
+    let optional: String = m.optional_rows.iter().map(|(name, rows)| format!(", {rows} rows of {name}")).collect();
     crate::diagln!(
-        "trri merge: {} shards, {} runs, {} interval rows, {} response rows → {}",
+        "trri merge: {} shards, {} runs, {} interval rows, {} response rows{optional} → {}",
         m.shards,
         m.runs,
         m.interval_rows,

@@ -252,7 +252,7 @@ pub fn select(choice: &BackendChoice, lane_steps: u64) -> Result<(Backend, Strin
     }
 }
 
-/// Blocks of one CPU wave (32 B each: 32 MiB), so that block sums of a
+/// Blocks of one CPU wave (36 B each: 36 MiB), so that block sums of a
 /// large fleet never pile up in memory.
 const CPU_WAVE_BLOCKS: usize = 1 << 20;
 

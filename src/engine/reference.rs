@@ -32,6 +32,7 @@ pub fn simulate(vehicle: &Vehicle, d: &Discrete, slopes: &[f64], z0: [f64; 4], s
             s.f2 += f * f;
             s.q4 += (1.0 + f / w).powi(4);
             s.lift = s.lift.max(-(1.0 + f / w));
+            s.q_max = s.q_max.max(1.0 + f / w);
         }
         t += seg.len as usize;
         if seg.slot != NO_SLOT {

@@ -21,6 +21,8 @@ pub struct Sums {
     pub q4: f64,
     /// max(0, max −(1 + f/((1+mu)g))) [-]: above 0 where the tyre left the road.
     pub lift: f64,
+    /// max(0, max (1 + f/((1+mu)g))) [-]: the peak tyre force per static load.
+    pub q_max: f64,
 }
 
 impl Sums {
@@ -32,6 +34,7 @@ impl Sums {
         self.a2 += o.a2;
         self.a_max = self.a_max.max(o.a_max);
         self.lift = self.lift.max(o.lift);
+        self.q_max = self.q_max.max(o.q_max);
         self.f += o.f;
         self.f2 += o.f2;
         self.q4 += o.q4;
@@ -79,6 +82,7 @@ impl Sums {
             s.q4 += b.q4 as f64;
             s.a_max = s.a_max.max(b.a_max as f64);
             s.lift = s.lift.max(b.lift as f64);
+            s.q_max = s.q_max.max(b.q_max as f64);
         }
         s
     }

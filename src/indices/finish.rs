@@ -6,6 +6,7 @@ use super::intervals::Locator;
 use super::iso8608;
 use super::plan::{PathSums, PlannedRun, TrriPlan};
 use super::results::*;
+use super::selection::IndexKind;
 use super::settings::Settings;
 use super::statistics::ProfileStatistics;
 use super::trri::NFFT;
@@ -129,10 +130,12 @@ pub(super) fn finish_run(
         {
             flags.push(FLAG_IMPLAUSIBLE);
         }
-        if r.trri.is_none() {
+        // A missing value is named where its index was asked for (the others have no column).
+        let asked = settings.indices;
+        if r.trri.is_none() && asked.has(IndexKind::Trri) {
             missing.push(MissingIndex::TrriShort);
         }
-        if r.trri_td.is_none() {
+        if r.trri_td.is_none() && asked.has(IndexKind::TrriTd) {
             missing.push(MissingIndex::TrriTdShort);
         }
         for b in 0..bases.len() {
@@ -149,7 +152,7 @@ pub(super) fn finish_run(
         if (0..bases.len()).any(|b| (0..2).any(|side| lr[side].is_some() && r.rmsva[b][side].is_none())) {
             missing.push(MissingIndex::RmsvaShort);
         }
-        if r.iso_gd_n0.is_none() {
+        if r.iso_gd_n0.is_none() && asked.has(IndexKind::Iso8608) {
             missing.push(MissingIndex::Iso8608Short);
         }
         // "ok", or which indices are null and why.

@@ -208,39 +208,57 @@ impl<'a> Locator<'a> {
 
     /// For each slot, the steps `k` in `0..n` (stations `x0 + k·dx`) that
     /// [`Locator::slot`] puts in it, as a half-open range (empty when none).
-    /// Binary searches: O(intervals · log n), no per-sample lookups.
+    /// O(1) per interval, no per-sample lookups (see [`Locator::range_of`]).
     pub fn index_ranges(&self, n: usize, x0: f64, dx: f64) -> Vec<std::ops::Range<usize>> {
-        let x = |k: usize| x0 + k as f64 * dx;
-        // First k in 0..n for which `below(x_k)` is false (stations increase with k).
-        let first_not = |below: &dyn Fn(f64) -> bool| {
-            let (mut lo, mut hi) = (0usize, n);
-            while lo < hi {
-                let mid = lo + (hi - lo) / 2;
-                if below(x(mid)) {
-                    lo = mid + 1;
-                } else {
-                    hi = mid;
-                }
-            }
-            lo
+        (0..self.intervals.len()).map(|i| self.range_of(i, n, x0, dx)).collect()
+    }
+
+    /// Interval i's range of [`Locator::index_ranges`]: each boundary is
+    /// guessed from its station and then moved to the exact first step the
+    /// comparison puts past it (the step a binary search finds; a season's
+    /// continuous-IRI cells made binary searches 5 % of a job).
+    #[inline]
+    fn range_of(&self, i: usize, n: usize, x0: f64, dx: f64) -> std::ops::Range<usize> {
+        let v = &self.intervals[i];
+        let start = first_step_not(n, x0, dx, v.from_m, |x| x < v.from_m);
+        self.range_from(i, start, n, x0, dx)
+    }
+
+    /// Interval i's range given its first step `start`.
+    #[inline]
+    fn range_from(&self, i: usize, start: usize, n: usize, x0: f64, dx: f64) -> std::ops::Range<usize> {
+        let v = &self.intervals[i];
+        let end = if i + 1 == self.intervals.len() {
+            let to = v.to_m + end_tolerance(v.to_m);
+            first_step_not(n, x0, dx, to, |x| x <= to)
+        } else {
+            first_step_not(n, x0, dx, v.to_m, |x| x < v.to_m)
         };
-        let last = self.intervals.len().saturating_sub(1);
-        self.intervals
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                let start = first_not(&|x| x < v.from_m);
-                let end = if i == last { first_not(&|x| x <= v.to_m + end_tolerance(v.to_m)) } else { first_not(&|x| x < v.to_m) };
-                start..end.max(start)
-            })
-            .collect()
+        start..end.max(start)
     }
 
     /// Segments for `n` steps whose k-th step is at station `x0 + k·dx`.
+    /// Only the intervals near the steps are looked at (a sub-run of a long
+    /// run meets a few of its thousands of continuous-IRI cells).
     pub fn segments(&self, n: usize, x0: f64, dx: f64) -> Vec<Segment> {
+        let iv = self.intervals;
+        // Intervals ending a step or more before the first station, or
+        // starting a step or more past the last, hold none of the steps.
+        let (first_x, last_x) = (x0 - dx, x0 + n as f64 * dx);
+        let lo = iv.partition_point(|v| v.to_m + end_tolerance(v.to_m) < first_x);
+        let hi = iv.partition_point(|v| v.from_m <= last_x).max(lo);
         let mut out: Vec<Segment> = Vec::new();
         let mut t = 0usize;
-        for (slot, r) in self.index_ranges(n, x0, dx).into_iter().enumerate() {
+        // Where the previous interval ends (its `to_m`, and its last step + 1).
+        let mut previous: Option<(f64, usize)> = None;
+        for slot in lo..hi {
+            // An interval that starts where the previous one ends (cells, fixed
+            // intervals) starts at the step that one's end found: the same comparison.
+            let r = match previous {
+                Some((to, end)) if to == iv[slot].from_m && slot + 1 < iv.len() => self.range_from(slot, end, n, x0, dx),
+                _ => self.range_of(slot, n, x0, dx),
+            };
+            previous = (slot + 1 < iv.len()).then_some((iv[slot].to_m, r.end));
             if r.is_empty() {
                 continue;
             }
@@ -257,6 +275,28 @@ impl<'a> Locator<'a> {
     }
 }
 
+/// The first k in 0..n for which `below(x0 + k·dx)` is false (stations
+/// increase with k, so `below` is true and then false), found from the
+/// guess k ≈ (at − x0)/dx and stepped to it.
+#[inline(always)]
+fn first_step_not(n: usize, x0: f64, dx: f64, at: f64, below: impl Fn(f64) -> bool) -> usize {
+    // (Through i64: one instruction, where usize → f64 takes several; the
+    // same value for every k < 2⁵³.)
+    let x = |k: usize| x0 + k as i64 as f64 * dx;
+    // Truncated, not rounded up (`ceil` is a libm call on baseline x86-64):
+    // the loops below step it to the exact k. A NaN or negative guess is 0
+    // (`as` saturates), one past the end is n.
+    // (A guess: times the reciprocal, not divided.)
+    let mut k = (((at - x0) * (1.0 / dx)) as usize).min(n);
+    while k > 0 && !below(x(k - 1)) {
+        k -= 1;
+    }
+    while k < n && below(x(k)) {
+        k += 1;
+    }
+    k
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -266,7 +306,8 @@ mod tests {
         let mut iv = fixed(3.0, 250.0, 16.09344, 1000).unwrap();
         iv.remove(4); // a hole
         let loc = Locator::new(&iv);
-        for (x0, dx, n) in [(3.0, 0.25, 990), (0.0, 0.1524, 1700), (2.9, 0.0317, 7800)] {
+        // Steps before, inside and past the intervals; a run starting inside them.
+        for (x0, dx, n) in [(3.0, 0.25, 990), (0.0, 0.1524, 1700), (2.9, 0.0317, 7800), (50.0, 0.1, 500), (-20.0, 0.3, 3000)] {
             let ranges = loc.index_ranges(n, x0, dx);
             for k in 0..n {
                 let slot = loc.slot(x0 + k as f64 * dx);
@@ -275,6 +316,14 @@ mod tests {
             }
             let segs = loc.segments(n, x0, dx);
             assert_eq!(segs.iter().map(|s| s.len as usize).sum::<usize>(), n);
+            // The segments (from the intervals near the steps) give each step the slot of the lookup.
+            let mut k = 0;
+            for seg in &segs {
+                for j in k..k + seg.len as usize {
+                    assert_eq!(seg.slot, loc.slot(x0 + j as f64 * dx), "segments: k = {j}");
+                }
+                k += seg.len as usize;
+            }
         }
     }
 }

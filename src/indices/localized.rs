@@ -125,6 +125,9 @@ pub struct Area {
     pub peak_value: f64,
     /// Mean of the continuous values from its first to its last exceeding station.
     pub mean_value: f64,
+    /// A truck hot spot's peak tyre force per static tyre load (1: static),
+    /// the highest over the area's windows; `None` for the IRI's areas.
+    pub peak_tyre_force: Option<f64>,
 }
 
 impl Area {
@@ -215,6 +218,7 @@ pub fn areas_above(station_m: &[f64], values: &[Option<f64>], threshold: f64, ba
             peak_station_m,
             peak_value,
             mean_value: in_area.iter().map(|p| p.1).sum::<f64>() / in_area.len() as f64,
+            peak_tyre_force: None,
         });
         i += 1;
     }
@@ -271,7 +275,8 @@ impl HotspotSettings {
 /// A fleet entry's hot spots on one wheel path from its sums per cell:
 /// areas where the windowed DLC (std of the tyre load over the base, per
 /// static load) exceeds the limit (`dlc`), and where the tyre left the
-/// road in the window (`lift_off`, its value the deepest lift per static load).
+/// road in the window (`lift_off`, its value the deepest lift per static
+/// load); each with its peak tyre force (the highest over its windows).
 pub fn hot_spots(
     cells: &[Sums],
     x0: f64,
@@ -287,7 +292,7 @@ pub fn hot_spots(
         return Vec::new();
     }
     let n = cells.len() + 1 - k;
-    let (mut dlc, mut lift) = (Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut dlc, mut lift, mut peak) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     for window in cells.windows(k) {
         let w = window.iter().fold(Sums::default(), |mut w, c| {
             w.merge(c);
@@ -296,6 +301,7 @@ pub fn hot_spots(
         let ok = w.n >= full && w.n > 0;
         dlc.push(ok.then(|| w.load_std() / static_load));
         lift.push(ok.then_some(w.lift));
+        peak.push(ok.then_some(w.q_max));
     }
     let station_m: Vec<f64> = (0..n).map(|j| x0 + j as f64 * cfg.step_m + 0.5 * cfg.base_m).collect();
     let mut out = areas_above(&station_m, &dlc, cfg.dlc_threshold, cfg.base_m, "dlc");
@@ -303,6 +309,10 @@ pub fn hot_spots(
     for a in &mut out {
         a.fleet_entry = Some(fleet_entry);
         a.wheel_path = wheel_path;
+        // The windows from the area's first exceeding station to its last (stations every step from station_m[0]).
+        let at = |x: f64| ((x - station_m[0]) / cfg.step_m).round().clamp(0.0, (n - 1) as f64) as usize;
+        let (first, last) = (at(a.from_m + 0.5 * cfg.base_m), at(a.to_m - 0.5 * cfg.base_m));
+        a.peak_tyre_force = peak[first..=last].iter().flatten().copied().reduce(f64::max);
     }
     out
 }

@@ -1,7 +1,8 @@
 //! The indices of SPEC §5, per interval and wheel path: what is computed
 //! ([`results`]), how ([`settings`]), the lane plan of a run's simulations
 //! ([`plan`]), the statistics needing none ([`statistics`]), and the rows
-//! made of both ([`finish`]); [`run`] drives a group of runs on a backend.
+//! made of both ([`finish`]); [`run`] drives a group of runs on a backend;
+//! [`selection`] says which indices a job asks for.
 
 pub mod finish;
 pub mod fleet_spectra;
@@ -12,6 +13,7 @@ pub mod plan;
 pub mod results;
 pub mod rmsva;
 pub mod run;
+pub mod selection;
 pub mod settings;
 pub mod statistics;
 pub mod trri;

@@ -4,6 +4,7 @@
 use super::intervals::{Interval, Locator};
 use super::results::PathKind;
 use super::rmsva;
+use super::selection::IndexKind;
 use super::settings::{FleetMethod, Settings};
 use super::trri::{resample_to_ref, Resampling, DX_REF_M};
 use crate::engine::{LanePlan, Segment, Sums, Variant, NO_SLOT};
@@ -36,13 +37,16 @@ pub(super) struct PathPlan {
     /// The IRI car's series apart, with each piece's (interval, cell); its
     /// model (0) is then not among `series`' variants.
     iri_apart: Vec<(usize, Vec<(u32, u32)>)>,
+    /// The model of `series`' first variant: 1 where the IRI car is apart
+    /// or not simulated on this path (no index asks for it).
+    first_model: usize,
 }
 
 impl PathPlan {
     /// The path's sums, from the executed plan (`results[series][model][slot]`).
     pub(super) fn sums(&self, results: &[Vec<Vec<Sums>>], n_models: usize, n_slots: usize) -> PathSums {
         let mut sums = vec![vec![Sums::default(); n_slots]; n_models];
-        let first = usize::from(!self.iri_apart.is_empty());
+        let first = self.first_model;
         for &series in &self.series {
             for (m, per_slot) in results[series].iter().enumerate() {
                 for (acc, s) in sums[m + first].iter_mut().zip(per_slot) {
@@ -107,7 +111,8 @@ fn pieces(a: &[Segment], b: &[Segment]) -> (Vec<Segment>, Vec<(u32, u32)>) {
     (out, map)
 }
 
-/// Adds every sub-run of a path, for every model, to the plan.
+/// Adds every sub-run of a path, for every model (the IRI car, model 0,
+/// only `with_iri`), to the plan.
 #[allow(clippy::too_many_arguments)]
 fn plan_path(
     p: &PathSeries,
@@ -120,9 +125,16 @@ fn plan_path(
     n_slots: usize,
     chunk: usize,
     cells: Option<&Locator<'_>>,
+    with_iri: bool,
     plan: &mut LanePlan,
 ) -> PathPlan {
-    let mut out = PathPlan { series: Vec::new(), lead_in_short: vec![false; n_slots], iri_apart: Vec::new() };
+    let first_model = usize::from(cells.is_some() || !with_iri);
+    let mut out = PathPlan { series: Vec::new(), lead_in_short: vec![false; n_slots], iri_apart: Vec::new(), first_model };
+    // The models simulated here (the IRI car too where it runs, apart or not).
+    let models = &models[usize::from(!with_iri)..];
+    if models.is_empty() {
+        return out;
+    }
     for r in &p.drop.sub_runs {
         let y = &p.y[r.start..r.end];
         // A constant slope moves z1 = z3 together and nothing else, so the
@@ -152,7 +164,7 @@ fn plan_path(
                 out.lead_in_short[seg.slot as usize] = true;
             }
         }
-        match cells {
+        match cells.filter(|_| with_iri) {
             None => out.series.push(plan.add(&series, variants, segments, n_slots, chunk)),
             Some(cells) => {
                 // The IRI car (model 0) over the pieces of intervals and cells, on the same slopes.
@@ -203,7 +215,8 @@ fn plan_trri(
         // d_j lies between resampled points j and j+1.
         let d_x0 = x0 + r.start as f64 * dx + how.first_sample_m(DX_REF_M) + 0.5 * DX_REF_M;
         // Time domain: d as the displacement input of the truck at the implied speed.
-        if let Some(lead) = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref) {
+        let lead = lead_in_slope(&d, DX_REF_M, settings.lead_in_s * v_ref).filter(|_| settings.indices.has(IndexKind::TrriTd));
+        if let Some(lead) = lead {
             let grade = mean_grade(&d, DX_REF_M);
             let (series, _) = kernel_slopes(&d, DX_REF_M, 0.0, grade);
             // Step j spans d_j..d_j+1: attributed to its midpoint.
@@ -212,7 +225,9 @@ fn plan_trri(
             let variant = Variant::new(&truck, &d_truck, [z, 0.0, z, 0.0]);
             out.td_series.push(plan.add(&series, vec![variant], segments, n_slots, settings.chunk));
         }
-        out.pieces.push((d, d_x0));
+        if settings.indices.has(IndexKind::Trri) {
+            out.pieces.push((d, d_x0));
+        }
     }
     out
 }
@@ -294,7 +309,9 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     };
     let left = prepared(profile.left);
     let right = prepared(profile.right);
-    let mean = if left.is_some() && right.is_some() { prepared(raw_mean) } else { None };
+    let asked = settings.indices;
+    let mean = if left.is_some() && right.is_some() && asked.mean_path() { prepared(raw_mean) } else { None };
+    let fleet_has_iri_car = model_of.contains(&0);
     let mut plan = LanePlan::new();
     let mut paths = Vec::new();
     // Continuous IRI: the IRI car's sums also kept per cell (a window is k cells) on both wheel paths.
@@ -302,16 +319,24 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     let n_cells = cells.len();
     let cell_loc = Locator::new(&cells);
     // Every model over a path's sub-runs, its sums per `slots` (and, with `cells`, the IRI car's per cell too).
-    let add_path = |p: &PathSeries, slots: &Locator<'_>, n: usize, cells: Option<&Locator<'_>>, plan: &mut LanePlan| {
-        plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, slots, n, settings.chunk, cells, plan)
+    let add_path = |p: &PathSeries, slots: &Locator<'_>, n: usize, cells: Option<&Locator<'_>>, with_iri: bool, plan: &mut LanePlan| {
+        plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, slots, n, settings.chunk, cells, with_iri, plan)
     };
     for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
         if let Some(p) = p {
             let with_cells = (n_cells > 0 && kind != PathKind::Mean).then_some(&cell_loc);
-            paths.push((kind, add_path(p, &loc, n_slots, with_cells, &mut plan)));
+            // The IRI car where an index asks for it (IRI, MRI or the
+            // continuous IRI on a wheel path, HRI on the mean), or a fleet
+            // entry is that car (the golden car at 80 km/h is model 0 too).
+            let with_iri = fleet_has_iri_car
+                || match kind {
+                    PathKind::Mean => asked.has(IndexKind::Hri),
+                    _ => asked.iri_car_on_wheel_paths(n_cells > 0),
+                };
+            paths.push((kind, add_path(p, &loc, n_slots, with_cells, with_iri, &mut plan)));
         }
     }
-    let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref());
+    let trri_path = mean.as_ref().or(left.as_ref()).or(right.as_ref()).filter(|_| asked.trri_series());
     let trri = plan_trri(trri_path, dx, x0, &loc, n_slots, settings, &mut plan);
     // Truck hot spots: the fleet's models again, their sums kept per cell of the hot-spot base.
     let mut hotspots = Vec::new();
@@ -322,12 +347,14 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         let cell_loc = Locator::new(&cells);
         for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right)] {
             if let (Some(p), true) = (p, n_hot_cells > 0) {
-                let pp = add_path(p, &cell_loc, n_hot_cells, None, &mut plan);
+                // The fleet's models only (the IRI car where a fleet entry is it).
+                let pp = add_path(p, &cell_loc, n_hot_cells, None, fleet_has_iri_car, &mut plan);
                 hotspots.push((kind, pp));
             }
         }
     }
-    let bases: Vec<usize> = settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect();
+    let bases: Vec<usize> =
+        if asked.has(IndexKind::Rmsva) { settings.rmsva_bases_m.iter().map(|&b| rmsva::base_samples(b, dx)).collect() } else { Vec::new() };
     PlannedRun {
         intervals,
         dx,

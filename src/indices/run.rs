@@ -62,6 +62,7 @@ pub fn start_runs(
     settings: &Settings,
     cancel: &Cancel,
 ) -> StartedRuns {
+    let fleet = settings.fleet_of(fleet);
     let mut planned: Vec<PlannedRun> = runs.into_par_iter().map(|r| plan_run(r.profile, r.intervals, fleet, settings)).collect();
     let mut plan = LanePlan::new();
     for run in &mut planned {
@@ -70,7 +71,7 @@ pub fn start_runs(
         run.series = base..base + n;
     }
     backend.fit_chunks(&mut plan);
-    let spectral = settings.method == FleetMethod::Spectral;
+    let spectral = settings.method == FleetMethod::Spectral && !fleet.is_empty();
     let ratio = node_ratio(fleet);
     let cpu_side = |planned: &[PlannedRun]| {
         rayon::join(
@@ -112,6 +113,7 @@ impl StartedRuns {
         settings: &Settings,
         cancel: &Cancel,
     ) -> Result<Vec<RunResult>, EngineError> {
+        let fleet = settings.fleet_of(fleet);
         let StartedRuns { planned, stats, spectra, sums } = self;
         let sums = match sums {
             PendingSums::Done(s) => s?,

@@ -30,6 +30,9 @@ pub struct Settings {
     /// Truck hot spots (`--hotspots`); `None`: not computed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub hotspots: Option<super::localized::HotspotSettings>,
+    /// The indices computed and written (`--indices`; sets written before it computed every one).
+    #[serde(default)]
+    pub indices: super::selection::IndexSet,
 }
 
 /// How the fleet's responses are computed (SPEC §6).
@@ -65,6 +68,18 @@ impl Default for Settings {
             method: FleetMethod::Time,
             continuous: None,
             hotspots: None,
+            indices: super::selection::IndexSet::all(),
+        }
+    }
+}
+
+impl Settings {
+    /// The fleet whose responses the job computes: none where `fleet` is not among the indices.
+    pub fn fleet_of<'a>(&self, fleet: &'a [crate::model::FleetEntry]) -> &'a [crate::model::FleetEntry] {
+        if self.indices.has(super::selection::IndexKind::Fleet) {
+            fleet
+        } else {
+            &[]
         }
     }
 }

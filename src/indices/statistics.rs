@@ -42,7 +42,14 @@ fn trri_spectral(t: &TrriPlan, loc: &Locator<'_>, n_slots: usize, settings: &Set
 }
 
 /// RMSVA/MAVA sums per base and slot, and ISO 8608 Gd(n0) per slot, of one path.
-fn profile_stats(p: &PathSeries, dx: f64, bases: &[usize], grid: &[std::ops::Range<usize>]) -> (Vec<Vec<VaSums>>, Vec<Option<f64>>) {
+/// (`iso`: whether ISO 8608 is asked for; the bases are empty where RMSVA is not.)
+fn profile_stats(
+    p: &PathSeries,
+    dx: f64,
+    bases: &[usize],
+    grid: &[std::ops::Range<usize>],
+    iso: bool,
+) -> (Vec<Vec<VaSums>>, Vec<Option<f64>>) {
     let va = bases
         .iter()
         .map(|&k| {
@@ -51,8 +58,11 @@ fn profile_stats(p: &PathSeries, dx: f64, bases: &[usize], grid: &[std::ops::Ran
             v
         })
         .collect();
-    let gd =
-        longest_pieces(&p.drop.sub_runs, grid).into_iter().map(|piece| piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx))).collect();
+    let gd = if iso {
+        longest_pieces(&p.drop.sub_runs, grid).into_iter().map(|piece| piece.and_then(|(s, e)| iso8608::gd_n0(&p.y[s..e], dx))).collect()
+    } else {
+        vec![None; grid.len()]
+    };
     (va, gd)
 }
 
@@ -70,9 +80,10 @@ pub(super) fn profile_statistics(run: &PlannedRun, settings: &Settings) -> Profi
     let loc = Locator::new(&run.intervals);
     let grid = loc.index_ranges(run.len, run.x0, run.dx);
     let lr: [&Option<PathSeries>; 2] = [&run.left, &run.right];
+    let iso = settings.indices.has(super::selection::IndexKind::Iso8608);
     let (trri, stats) = rayon::join(
         || trri_spectral(&run.trri, &loc, n_slots, settings),
-        || lr.par_iter().map(|p| p.as_ref().map(|p| profile_stats(p, run.dx, &run.bases, &grid))).collect::<Vec<_>>(),
+        || lr.par_iter().map(|p| p.as_ref().map(|p| profile_stats(p, run.dx, &run.bases, &grid, iso))).collect::<Vec<_>>(),
     );
     let mut va = vec![[vec![VaSums::default(); n_slots], vec![VaSums::default(); n_slots]]; run.bases.len()];
     let mut gd: Vec<Vec<f64>> = vec![Vec::new(); n_slots];

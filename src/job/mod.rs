@@ -97,7 +97,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     // Every inventory is opened and checked, and the backend chosen, before anything is staged.
     let inputs = inputs::open(cfg)?;
     // Lane-steps of pass 2: every sample of every path through each fleet entry and the IRI's quarter-car.
-    let lane_steps = inputs.path_samples.saturating_mul(cfg.fleet.len() as u64 + 1);
+    let lane_steps = inputs.path_samples.saturating_mul(cfg.settings.fleet_of(&cfg.fleet).len() as u64 + 1);
     let (backend, reason) = crate::engine::select(&cfg.backend, lane_steps)?;
     cfg.observer.emit(JobEvent::Backend { name: backend.describe(), reason: reason.clone() });
     let segment_table = match &cfg.reporting {
@@ -116,6 +116,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
             milepost_unit: inputs.milepost.as_ref().map(|(_, unit)| unit.as_str()),
             continuous_base_m: cfg.settings.continuous.as_ref().map(|c| c.base_m),
             hotspots: cfg.settings.hotspots.is_some(),
+            indices: cfg.settings.indices,
         },
     )?;
     // Where each run's start_mp is among its passthrough values, and metres per milepost unit.

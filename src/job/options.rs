@@ -72,6 +72,8 @@ pub struct RunOptions {
     pub localized_threshold_m_per_km: Option<f64>,
     /// Truck hot spots (`--hotspots`): their base [m] and DLC limit (`None`: the defaults).
     pub hotspots: Option<(Option<f64>, Option<f64>)>,
+    /// The indices to compute and write (`--indices`; default every one).
+    pub indices: crate::indices::selection::IndexSet,
 }
 
 /// Default memory for profiles in flight [GB].
@@ -110,6 +112,7 @@ impl RunOptions {
             continuous_step_m: None,
             localized_threshold_m_per_km: None,
             hotspots: None,
+            indices: settings.indices,
         }
     }
 
@@ -188,7 +191,26 @@ impl RunOptions {
             }
             None => Reporting::Interval(interval),
         };
+        use crate::indices::selection::IndexKind;
+        let with_fleet = self.indices.has(IndexKind::Fleet);
+        // Options that shape only the fleet's responses do nothing without them: refused, never ignored.
+        if !with_fleet {
+            let what = if self.fleet.is_some() {
+                Some("--fleet names the vehicles of the fleet's responses")
+            } else if self.method == FleetMethod::Spectral {
+                Some("--method spectral says how the fleet's responses are computed")
+            } else if self.hotspots.is_some() {
+                Some("--hotspots follows the fleet's vehicles")
+            } else {
+                None
+            };
+            if let Some(what) = what {
+                bail!("{what}, but --indices {} computes none: add fleet to --indices, or leave the option out", self.indices);
+            }
+        }
+        // No fleet entry where no response is computed (trri.config lists none).
         let fleet = match &self.fleet {
+            _ if !with_fleet => Vec::new(),
             Some(p) => crate::fleet::read(p)?,
             None => crate::fleet::default_fleet(),
         };
@@ -228,6 +250,7 @@ impl RunOptions {
             lead_in_s: self.lead_in_s,
             chunk: self.chunk.max(1),
             method: self.method,
+            indices: self.indices,
             ..Settings::default()
         };
         let cfg = JobConfig {

@@ -54,37 +54,79 @@ unsafe fn accumulate_avx2(i: &[f32], c: &[LaneCoeffs], l: &[AccumulateLane], s: 
     accumulate_n::<16, Fused, transpose::Avx2>(i, c, l, s, o, b)
 }
 
-/// A lane's place in its segments.
-struct Cursor<'a> {
-    segments: &'a [LaneSegment],
-    next: usize,
-    /// Steps left in the current segment (`usize::MAX` past the last one).
-    left: usize,
-    keep: bool,
+/// Every lane's place in its segments, as arrays over the lanes: a step
+/// run ends wherever some lane's segment ends, and where lanes have
+/// boundaries of their own (a series of one vehicle cut into short pieces,
+/// `--continuous`) that is every few steps, so finding the next one and
+/// the lanes it ends is a loop over plain arrays, not over lane structs.
+struct Cursors<'a, const N: usize> {
+    segments: [&'a [LaneSegment]; N],
+    next: [usize; N],
+    /// Steps left in each lane's current segment (`usize::MAX` past its last one).
+    left: [usize; N],
+    /// Bit l: lane l's current segment is kept.
+    keep: u64,
 }
 
-impl<'a> Cursor<'a> {
-    fn new(segments: &'a [LaneSegment]) -> Self {
-        let mut c = Cursor { segments, next: 0, left: 0, keep: false };
-        c.advance();
+impl<'a, const N: usize> Cursors<'a, N> {
+    fn new(segments: [&'a [LaneSegment]; N]) -> Self {
+        let mut c = Cursors { segments, next: [0; N], left: [0; N], keep: 0 };
+        for l in 0..N {
+            c.advance(l);
+        }
         c
     }
-    fn advance(&mut self) {
-        while self.next < self.segments.len() && self.segments[self.next].len == 0 {
-            self.next += 1;
+
+    /// Lane l moves on to its next segment of any length.
+    fn advance(&mut self, l: usize) {
+        let segs = self.segments[l];
+        let mut next = self.next[l];
+        while next < segs.len() && segs[next].len == 0 {
+            next += 1;
         }
-        match self.segments.get(self.next) {
+        match segs.get(next) {
             Some(s) => {
-                self.left = s.len as usize;
-                self.keep = s.keep != 0;
-                self.next += 1;
+                self.left[l] = s.len as usize;
+                self.keep = self.keep & !(1 << l) | u64::from(s.keep != 0) << l;
+                self.next[l] = next + 1;
             }
             None => {
-                self.left = usize::MAX;
-                self.keep = false;
+                self.left[l] = usize::MAX;
+                self.keep &= !(1 << l);
+                self.next[l] = next;
             }
         }
     }
+
+    /// Steps until some lane's segment ends.
+    #[inline(always)]
+    fn shortest(&self) -> usize {
+        self.left.iter().copied().fold(usize::MAX, usize::min)
+    }
+
+    /// Takes `run` steps off every lane; the lanes whose segment ended (bit l).
+    #[inline(always)]
+    fn take(&mut self, run: usize) -> u64 {
+        let mut ended = 0u64;
+        for (l, left) in self.left.iter_mut().enumerate() {
+            // usize::MAX stays far above any run.
+            *left = left.wrapping_sub(run);
+            ended |= u64::from(*left == 0) << l;
+        }
+        ended
+    }
+}
+
+/// The set bits of `mask`, lowest first.
+#[inline(always)]
+fn lanes_of(mut mask: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let l = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            l
+        })
+    })
 }
 
 #[inline(always)]
@@ -104,12 +146,10 @@ fn accumulate_n<const N: usize, M: MulAdd, X: Interleave<N>>(
     let src: [&[f32]; N] = std::array::from_fn(|l| {
         lanes.get(l).map_or(&[][..], |lane| &input[lane.input_start as usize..(lane.input_start + lane.steps) as usize])
     });
-    let mut cursors: Vec<Cursor<'_>> = (0..N)
-        .map(|l| match lanes.get(l) {
-            Some(lane) => Cursor::new(&segments[lane.first_segment as usize..(lane.first_segment + lane.segment_count) as usize]),
-            None => Cursor::new(&[]),
-        })
-        .collect();
+    let mut cursors = Cursors::<N>::new(std::array::from_fn(|l| match lanes.get(l) {
+        Some(lane) => &segments[lane.first_segment as usize..(lane.first_segment + lane.segment_count) as usize],
+        None => &[][..],
+    }));
     // Where each lane's next kept block goes in `out`.
     let mut next_block: [usize; N] = std::array::from_fn(|l| lanes.get(l).map_or(0, |lane| (lane.first_block - blocks.base) as usize));
     let mut tile = [[0.0f32; N]; TILE];
@@ -124,31 +164,21 @@ fn accumulate_n<const N: usize, M: MulAdd, X: Interleave<N>>(
             // Steps until the tile ends, a block ends or some lane's segment ends.
             let t = t0 + p;
             let to_block = blocks.len - t % blocks.len;
-            let run = cursors.iter().map(|c| c.left).min().unwrap_or(usize::MAX).min(len - p).min(to_block);
+            let run = cursors.shortest().min(len - p).min(to_block);
             for row in &tile[p..p + run] {
                 k.step::<M, true>(row);
             }
             let block_end = (t + run) % blocks.len == 0;
-            let (mut ended, mut kept) = (0u64, 0u64);
-            for (l, cur) in cursors.iter_mut().enumerate() {
-                if cur.left != usize::MAX {
-                    cur.left -= run;
-                }
-                if block_end || cur.left == 0 {
-                    ended |= 1 << l;
-                    kept |= (cur.keep as u64) << l;
-                }
-                if cur.left == 0 {
-                    cur.advance();
-                }
+            let segment_end = cursors.take(run);
+            // A block ends for every lane at a multiple of the block length, and for a lane where its segment ends.
+            let ended = if block_end { (1u64 << N).wrapping_sub(1) | segment_end } else { segment_end };
+            let kept = ended & cursors.keep;
+            for l in lanes_of(kept) {
+                out[next_block[l]] = LanesN::<N>::block_of(&k.acc, l);
+                next_block[l] += 1;
             }
-            if kept != 0 {
-                for (l, next) in next_block.iter_mut().enumerate() {
-                    if kept >> l & 1 == 1 {
-                        out[*next] = LanesN::<N>::block_of(&k.acc, l);
-                        *next += 1;
-                    }
-                }
+            for l in lanes_of(segment_end) {
+                cursors.advance(l);
             }
             if ended != 0 {
                 k.clear_blocks(ended);

@@ -71,7 +71,11 @@ pub fn accumulate_signals<M: MulAdd>(c: &LaneCoeffs, z: [f32; 4], acc: &mut Bloc
     acc.q4 += q2 * q2;
     acc.a_max = acc.a_max.max(a.abs());
     acc.lift = acc.lift.max(-q);
+    acc.q_max = acc.q_max.max(q);
 }
+
+/// Fields of a block's sums ([`BlockSums`]).
+pub const SIGNALS: usize = std::mem::size_of::<BlockSums>() / 4;
 
 /// N lanes' coefficients, state and block sums, lane-major (`x[..][l]`).
 pub struct LanesN<const N: usize> {
@@ -81,8 +85,8 @@ pub struct LanesN<const N: usize> {
     pub v_mu: [f32; N],
     pub inv_static_load: [f32; N],
     pub z: [[f32; N]; 4],
-    /// Block sums: r, r2, a2, f, f2, q4, a_max, lift.
-    pub acc: [[f32; N]; 8],
+    /// Block sums: r, r2, a2, f, f2, q4, a_max, lift, q_max.
+    pub acc: [[f32; N]; SIGNALS],
 }
 
 impl<const N: usize> LanesN<N> {
@@ -97,7 +101,7 @@ impl<const N: usize> LanesN<N> {
             v_mu: get(&|c| c.v_mu),
             inv_static_load: get(&|c| c.inv_static_load),
             z: std::array::from_fn(|i| std::array::from_fn(|l| z0.get(l).map_or(0.0, |z| z[i]))),
-            acc: [[0.0; N]; 8],
+            acc: [[0.0; N]; SIGNALS],
         }
     }
 
@@ -134,7 +138,7 @@ impl<const N: usize> LanesN<N> {
 
     #[inline(always)]
     fn set_block(&mut self, l: usize, b: BlockSums) {
-        for (k, x) in [b.r, b.r2, b.a2, b.f, b.f2, b.q4, b.a_max, b.lift].into_iter().enumerate() {
+        for (k, x) in [b.r, b.r2, b.a2, b.f, b.f2, b.q4, b.a_max, b.lift, b.q_max].into_iter().enumerate() {
             self.acc[k][l] = x;
         }
     }
@@ -156,7 +160,7 @@ impl<const N: usize> LanesN<N> {
 
     /// Lane l's block sums.
     #[inline(always)]
-    pub fn block_of(acc: &[[f32; N]; 8], l: usize) -> BlockSums {
+    pub fn block_of(acc: &[[f32; N]; SIGNALS], l: usize) -> BlockSums {
         BlockSums {
             r: acc[0][l],
             r2: acc[1][l],
@@ -166,6 +170,7 @@ impl<const N: usize> LanesN<N> {
             q4: acc[5][l],
             a_max: acc[6][l],
             lift: acc[7][l],
+            q_max: acc[8][l],
         }
     }
 
@@ -173,12 +178,12 @@ impl<const N: usize> LanesN<N> {
     #[inline(always)]
     pub fn clear_blocks(&mut self, mask: u64) {
         if mask == (1u64 << N) - 1 {
-            self.acc = [[0.0; N]; 8];
+            self.acc = [[0.0; N]; SIGNALS];
         } else {
-            for l in 0..N {
-                if mask >> l & 1 == 1 {
-                    self.set_block(l, BlockSums::default());
-                }
+            let mut m = mask;
+            while m != 0 {
+                self.set_block(m.trailing_zeros() as usize, BlockSums::default());
+                m &= m - 1;
             }
         }
     }

@@ -15,7 +15,7 @@ use bytemuck::{Pod, Zeroable};
 /// output slot); a hardware GPU uses longer blocks to write less of them.
 pub const CPU_BLOCK: u32 = 64;
 
-/// Block length on a hardware GPU: 32 B of device memory per 256 lane-steps.
+/// Block length on a hardware GPU: 36 B of device memory per 256 lane-steps.
 pub const GPU_BLOCK: u32 = 256;
 
 /// Invocations per workgroup of both shaders (`@workgroup_size`).
@@ -104,6 +104,9 @@ pub struct BlockSums {
     /// be negative; the linear model no longer holds there). Starts at 0 as
     /// every other sum, so that a zeroed block is an empty one.
     pub lift: f32,
+    /// max(0, max q): the highest tyre force per static load in the block
+    /// (the peak tyre force of a truck hot spot).
+    pub q_max: f32,
 }
 
 /// One kept segment of one pass-2 lane (one lane, one output slot): where
@@ -146,7 +149,7 @@ const _: () = assert!(std::mem::size_of::<SettleLane>() == 16);
 const _: () = assert!(std::mem::size_of::<LaneState>() == 16);
 const _: () = assert!(std::mem::size_of::<AccumulateLane>() == 48);
 const _: () = assert!(std::mem::size_of::<LaneSegment>() == 8);
-const _: () = assert!(std::mem::size_of::<BlockSums>() == 32);
+const _: () = assert!(std::mem::size_of::<BlockSums>() == 36);
 const _: () = assert!(std::mem::size_of::<ReduceSpan>() == 8);
 const _: () = assert!(std::mem::size_of::<DispatchParams>() == 16);
 const _: () = assert!(std::mem::size_of::<SpectralParams>() == 16);

@@ -29,6 +29,7 @@ pub fn combine(a: &BlockSums, b: &BlockSums) -> BlockSums {
         q4: a.q4 + b.q4,
         a_max: a.a_max.max(b.a_max),
         lift: a.lift.max(b.lift),
+        q_max: a.q_max.max(b.q_max),
     }
 }
 

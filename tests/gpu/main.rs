@@ -127,10 +127,10 @@ fn layout_structs() -> Result<(), Failed> {
             rust_layout!(layout::AccumulateLane, z0, input_start, steps, coeff, first_segment, segment_count, first_block, _pad0, _pad1),
         ),
         (&acc, "LaneSegment", rust_layout!(layout::LaneSegment, len, keep)),
-        (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift)),
+        (&acc, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift, q_max)),
         (&spectral, "SpectralParams", rust_layout!(layout::SpectralParams, rows, nodes, cols, _pad)),
         (&reduce, "ReduceSpan", rust_layout!(layout::ReduceSpan, first_block, blocks)),
-        (&reduce, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift)),
+        (&reduce, "BlockSums", rust_layout!(layout::BlockSums, r, r2, a2, f, f2, q4, a_max, lift, q_max)),
         (&reduce, "DispatchParams", rust_layout!(layout::DispatchParams, lane_count, block_len, _pad0, _pad1)),
     ];
     for (m, name, rust) in checks {
@@ -450,6 +450,7 @@ fn reduce_stage() -> Result<(), Failed> {
             q4: 1.0 + next(),
             a_max: next() * 3.0,
             lift: (next() - 0.9).max(0.0),
+            q_max: 1.0 + next(),
         })
         .collect();
     let mut cpu_blocks = blocks.clone();
@@ -458,7 +459,7 @@ fn reduce_stage() -> Result<(), Failed> {
     let gpu = open_gpu().reduce_blocks(&spans, &blocks).map_err(|e| e.to_string())?;
     ensure(gpu.len() == cpu.len(), || format!("{} vs {} records", gpu.len(), cpu.len()))?;
     for (k, (a, b)) in cpu.iter().zip(&gpu).enumerate() {
-        let (a, b): (&[f32; 8], &[f32; 8]) = (bytemuck::cast_ref(a), bytemuck::cast_ref(b));
+        let (a, b): (&[f32; 9], &[f32; 9]) = (bytemuck::cast_ref(a), bytemuck::cast_ref(b));
         ensure(a.map(f32::to_bits) == b.map(f32::to_bits), || format!("span {k} ({} blocks): CPU {a:?}, GPU {b:?}", spans[k].blocks))?;
     }
     eprintln!("reduce_blocks: {} spans, {} blocks: GPU and CPU twin agree bit for bit", spans.len(), first);
@@ -512,7 +513,7 @@ fn gpu_counters_of(outdir: &Path) -> Result<serde_json::Value, Failed> {
 
 /// The same runs in one group and in many (a small --memory-gb): the
 /// buffers and bind groups a job makes do not grow with its groups, and it
-/// reads back one 32-byte record per (lane, slot), not per block.
+/// reads back one 36-byte record per (lane, slot), not per block.
 fn buffers_per_job() -> Result<(), Failed> {
     let dir = std::env::temp_dir().join(format!("trri-gpu-buffers-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);

@@ -94,9 +94,11 @@ pub struct ResultTable {
 impl ResultTable {
     pub fn read(path: &std::path::Path) -> Self {
         let f = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let reader = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap();
-        let batches: Vec<_> = reader.map(|b| b.unwrap()).collect();
-        ResultTable { batch: arrow_select::concat::concat_batches(&batches[0].schema(), &batches).unwrap() }
+        let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap();
+        let schema = builder.schema().clone();
+        let batches: Vec<_> = builder.build().unwrap().map(|b| b.unwrap()).collect();
+        // (A file of no rows has no batch: its schema still names the columns.)
+        ResultTable { batch: arrow_select::concat::concat_batches(&schema, &batches).unwrap() }
     }
     pub fn f64s(&self, name: &str) -> Vec<Option<f64>> {
         use arrow_array::Array;
@@ -116,7 +118,15 @@ impl ResultTable {
 /// engine as [`independent_iri`] is (RK4 in 64 substeps, the same lead-in and
 /// attribution): per step, its span's midpoint station and |z3 − z1|.
 pub fn independent_iri_steps(y: &[f64], dx: f64, x0: f64) -> Vec<(f64, f64)> {
-    let (k1, k2, c, mu, v) = (653.0, 63.3, 6.0, 0.15, 80.0 / 3.6);
+    independent_states(y, dx, x0, (653.0, 63.3, 6.0, 0.15), 80.0 / 3.6).into_iter().map(|(x, z)| (x, (z[2] - z[0]).abs())).collect()
+}
+
+/// A quarter car's state step by step (slope form, SPEC §3: z1, ż1, z3, ż3
+/// as slopes and their time rates), written independently of the engine as
+/// [`independent_iri`] is: RK4 in 64 substeps, initial z1 = z3 = the slope
+/// over the first 0.5 s, a step counted at its span's midpoint. `(k1, k2,
+/// c, mu)` per unit sprung mass; `v` [m/s].
+pub fn independent_states(y: &[f64], dx: f64, x0: f64, (k1, k2, c, mu): (f64, f64, f64, f64), v: f64) -> Vec<(f64, [f64; 4])> {
     let deriv = |z: [f64; 4], s: f64| -> [f64; 4] {
         [z[1], -k2 * z[0] - c * z[1] + k2 * z[2] + c * z[3], z[3], (k2 * z[0] + c * z[1] - (k1 + k2) * z[2] - c * z[3] + k1 * s) / mu]
     };
@@ -146,7 +156,7 @@ pub fn independent_iri_steps(y: &[f64], dx: f64, x0: f64) -> Vec<(f64, f64)> {
                 z[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i]);
             }
         }
-        out.push((x0 + (k as f64 + ibase as f64 / 2.0) * dx, (z[2] - z[0]).abs()));
+        out.push((x0 + (k as f64 + ibase as f64 / 2.0) * dx, z));
     }
     out
 }

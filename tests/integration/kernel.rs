@@ -210,6 +210,7 @@ fn pairwise_block_reduction_within_its_error_bound_on_the_longest_slot() {
                 q4: 64.0 + scale,
                 a_max: scale,
                 lift: 0.0,
+                q_max: 1.0 + 0.1 * scale,
             }
         })
         .collect();

@@ -117,8 +117,7 @@ fn every_defect_is_one_area_at_its_station_and_nothing_else_is_found() {
 /// `trri run --continuous 25ft` on the bundled network (US units, mileposts):
 /// both optional files in the set, one row per station and per area, the
 /// route measure on both; a later job without the flag drops their names; a
-/// base the step does not divide, and a limit without its unit, are refused;
-/// merging such shards is refused, never done without them.
+/// base the step does not divide, and a limit without its unit, are refused.
 #[test]
 fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
     use crate::cli::{outdir, stderr, trri};
@@ -210,19 +209,59 @@ fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
         "170",
     ]);
     assert!(!bad.status.success() && stderr(&bad).contains("170in/mi"), "{}", stderr(&bad));
+}
 
-    let shard = out.join("shard");
-    let o = trri(&["run", inv.to_str().unwrap(), "-o", shard.to_str().unwrap(), "--continuous", "25ft", "--shard", "1/1"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let m = trri(&["merge", shard.to_str().unwrap(), "-o", out.join("merged").to_str().unwrap()]);
-    assert!(!m.status.success() && stderr(&m).contains("continuous"), "{}", stderr(&m));
-    assert!(!out.join("merged").join("intervals.parquet").exists(), "nothing merged");
+/// `trri merge` of shards run with `--continuous` and `--hotspots` (it used
+/// to refuse them): the merged `continuous.parquet` and `localized.parquet`
+/// hold the rows the job on one machine writes, in its order, value for
+/// value; a shard without the files is refused by name.
+#[test]
+fn merge_of_shards_with_continuous_files_equals_the_one_machine_job() {
+    use crate::cli::{outdir, stderr, trri};
+    let out = outdir("continuous-merge");
+    let inv = repo_path("datasets/demo-network.parquet");
+    let flags = ["--continuous", "25ft", "--localized-threshold", "170in/mi", "--hotspots"];
+    let job = |dir: &std::path::Path, extra: &[&str]| {
+        let mut args = vec!["run", inv.to_str().unwrap(), "-o", dir.to_str().unwrap()];
+        args.extend(extra);
+        let o = trri(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    let (whole, s1, s2, merged) = (out.join("whole"), out.join("s1"), out.join("s2"), out.join("merged"));
+    job(&whole, &flags);
+    job(&s1, &[&flags[..], &["--shard", "1/2"]].concat());
+    job(&s2, &[&flags[..], &["--shard", "2/2"]].concat());
+    let m = trri(&["merge", s1.to_str().unwrap(), s2.to_str().unwrap(), "-o", merged.to_str().unwrap()]);
+    assert!(m.status.success(), "{}", stderr(&m));
+    assert!(stderr(&m).contains("rows of continuous.parquet"), "the merge says what it wrote: {}", stderr(&m));
+    let read = |dir: &std::path::Path, name: &str| {
+        let f = std::fs::File::open(dir.join(name)).unwrap();
+        let r = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap();
+        let b: Vec<arrow_array::RecordBatch> = r.map(Result::unwrap).collect();
+        arrow_select::concat::concat_batches(&b[0].schema(), &b).unwrap()
+    };
+    for name in ["continuous.parquet", "localized.parquet"] {
+        let (a, b) = (read(&whole, name), read(&merged, name));
+        assert!(a.num_rows() > 0, "{name} has rows");
+        assert_eq!(a.schema().fields(), b.schema().fields(), "{name}: the same columns");
+        assert_eq!(a.columns(), b.columns(), "{name}: the merged rows are the one-machine job's");
+        let (r1, r2) = (read(&s1, name).num_rows(), read(&s2, name).num_rows());
+        assert!(r1 > 0 && r2 > 0 && r1 + r2 == a.num_rows(), "{name}: both shards contribute ({r1} + {r2})");
+    }
+    // A shard without the optional files (run without the flags) is another job: refused by name.
+    let plain = out.join("plain");
+    job(&plain, &["--shard", "2/2"]);
+    let bad = trri(&["merge", s1.to_str().unwrap(), plain.to_str().unwrap(), "-o", out.join("bad").to_str().unwrap()]);
+    assert!(!bad.status.success(), "merged shards of two jobs");
+    assert!(stderr(&bad).contains("plain"), "names the shard: {}", stderr(&bad));
+    assert!(!out.join("bad").join("intervals.parquet").exists(), "nothing merged");
 }
 
 /// Truck hot spots (`--hotspots`): on the smooth road with three defects, the
 /// TRRI truck's windowed DLC (10-m base) marks each defect as one hot spot on
 /// each wheel path, its peak above the DLC of the 0.1-mi interval that holds
-/// it, and nothing on the smooth road between.
+/// it, its peak tyre force that of a truck simulated in the test, and nothing
+/// on the smooth road between.
 #[test]
 fn truck_hot_spots_sit_at_the_defects_with_dlc_above_the_intervals() {
     use trri::indices::localized::{HotspotSettings, DEFAULT_HOTSPOT_BASE_M};
@@ -254,6 +293,20 @@ fn truck_hot_spots_sit_at_the_defects_with_dlc_above_the_intervals() {
             let row = got.responses.iter().find(|r| r.interval == slot && r.path == wp).unwrap();
             let interval_dlc = row.dlc.unwrap();
             assert!(a.peak_value > interval_dlc, "{path}: hot-spot DLC {:.3} above the interval's {interval_dlc:.3}", a.peak_value);
+            // The peak tyre force against the truck simulated here: the highest
+            // 1 + (a_s + mu·a_u)/((1 + mu)g) of the steps in the area.
+            let y = if path == "left" { p.left.as_ref() } else { p.right.as_ref() }.unwrap();
+            let t = &fleet[0].vehicle;
+            let v = fleet[0].speed_kmh / 3.6;
+            let peak = crate::common::independent_states(y, p.dx, p.start_station_m, (t.k1, t.k2, t.c, t.mu), v)
+                .into_iter()
+                .filter(|(x, _)| *x >= a.from_m - 1e-9 && *x < a.to_m - 1e-9)
+                .map(|(_, z)| 1.0 + v * (z[1] + t.mu * z[3]) / ((1.0 + t.mu) * 9.80665))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let got = a.peak_tyre_force.expect("a hot spot has its peak tyre force");
+            let e = crate::common::rel_diff(got, peak, 1e-9);
+            eprintln!("{path} {d} m: peak tyre force {got:.5} × static (independent {peak:.5}, {e:.1e})");
+            assert!(e < 1e-4 && got > 1.0 + a.peak_value, "{path}: peak tyre force {got} against {peak}, DLC {}", a.peak_value);
         }
     }
 }

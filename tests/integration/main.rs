@@ -17,5 +17,6 @@ mod real_profiles;
 mod result_columns;
 mod robustness;
 mod season;
+mod selection;
 mod shards;
 mod spectral;

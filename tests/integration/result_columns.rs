@@ -107,6 +107,7 @@ fn every_result_column_reads_back_by_name() {
             milepost_unit: None,
             continuous_base_m: None,
             hotspots: false,
+            indices: Default::default(),
         },
     )
     .unwrap();

@@ -42,7 +42,7 @@ pub const PLANS_IN_FLIGHT: usize = 2;
 /// Lanes a hardware GPU's plan aims at (see [`GpuContext::target_lanes`]).
 pub const HARDWARE_TARGET_LANES: usize = 1 << 19;
 
-/// Most block sums one wave writes on the device (32 B each: 256 MiB), whatever the adapter allows.
+/// Most block sums one wave writes on the device (36 B each: 288 MiB), whatever the adapter allows.
 const MAX_WAVE_BLOCKS: u64 = 8 << 20;
 
 #[derive(Debug, thiserror::Error)]
@@ -411,7 +411,7 @@ impl GpuContext {
         self.upload(&span_buf.1, spans);
         let block_buf = self.buffer(&mut set.blocks, std::mem::size_of_val(blocks) as u64);
         self.upload(&block_buf.1, blocks);
-        let bytes = std::mem::size_of_val(spans) as u64 * 4;
+        let bytes = (spans.len() * std::mem::size_of::<BlockSums>()) as u64;
         let records = self.buffer(&mut set.records, bytes);
         let readback = self.buffer(&mut set.readback, self.readback_bytes(bytes));
         let stamps = self.stamps(&mut set.stamps);

@@ -80,11 +80,12 @@ pub fn describe_results(path: &Path, config: &ResultConfig) -> Result<String, In
         out += &format!("  status: {}\n", s.join(", "));
     }
     out += &format!(
-        "  configuration: {}, fleet of {} vehicle-speeds, backend {}, method {}\n",
+        "  configuration: {}, fleet of {} vehicle-speeds, backend {}, method {}{}\n",
         config.reporting_phrase(),
         config.fleet.len(),
         config.backend_detail,
         config.settings.method.as_str(),
+        if config.settings.indices.is_all() { String::new() } else { format!(", indices {}", config.settings.indices) },
     );
     for (k, r) in &ranges {
         let f = schema.field(*k);

@@ -30,6 +30,17 @@ fn field(name: &str, ty: DataType, nullable: bool, unit: Option<&str>, descripti
     Field::new(name, ty, nullable).with_metadata(meta)
 }
 
+/// How an optional file is encoded (by the job, and by `trri merge`): as
+/// the others, but stations and values are all distinct, so numbers get no
+/// dictionary.
+pub(crate) fn properties_of(fields: &[Field]) -> parquet::file::properties::WriterProperties {
+    let mut props = writer_properties(fields).into_builder();
+    for f in fields.iter().filter(|f| f.data_type().is_numeric()) {
+        props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
+    }
+    props.build()
+}
+
 /// One optional file being written.
 struct OptionalPart {
     name: &'static str,
@@ -58,18 +69,14 @@ impl OptionalPart {
     fn open(staging: &super::publish::Staging, name: &'static str, fields: Vec<Field>) -> Result<Self, OutputError> {
         let (final_path, tmp_path) = (staging.path(name), staging.scratch(name));
         let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
-        // Stations and values are all distinct: no dictionary for numbers.
-        let mut props = writer_properties(&fields).into_builder();
-        for f in fields.iter().filter(|f| f.data_type().is_numeric()) {
-            props = props.set_column_dictionary_enabled(parquet::schema::types::ColumnPath::from(f.name().as_str()), false);
-        }
+        let props = properties_of(&fields);
         let write_fields: Vec<Field> = fields
             .iter()
             .map(|f| if *f.data_type() == DataType::Utf8 { f.clone().with_data_type(dictionary_of_utf8()) } else { f.clone() })
             .collect();
         let schema = Arc::new(Schema::new(fields));
         let write_schema = Arc::new(Schema::new(write_fields));
-        let writer = ParallelWriter::try_new(file, write_schema.clone(), props.build(), MAX_ROW_GROUP_ROWS)
+        let writer = ParallelWriter::try_new(file, write_schema.clone(), props, MAX_ROW_GROUP_ROWS)
             .map_err(|e| out_err(&tmp_path, e.to_string()))?;
         Ok(OptionalPart { name, final_path, tmp_path, writer: Some(writer), schema, write_schema, rows: 0 })
     }
@@ -154,13 +161,34 @@ impl LocalizedSink {
         mp(&mut l);
         l.push(field("length_m", DataType::Float64, false, Some("m"), "to_m − from_m"));
         l.push(field("peak_station_m", DataType::Float64, false, Some("m"), "station of the highest continuous value"));
-        l.push(field("peak_value", DataType::Float64, false, Some("m/km"), "the highest continuous value in the area"));
+        // One column for every metric: its unit is the metric's.
+        l.push(field(
+            "peak_value",
+            DataType::Float64,
+            false,
+            None,
+            "the highest continuous value in the area: m/km for mri and iri_*, per static tyre load for dlc and lift_off",
+        ));
         l.push(field(
             "mean_value",
             DataType::Float64,
             false,
-            Some("m/km"),
-            "mean of the continuous values from the first to the last exceeding station",
+            None,
+            "mean of the continuous values from the first to the last exceeding station (the unit of peak_value)",
+        ));
+        l.push(field(
+            "peak_tyre_force_ratio",
+            DataType::Float64,
+            true,
+            None,
+            "a truck hot spot's highest tyre force in the area, per static tyre load (1: static; null: an IRI area)",
+        ));
+        l.push(field(
+            "peak_tyre_force_kn",
+            DataType::Float64,
+            true,
+            Some("kN"),
+            "a truck hot spot's highest tyre force in the area (the fleet entry's ms_kg × (1 + mu) × g × the ratio)",
         ));
         Ok(LocalizedSink {
             continuous: if continuous { Some(OptionalPart::open(staging, CONTINUOUS_FILE, c)?) } else { None },
@@ -237,6 +265,12 @@ impl LocalizedSink {
             for f in values {
                 cols.push(Arc::new(Float64Array::from(a.iter().map(f).collect::<Vec<_>>())));
             }
+            cols.push(Arc::new(Float64Array::from(a.iter().map(|x| x.peak_tyre_force).collect::<Vec<_>>())));
+            let kn = |x: &crate::indices::localized::Area| {
+                let v = &entry(x)?.vehicle;
+                Some(v.ms_kg * v.static_load() * x.peak_tyre_force? / 1000.0)
+            };
+            cols.push(Arc::new(Float64Array::from(a.iter().map(kn).collect::<Vec<_>>())));
             self.localized.write(cols)?;
         }
         Ok(())

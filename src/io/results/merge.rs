@@ -16,7 +16,7 @@ use parquet::file::metadata::KeyValue;
 use thiserror::Error;
 
 use crate::io::results::config::ResultConfig;
-use crate::io::results::{CONFIG_KEY, INTERVALS_FILE, RESPONSES_FILE};
+use crate::io::results::{CONFIG_KEY, INTERVALS_FILE, OPTIONAL_SET_FILES, RESPONSES_FILE};
 use crate::shard::{MergedRecord, ShardRecord};
 
 /// Why shards cannot be merged, naming the shard.
@@ -41,6 +41,8 @@ pub struct Merged {
     pub runs: usize,
     pub interval_rows: u64,
     pub response_rows: u64,
+    /// The optional files the shards hold (`continuous.parquet`, `localized.parquet`), with their rows.
+    pub optional_rows: Vec<(&'static str, u64)>,
 }
 
 /// One shard's published set.
@@ -51,6 +53,13 @@ struct ShardSet {
     record: ShardRecord,
 }
 
+impl ShardSet {
+    /// The optional files this shard holds, in the set's order.
+    fn optional_files(&self) -> Vec<&'static str> {
+        OPTIONAL_SET_FILES.into_iter().filter(|n| self.files.manifest.files.iter().any(|f| f.name == *n)).collect()
+    }
+}
+
 fn open_shard(dir: &Path) -> Result<ShardSet, MergeError> {
     let err = |msg: String| MergeError::Shard { dir: dir.to_path_buf(), msg };
     let verified = crate::io::results::verify::verify(dir)?
@@ -58,13 +67,6 @@ fn open_shard(dir: &Path) -> Result<ShardSet, MergeError> {
     let config = crate::io::results::describe::result_config(&verified.file(INTERVALS_FILE))?
         .ok_or_else(|| err("its intervals.parquet has no trri.config: not written by trri run".into()))?;
     let record = config.shard.clone().ok_or_else(|| err("is not a shard (its job ran without --shard K/N)".into()))?;
-    // Merging the optional files is not built: refused, never dropped.
-    if let Some(f) = verified.manifest.files.iter().find(|f| crate::io::results::publish::OPTIONAL_SET_FILES.contains(&f.name.as_str())) {
-        return Err(err(format!(
-            "holds {} (trri run --continuous): `trri merge` does not merge the continuous IRI's files yet; run the job without --shard, or without --continuous",
-            f.name
-        )));
-    }
     Ok(ShardSet { dir: dir.to_path_buf(), files: verified, config, record })
 }
 
@@ -248,6 +250,20 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
             return Err(MergeError::Shard { dir: s.dir.clone(), msg: difference_message(&field, s, first) });
         }
     }
+    // The same optional files everywhere: the shards' configurations agree,
+    // so a difference here is a damaged or hand-edited set.
+    let optional = first.optional_files();
+    if let Some(s) = shards.iter().find(|s| s.optional_files() != optional) {
+        return Err(MergeError::Shard {
+            dir: s.dir.clone(),
+            msg: format!(
+                "holds [{}], but {} holds [{}]: shards of one job hold the same files (rerun this shard)",
+                s.optional_files().join(", "),
+                first.dir.display(),
+                optional.join(", ")
+            ),
+        });
+    }
     let mut seen = HashSet::new();
     for s in &shards {
         if !seen.insert(s.record.shard.k) {
@@ -306,7 +322,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
     let mut rows = Vec::new();
     // Intervals first: every run has rows there, which names the runs in order.
     let mut run_ids: Vec<Vec<String>> = vec![Vec::new(); shards.len()];
-    for name in [INTERVALS_FILE, RESPONSES_FILE] {
+    for name in [INTERVALS_FILE, RESPONSES_FILE].into_iter().chain(optional.iter().copied()) {
         let mut cursors = Vec::new();
         let mut schema: Option<SchemaRef> = None;
         for s in &shards {
@@ -330,10 +346,15 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
             .map_err(|e| crate::io::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot write: {e}") })?;
         let fields: Vec<arrow_schema::Field> = schema.fields().iter().map(|f| f.as_ref().clone()).collect();
         let out_err = |e: parquet::errors::ParquetError| crate::io::results::OutputError::Path { path: tmp.clone(), msg: e.to_string() };
+        let props = if OPTIONAL_SET_FILES.contains(&name) {
+            crate::io::results::localized_files::properties_of(&fields)
+        } else {
+            crate::io::results::writer::writer_properties(&fields)
+        };
         let mut writer = crate::io::plumbing::column_writer::ParallelWriter::try_new(
             file,
             schema.clone(),
-            crate::io::results::writer::writer_properties(&fields),
+            props,
             crate::io::results::writer::MAX_ROW_GROUP_ROWS,
         )
         .map_err(out_err)?;
@@ -350,7 +371,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
                 run_ids[i].push(id.clone());
                 Some(id)
             } else {
-                // A run without responses (a failed run) has no rows here.
+                // A run without responses (a failed run), or without areas, has no rows here.
                 let id = &run_ids[i][taken[i]];
                 (c.peek()?.as_deref() == Some(id.as_str())).then(|| id.clone())
             };
@@ -389,5 +410,11 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
     }
     let files: Vec<(&str, u64)> = rows.clone();
     staging.publish(&files, &config_json, overwrite)?;
-    Ok(Merged { shards: shards.len(), runs: order.len(), interval_rows: rows[0].1, response_rows: rows[1].1 })
+    Ok(Merged {
+        shards: shards.len(),
+        runs: order.len(),
+        interval_rows: rows[0].1,
+        response_rows: rows[1].1,
+        optional_rows: rows[2..].to_vec(),
+    })
 }

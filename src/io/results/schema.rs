@@ -6,6 +6,7 @@
 use std::borrow::Cow;
 
 use crate::indices::results::{IntervalResult, ResponseRow, FLAGS_SPECTRAL, FLAGS_SPECTRAL_LIFT_OFF, FLAGS_TIME, FLAGS_TIME_LIFT_OFF};
+use crate::indices::selection::{IndexKind, IndexSet};
 use crate::model::FleetEntry;
 
 /// Arrow type of a result column as readers see it.
@@ -99,6 +100,9 @@ pub struct ResultColumn {
     pub description: &'static str,
     /// How the writer takes its value from a result.
     pub value: Value,
+    /// The index (`--indices`) that computes it: without it, the column is
+    /// absent from the files. `None`: every job writes it.
+    pub computed_by: Option<IndexKind>,
 }
 
 /// How an index of two stretches combines into the index of both, weighted by length.
@@ -113,7 +117,7 @@ pub enum Combine {
 }
 
 const fn col(name: &'static str, ty: ColumnType, unit: Option<&'static str>, file: ResultFile, description: &'static str) -> ResultColumn {
-    ResultColumn { name, ty, unit, file, index: false, combine: Combine::Mean, description, value: Value::Key }
+    ResultColumn { name, ty, unit, file, index: false, combine: Combine::Mean, description, value: Value::Key, computed_by: None }
 }
 
 const fn index(name: &'static str, unit: &'static str, file: ResultFile, description: &'static str) -> ResultColumn {
@@ -126,6 +130,7 @@ const fn index(name: &'static str, unit: &'static str, file: ResultFile, descrip
         combine: Combine::Mean,
         description,
         value: Value::Key,
+        computed_by: None,
     }
 }
 
@@ -137,6 +142,16 @@ impl ResultColumn {
     /// The column with its value taken by `value`.
     const fn from(self, value: Value) -> ResultColumn {
         ResultColumn { value, ..self }
+    }
+
+    /// The column as one `kind` computes.
+    const fn by(self, kind: IndexKind) -> ResultColumn {
+        ResultColumn { computed_by: Some(kind), ..self }
+    }
+
+    /// Whether a job that computes `indices` writes it.
+    pub fn written_with(&self, indices: &IndexSet) -> bool {
+        self.computed_by.is_none_or(|k| indices.has(k))
     }
 }
 
@@ -175,21 +190,28 @@ pub const INTERVAL_COLUMNS: [ResultColumn; 10] = [
     col("status", Utf8, None, Intervals, "ok, partial: <null indices>, outside_run, insufficient_data, failed: <why>")
         .from(Value::IntervalText(interval_status)),
     col("flags", Utf8, None, Intervals, "notes: single_path, lead_in_short, trri_interpolated, implausible_roughness (IRI above 50 m/km or TRRI above 30 m/s2: no road is that rough; check the units), unit_doubt (the run's median IRI is below 0.3 or above 20 m/km: its elevations are likely in another unit than they were read in)").from(Value::IntervalText(interval_flags)),
-    index("iri_left_m_per_km", "m/km", Intervals, "International Roughness Index, left wheel path").from(Value::Interval(|r| r.iv.iri_left)),
+    index("iri_left_m_per_km", "m/km", Intervals, "International Roughness Index, left wheel path").from(Value::Interval(|r| r.iv.iri_left)).by(IndexKind::Iri),
     index("iri_right_m_per_km", "m/km", Intervals, "International Roughness Index, right wheel path")
-        .from(Value::Interval(|r| r.iv.iri_right)),
-    index("mri_m_per_km", "m/km", Intervals, "Mean Roughness Index: mean of left and right IRI").from(Value::Interval(|r| r.iv.mri)),
+        .from(Value::Interval(|r| r.iv.iri_right))
+        .by(IndexKind::Iri),
+    index("mri_m_per_km", "m/km", Intervals, "Mean Roughness Index: mean of left and right IRI").from(Value::Interval(|r| r.iv.mri)).by(IndexKind::Mri),
     index("hri_m_per_km", "m/km", Intervals, "Half-car Roughness Index: IRI of the point-wise mean profile")
-        .from(Value::Interval(|r| r.iv.hri)),
+        .from(Value::Interval(|r| r.iv.hri))
+        .by(IndexKind::Hri),
     rms("trri_m_s2", "m/s2", Intervals, "Truck Response to Roughness Index: RMS sprung-mass acceleration of the TRRI truck (spectral)")
-        .from(Value::Interval(|r| r.iv.trri)),
-    rms("trri_td_m_s2", "m/s2", Intervals, "TRRI by time-domain simulation of the same truck").from(Value::Interval(|r| r.iv.trri_td)),
+        .from(Value::Interval(|r| r.iv.trri))
+        .by(IndexKind::Trri),
+    rms("trri_td_m_s2", "m/s2", Intervals, "TRRI by time-domain simulation of the same truck").from(Value::Interval(|r| r.iv.trri_td)).by(IndexKind::TrriTd),
 ];
 
 /// `intervals.parquet` after the RMSVA/MAVA family.
 pub const INTERVAL_TAIL_COLUMNS: [ResultColumn; 2] = [
-    index("iso8608_gd_n0_m3", "m3", Intervals, "ISO 8608 displacement PSD at 0.1 cycles/m").from(Value::Interval(|r| r.iv.iso_gd_n0)),
-    col("iso8608_class", Utf8, None, Intervals, "ISO 8608 road class A–H").from(Value::IntervalText(|r| r.iv.iso_class.map(Cow::Borrowed))),
+    index("iso8608_gd_n0_m3", "m3", Intervals, "ISO 8608 displacement PSD at 0.1 cycles/m")
+        .from(Value::Interval(|r| r.iv.iso_gd_n0))
+        .by(IndexKind::Iso8608),
+    col("iso8608_class", Utf8, None, Intervals, "ISO 8608 road class A–H")
+        .from(Value::IntervalText(|r| r.iv.iso_class.map(Cow::Borrowed)))
+        .by(IndexKind::Iso8608),
 ];
 
 /// `responses.parquet` after the ids.
@@ -199,20 +221,20 @@ pub const RESPONSE_COLUMNS: [ResultColumn; 13] = [
     col("speed_kmh", Float64, Some("km/h"), Responses, "vehicle speed").from(Value::Response(|r| Some(r.entry.speed_kmh))),
     col("wheel_path", Utf8, None, Responses, "left, right or mean (point-wise mean profile)")
         .from(Value::ResponseText(|r| (Some(r.row.path as usize), r.row.path.as_str()))),
-    index("ars_m_per_km", "m/km", Responses, "average rectified slope of the suspension").from(Value::Response(|r| r.row.ars_m_per_km)),
-    index("arv_m_s", "m/s", Responses, "average rectified velocity of the suspension").from(Value::Response(|r| r.row.arv_m_s)),
+    index("ars_m_per_km", "m/km", Responses, "average rectified slope of the suspension").from(Value::Response(|r| r.row.ars_m_per_km)).by(IndexKind::Fleet),
+    index("arv_m_s", "m/s", Responses, "average rectified velocity of the suspension").from(Value::Response(|r| r.row.arv_m_s)).by(IndexKind::Fleet),
     rms("stroke_rate_rms_m_s", "m/s", Responses, "RMS suspension stroke rate (sprung against unsprung mass velocity)")
-        .from(Value::Response(|r| r.row.stroke_rate_rms_m_s)),
-    rms("accel_rms_m_s2", "m/s2", Responses, "RMS sprung-mass acceleration").from(Value::Response(|r| r.row.accel_rms)),
+        .from(Value::Response(|r| r.row.stroke_rate_rms_m_s)).by(IndexKind::Fleet),
+    rms("accel_rms_m_s2", "m/s2", Responses, "RMS sprung-mass acceleration").from(Value::Response(|r| r.row.accel_rms)).by(IndexKind::Fleet),
     ResultColumn {
         combine: Combine::Max,
         ..index("accel_peak_m_s2", "m/s2", Responses, "peak absolute sprung-mass acceleration (time method only)")
-            .from(Value::Response(|r| r.row.accel_peak))
+            .from(Value::Response(|r| r.row.accel_peak)).by(IndexKind::Fleet)
     },
-    rms("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load").from(Value::Response(|r| r.row.dlc)),
-    rms("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load").from(Value::Response(|r| r.row.dyn_load_rms_kn)),
+    rms("dlc", "1", Responses, "dynamic load coefficient: RMS dynamic tyre load / static load").from(Value::Response(|r| r.row.dlc)).by(IndexKind::Fleet),
+    rms("dyn_load_rms_kn", "kN", Responses, "RMS dynamic tyre load").from(Value::Response(|r| r.row.dyn_load_rms_kn)).by(IndexKind::Fleet),
     index("road_stress_factor", "1", Responses, "mean (load/static)^4 (fourth-power road stress)")
-        .from(Value::Response(|r| r.row.road_stress_factor)),
+        .from(Value::Response(|r| r.row.road_stress_factor)).by(IndexKind::Fleet),
     col("status", Utf8, None, Responses, "ok (every value the method defines is there) or no_data")
         .from(Value::ResponseText(|r| (Some(r.row.status as usize), r.row.status.as_str()))),
     col("flags", Utf8, None, Responses, "method: time, or spectral,gaussian_ars_arv_road_stress_factor,accel_peak_not_spectral (accel_peak_m_s2 is null); then wheel_lift_off where the tyre left the road (force below zero in the interval; spectral: DLC >= 1): the linear model no longer holds there").from(Value::ResponseText(response_flags)),
@@ -275,9 +297,10 @@ pub fn lookup(name: &str) -> Option<ResultColumn> {
     let is_va = (name.starts_with("rmsva_") || name.starts_with("mava_")) && name.ends_with("_per_m");
     is_va.then(|| {
         if name.starts_with("rmsva_") {
-            rms("rmsva_family", VA_UNIT, Intervals, "RMS vertical acceleration of the profile over the base (Hudson)")
+            rms("rmsva_family", VA_UNIT, Intervals, "RMS vertical acceleration of the profile over the base (Hudson)").by(IndexKind::Rmsva)
         } else {
             index("rmsva_family", VA_UNIT, Intervals, "mean absolute vertical acceleration of the profile over the base (Hudson)")
+                .by(IndexKind::Rmsva)
         }
     })
 }

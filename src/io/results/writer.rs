@@ -289,6 +289,8 @@ pub struct SinkColumns<'a> {
     pub continuous_base_m: Option<f64>,
     /// Truck hot spots (`--hotspots`): adds `localized.parquet`.
     pub hotspots: bool,
+    /// The indices the job computes (`--indices`): the others' columns are absent.
+    pub indices: crate::indices::selection::IndexSet,
 }
 
 /// Writer of both result files of a job.
@@ -311,7 +313,7 @@ impl ResultSink {
 
     /// Checks the output directory and opens both files under temporary names.
     pub fn create(outdir: &Path, overwrite: bool, columns: &SinkColumns<'_>) -> Result<Self, OutputError> {
-        let SinkColumns { passthrough, segments, segment_extra, rmsva_bases_m, fleet, milepost_unit, continuous_base_m, hotspots } =
+        let SinkColumns { passthrough, segments, segment_extra, rmsva_bases_m, fleet, milepost_unit, continuous_base_m, hotspots, indices } =
             *columns;
         for f in segment_extra {
             let name = f.name().as_str();
@@ -358,6 +360,7 @@ impl ResultSink {
             .chain(schema::INTERVAL_COLUMNS.iter().map(named))
             .chain(schema::va_columns(&bases))
             .chain(schema::INTERVAL_TAIL_COLUMNS.iter().map(named))
+            .filter(|(_, c)| c.written_with(&indices))
             .collect();
         let mut f = Vec::new();
         head(&mut f);
@@ -365,7 +368,8 @@ impl ResultSink {
         let intervals = Self::part(&staging, INTERVALS_FILE, f, &tail, head_len, passthrough.len(), segments, n_extra)?;
 
         // responses.parquet: the stations and the response columns.
-        let tail: Vec<(String, schema::ResultColumn)> = stations.chain(schema::RESPONSE_COLUMNS.iter().map(named)).collect();
+        let tail: Vec<(String, schema::ResultColumn)> =
+            stations.chain(schema::RESPONSE_COLUMNS.iter().map(named)).filter(|(_, c)| c.written_with(&indices)).collect();
         let mut f = Vec::new();
         head(&mut f);
         for (name, c) in &tail {
