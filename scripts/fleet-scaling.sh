@@ -4,6 +4,7 @@
 #
 #   scripts/fleet-scaling.sh [LANE_KM] [DX_M] [INTERVAL_M]   (defaults 200 0.25 160.9344)
 #   BACKENDS=cpu scripts/fleet-scaling.sh ...                (one backend only)
+#   EXTRA="--indices fleet" scripts/fleet-scaling.sh ...     (more `trri run` options for every job)
 #
 # Builds the release binary, writes a synthetic network to a temporary
 # directory, and prints one line per job: wall time, the time the writer
@@ -44,7 +45,7 @@ for backend in $backends; do
   for method in time spectral; do
     for v in 1 16 64 256; do
       line=$("$BIN" run "$WORK/net.parquet" -o "$WORK/out" --fleet "$WORK/fleet$v.toml" --method "$method" \
-        --backend "$backend" --interval "$INTERVAL" --overwrite 2>&1 | grep '^trri run:')
+        --backend "$backend" --interval "$INTERVAL" --overwrite ${EXTRA:-} 2>&1 | grep '^trri run:')
       wall=$(sed -E 's/.* in ([0-9.]+) s .*/\1/' <<<"$line")
       write=$(sed -E 's/.*writing ([0-9.]+) s.*/\1/' <<<"$line")
       share=$(sed -E "s/.*, ([0-9]+) % of the job's CPU time.*/\1/" <<<"$line")
