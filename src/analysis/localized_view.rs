@@ -150,6 +150,8 @@ fn table(title: String, rows: &[&AreaRow], unit: &str, value_unit: &str, with_ve
 /// worst truck hot spots of each location.
 pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> Vec<Table> {
     let mut out = Vec::new();
+    let which =
+        |what: &str| if per_location == usize::MAX { format!("every {what}") } else { format!("the {per_location} highest {what}") };
     let iri = worst_per_location(
         rows,
         |r| r.metric == "mri" || (r.metric.starts_with("iri_") && !rows.iter().any(|x| x.metric == "mri")),
@@ -158,7 +160,10 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
     if !iri.is_empty() {
         let n = rows.iter().filter(|r| r.metric == "mri").count();
         out.push(table(
-            format!("Localized roughness: the {per_location} highest areas of each location ({n} MRI areas in all, continuous IRI above the job's limit)"),
+            format!(
+                "Localized roughness: {} of each location ({n} MRI areas in all, continuous IRI above the job's limit)",
+                which("areas")
+            ),
             &iri,
             unit,
             "m/km",
@@ -170,7 +175,8 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
         let lifts = rows.iter().filter(|r| r.metric == "lift_off").count();
         out.push(table(
             format!(
-                "Truck hot spots: the {per_location} highest windowed DLC of each location ({} in all; {lifts} stretches where a tyre left the road)",
+                "Truck hot spots: {} of each location ({} in all; {lifts} stretches where a tyre left the road)",
+                which("windowed DLC"),
                 rows.iter().filter(|r| r.metric == "dlc").count()
             ),
             &hot,
@@ -180,6 +186,16 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
         ));
     }
     out
+}
+
+/// Every area of localized roughness (MRI, or each path's IRI where there
+/// is no MRI) and every truck hot spot (`dlc`), each location's highest
+/// first: the tables `trri rank -o` writes beside its file.
+pub fn every_area_table(rows: &[AreaRow], unit: &str) -> (Option<Table>, Option<Table>) {
+    let mut tables = worst_areas_tables(rows, unit, usize::MAX).into_iter();
+    let has_iri = rows.iter().any(|r| r.metric == "mri" || r.metric.starts_with("iri_"));
+    let localized = if has_iri { tables.next() } else { None };
+    (localized, tables.next())
 }
 
 /// The continuous MRI along the run of the highest MRI area, each station a

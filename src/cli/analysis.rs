@@ -357,6 +357,12 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
     let groups = a.display.output.as_ref().filter(|_| a.group_by.is_some()).map(|p| sibling(p, "groups"));
     check_outputs(&[a.display.output.clone(), groups, a.plot.clone()], a.display.overwrite)?;
     let set = ResultSet::open(&a.outdir)?;
+    // A job run with --continuous or --hotspots: its areas and hot spots too (-o: every one, in FILE-areas and FILE-hotspots).
+    let areas = crate::analysis::localized_view::read_areas(&set)?;
+    let area_files = |path: &Path| [sibling(path, "areas"), sibling(path, "hotspots")];
+    if let (Some(path), Some(_)) = (&a.display.output, &areas) {
+        check_outputs(&area_files(path).map(Some), a.display.overwrite)?;
+    }
     let table = bands::load(a.bands.as_ref())?;
     let u = a.display.units;
     let opts = RankOptions { by: a.by.clone(), top: a.display.top, group_by: a.group_by.clone(), group_top: a.display.top, units: u };
@@ -372,9 +378,9 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
         show(g, u)?;
     }
     show(&r.worst_intervals, u)?;
-    // A job run with --continuous or --hotspots: its worst areas and hot spots per route (terminal only).
-    if let Some((areas, unit)) = crate::analysis::localized_view::read_areas(&set)? {
-        for t in crate::analysis::localized_view::worst_areas_tables(&areas, &unit, 3) {
+    // The worst areas and hot spots of each route on the terminal.
+    if let Some((rows, unit)) = &areas {
+        for t in crate::analysis::localized_view::worst_areas_tables(rows, unit, 3) {
             show(&t, u)?;
         }
     }
@@ -383,6 +389,16 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
         save(&all.worst_intervals, path, u, &[&set])?;
         if let Some(g) = &all.worst_groups {
             save(g, &sibling(path, "groups"), u, &[&set])?;
+        }
+        if let Some((rows, unit)) = &areas {
+            // Every area (MRI) and every hot spot, highest first per location.
+            let (localized, hot) = crate::analysis::localized_view::every_area_table(rows, unit);
+            let [areas_path, hot_path] = area_files(path);
+            for (t, p) in [(localized, areas_path), (hot, hot_path)] {
+                if let Some(t) = t {
+                    save(&t, &p, u, &[&set])?;
+                }
+            }
         }
     }
     if let Some(path) = &a.plot {

@@ -38,8 +38,12 @@ impl JobRun {
 /// prepared f64 paths, mean path, slope series, f32 copies).
 pub(super) const BYTES_PER_POINT: u64 = 160;
 
-/// Largest group of profile points computed at once.
-const MAX_GROUP_POINTS: u64 = 4 << 20;
+/// Largest group of profile points computed at once on the CPU: 2 M
+/// (about 160 lane-km of two paths at 0.1 m, 50 at 25 mm). With up to
+/// three groups in flight, the 2 000 lane-km season at 25 mm peaks at
+/// 0.33–0.34 GB with it, 0.46–0.49 GB with 4 M, at the same speed within
+/// this machine's noise (issue 24, docs/performance.md).
+const MAX_GROUP_POINTS: u64 = 2 << 20;
 
 /// What a run costs beyond its points, while it is read, prepared, computed
 /// and written [bytes]: its id and passthrough arrays, its plan's lanes

@@ -186,6 +186,19 @@ fn run_with_continuous_writes_continuous_and_localized_files_in_the_set() {
         rank.status.success() && text.contains("Localized roughness") && text.contains("Truck hot spots"),
         "rank lists the areas:\n{text}"
     );
+    // rank -o writes every area and hot spot beside its file, keyed like the results.
+    let dir = outdir("continuous-rank");
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("rank.csv");
+    let rank = trri(&["rank", out.to_str().unwrap(), "--by", "mri_m_per_km", "-o", csv.to_str().unwrap()]);
+    assert!(rank.status.success(), "{}", stderr(&rank));
+    for (name, what) in [("rank-areas.csv", "every area"), ("rank-hotspots.csv", "every hot spot")] {
+        let text = std::fs::read_to_string(dir.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let areas = text.lines().count() - 1;
+        assert!(areas > 3, "{name} holds {what}, not only the terminal's 3 per route: {areas} rows");
+    }
+    let again = trri(&["rank", out.to_str().unwrap(), "--by", "mri_m_per_km", "-o", csv.to_str().unwrap()]);
+    assert!(!again.status.success() && stderr(&again).contains("exists already"), "{}", stderr(&again));
     let info = trri(&["info", out.join("localized.parquet").to_str().unwrap()]);
     assert!(info.status.success() && String::from_utf8_lossy(&info.stdout).contains("rows"), "{}", stderr(&info));
 
