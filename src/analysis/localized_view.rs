@@ -149,7 +149,14 @@ fn table(title: String, rows: &[&AreaRow], unit: &str, value_unit: &str, with_ve
 /// The report's tables: the worst areas of localized roughness (MRI) and the
 /// worst truck hot spots of each location.
 pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> Vec<Table> {
-    let mut out = Vec::new();
+    let (localized, hot_spots) = area_tables(rows, unit, per_location);
+    localized.into_iter().chain(hot_spots).collect()
+}
+
+/// The areas of localized roughness (MRI, or each path's IRI where there is
+/// no MRI) and the truck hot spots (`dlc`), the highest `per_location` of
+/// each location first (`usize::MAX`: every one); `None` where there is none.
+pub fn area_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> (Option<Table>, Option<Table>) {
     let which =
         |what: &str| if per_location == usize::MAX { format!("every {what}") } else { format!("the {per_location} highest {what}") };
     let iri = worst_per_location(
@@ -157,9 +164,9 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
         |r| r.metric == "mri" || (r.metric.starts_with("iri_") && !rows.iter().any(|x| x.metric == "mri")),
         per_location,
     );
-    if !iri.is_empty() {
+    let localized = (!iri.is_empty()).then(|| {
         let n = rows.iter().filter(|r| r.metric == "mri").count();
-        out.push(table(
+        table(
             format!(
                 "Localized roughness: {} of each location ({n} MRI areas in all, continuous IRI above the job's limit)",
                 which("areas")
@@ -168,12 +175,12 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
             unit,
             "m/km",
             false,
-        ));
-    }
+        )
+    });
     let hot = worst_per_location(rows, |r| r.metric == "dlc", per_location);
-    if !hot.is_empty() {
+    let hot_spots = (!hot.is_empty()).then(|| {
         let lifts = rows.iter().filter(|r| r.metric == "lift_off").count();
-        out.push(table(
+        table(
             format!(
                 "Truck hot spots: {} of each location ({} in all; {lifts} stretches where a tyre left the road)",
                 which("windowed DLC"),
@@ -183,19 +190,9 @@ pub fn worst_areas_tables(rows: &[AreaRow], unit: &str, per_location: usize) -> 
             unit,
             "1",
             true,
-        ));
-    }
-    out
-}
-
-/// Every area of localized roughness (MRI, or each path's IRI where there
-/// is no MRI) and every truck hot spot (`dlc`), each location's highest
-/// first: the tables `trri rank -o` writes beside its file.
-pub fn every_area_table(rows: &[AreaRow], unit: &str) -> (Option<Table>, Option<Table>) {
-    let mut tables = worst_areas_tables(rows, unit, usize::MAX).into_iter();
-    let has_iri = rows.iter().any(|r| r.metric == "mri" || r.metric.starts_with("iri_"));
-    let localized = if has_iri { tables.next() } else { None };
-    (localized, tables.next())
+        )
+    });
+    (localized, hot_spots)
 }
 
 /// The continuous MRI along the run of the highest MRI area, each station a

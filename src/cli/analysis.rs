@@ -392,7 +392,7 @@ pub fn run_rank(a: &RankArgs) -> anyhow::Result<ExitCode> {
         }
         if let Some((rows, unit)) = &areas {
             // Every area (MRI) and every hot spot, highest first per location.
-            let (localized, hot) = crate::analysis::localized_view::every_area_table(rows, unit);
+            let (localized, hot) = crate::analysis::localized_view::area_tables(rows, unit, usize::MAX);
             let [areas_path, hot_path] = area_files(path);
             for (t, p) in [(localized, areas_path), (hot, hot_path)] {
                 if let Some(t) = t {

@@ -255,7 +255,7 @@ impl<'a> Locator<'a> {
             // An interval that starts where the previous one ends (cells, fixed
             // intervals) starts at the step that one's end found: the same comparison.
             let r = match previous {
-                Some((to, end)) if to == iv[slot].from_m && slot + 1 < iv.len() => self.range_from(slot, end, n, x0, dx),
+                Some((to, end)) if to == iv[slot].from_m => self.range_from(slot, end, n, x0, dx),
                 _ => self.range_of(slot, n, x0, dx),
             };
             previous = (slot + 1 < iv.len()).then_some((iv[slot].to_m, r.end));
