@@ -42,19 +42,11 @@ pub fn accumulate(y: &[f64], dx: f64, sub_runs: &[SubRun], k: usize, ranges: &[s
             if hi <= lo {
                 continue;
             }
-            // Second differences, summed in 4 independent f64 lanes (vectorisable),
-            // scaled by the base once at the end.
-            let (mut sq, mut ab) = ([0.0f64; 4], [0.0f64; 4]);
+            // Second differences, summed in 4 independent f64 lanes (one
+            // vector each), scaled by the base once at the end.
             let (ahead, here, behind) = (&y[lo + k..hi + k], &y[lo..hi], &y[lo - k..hi - k]);
             let n = hi - lo;
-            for c in 0..n / 4 {
-                for l in 0..4 {
-                    let i = 4 * c + l;
-                    let d = ahead[i] + behind[i] - 2.0 * here[i];
-                    sq[l] += d * d;
-                    ab[l] += d.abs();
-                }
-            }
+            let (mut sq, mut ab) = quad_sums(ahead, here, behind);
             for i in n / 4 * 4..n {
                 let d = ahead[i] + behind[i] - 2.0 * here[i];
                 sq[0] += d * d;
@@ -64,6 +56,82 @@ pub fn accumulate(y: &[f64], dx: f64, sub_runs: &[SubRun], k: usize, ranges: &[s
             o.n += n as u64;
             o.s2 += sq.iter().sum::<f64>() / (b2 * b2);
             o.s_abs += ab.iter().sum::<f64>() / b2;
+        }
+    }
+}
+
+/// Per lane l, Σd² and Σ|d| over the points 4c + l (in order of c) of
+/// the whole quads, `d = ahead + behind − 2·here`.
+fn quad_sums(ahead: &[f64], here: &[f64], behind: &[f64]) -> ([f64; 4], [f64; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::kernel::isa::vector_loops() {
+        // SAFETY: `vector_loops` holds only where the CPU reports AVX2.
+        return unsafe { quad_sums_avx2(ahead, here, behind) };
+    }
+    let (mut sq, mut ab) = ([0.0f64; 4], [0.0f64; 4]);
+    for ((a, h), b) in ahead.chunks_exact(4).zip(here.chunks_exact(4)).zip(behind.chunks_exact(4)) {
+        for l in 0..4 {
+            let d = a[l] + b[l] - 2.0 * h[l];
+            sq[l] += d * d;
+            ab[l] += d.abs();
+        }
+    }
+    (sq, ab)
+}
+
+/// [`quad_sums`] with one AVX2 vector per sum, the same operations in the
+/// same order, so the same bits (compiled for AVX2, the loop above pairs
+/// each lane's two sums in a vector instead).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn quad_sums_avx2(ahead: &[f64], here: &[f64], behind: &[f64]) -> ([f64; 4], [f64; 4]) {
+    use std::arch::x86_64::*;
+    let n = here.len() / 4 * 4;
+    assert!(ahead.len() >= n && behind.len() >= n);
+    let (mut sq, mut ab) = (_mm256_setzero_pd(), _mm256_setzero_pd());
+    let (two, magnitude) = (_mm256_set1_pd(2.0), _mm256_castsi256_pd(_mm256_set1_epi64x(i64::MAX)));
+    for i in (0..n).step_by(4) {
+        // SAFETY: i + 4 ≤ n, within all three slices (asserted above).
+        let (a, h, b) = unsafe {
+            (_mm256_loadu_pd(ahead.as_ptr().add(i)), _mm256_loadu_pd(here.as_ptr().add(i)), _mm256_loadu_pd(behind.as_ptr().add(i)))
+        };
+        let d = _mm256_sub_pd(_mm256_add_pd(a, b), _mm256_mul_pd(two, h));
+        sq = _mm256_add_pd(sq, _mm256_mul_pd(d, d));
+        ab = _mm256_add_pd(ab, _mm256_and_pd(d, magnitude));
+    }
+    let (mut s, mut a) = ([0.0f64; 4], [0.0f64; 4]);
+    // SAFETY: each array holds 4 f64.
+    unsafe {
+        _mm256_storeu_pd(s.as_mut_ptr(), sq);
+        _mm256_storeu_pd(a.as_mut_ptr(), ab);
+    }
+    (s, a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_vector_build_of_the_lane_sums_gives_the_portable_loops_bits() {
+        // A rough profile with a trend and steps: sums over 10⁴ points, 3 offsets of the base.
+        let y: Vec<f64> =
+            (0..10_007).map(|i| (i as f64 * 0.37).sin() * 1e-3 + i as f64 * 2e-5 + if i % 97 < 3 { 4e-3 } else { 0.0 }).collect();
+        for k in [1, 6, 49] {
+            let (ahead, here, behind) = (&y[2 * k..], &y[k..y.len() - k], &y[..y.len() - 2 * k]);
+            let portable = {
+                let (mut sq, mut ab) = ([0.0f64; 4], [0.0f64; 4]);
+                for c in 0..here.len() / 4 {
+                    for l in 0..4 {
+                        let i = 4 * c + l;
+                        let d = ahead[i] + behind[i] - 2.0 * here[i];
+                        sq[l] += d * d;
+                        ab[l] += d.abs();
+                    }
+                }
+                (sq, ab)
+            };
+            assert_eq!(quad_sums(ahead, here, behind), portable, "base of {k} samples");
         }
     }
 }

@@ -47,35 +47,33 @@ pub fn resample_to_ref(y: &[f64], dx: f64, dx_ref: f64) -> (Vec<f64>, Resampling
     }
     let length = (y.len() - 1) as f64 * dx;
     let m = (length / dx_ref + 1e-9).floor() as usize;
-    // Value of the piecewise-linear profile at position x (in metres from y[0]).
-    let at = |x: f64| {
+    // The piece holding position x (in metres from y[0]) and how far into it
+    // x lies. Positions are never negative, so truncation is the floor (a
+    // call to libm's floor per sample on the baseline instruction set).
+    let piece = |x: f64| {
         let p = x / dx;
-        let i = (p.floor() as usize).min(y.len() - 2);
-        y[i] + (p - i as f64) * (y[i + 1] - y[i])
+        let i = (p as usize).min(y.len() - 2);
+        (i, p - i as f64)
     };
     if dx > dx_ref {
+        let at = |x: f64| {
+            let (i, t) = piece(x);
+            y[i] + t * (y[i + 1] - y[i])
+        };
         return ((0..m).map(|j| at((j as f64 + 0.5) * dx_ref)).collect(), Resampling::Interpolated);
     }
-    // Running integral of the piecewise-linear profile: c[i] = ∫₀^{x_i} y.
-    // (Elevations are relative to the run start, so the sums stay small.)
-    let mut c = Vec::with_capacity(y.len());
-    let mut acc = 0.0;
-    c.push(0.0);
-    for w in y.windows(2) {
-        acc += 0.5 * (w[0] + w[1]) * dx;
-        c.push(acc);
-    }
-    let integral = |x: f64| {
-        let p = x / dx;
-        let i = (p.floor() as usize).min(y.len() - 2);
-        let t = p - i as f64;
-        c[i] + dx * t * (y[i] + 0.5 * t * (y[i + 1] - y[i]))
-    };
+    // ∫ of the piecewise-linear profile over a window: the whole pieces it
+    // covers (trapezoids) plus its partial ends, summed per window. A running
+    // integral of the whole run instead chained every sample's addition to
+    // the last (7 % of a season job) and lost digits to the difference of
+    // two large sums.
+    let partial = |(i, t): (usize, f64)| dx * t * (y[i] + 0.5 * t * (y[i + 1] - y[i]));
     let mut out = Vec::with_capacity(m);
-    let mut left = integral(0.0);
+    let mut left = piece(0.0);
     for j in 0..m {
-        let right = integral((j + 1) as f64 * dx_ref);
-        out.push((right - left) / dx_ref);
+        let right = piece((j + 1) as f64 * dx_ref);
+        let whole: f64 = (left.0..right.0).map(|i| 0.5 * (y[i] + y[i + 1]) * dx).sum();
+        out.push((whole + partial(right) - partial(left)) / dx_ref);
         left = right;
     }
     (out, Resampling::BoxAverage)
@@ -142,6 +140,23 @@ mod tests {
             let want = 2.0 + 0.3 * (j as f64 + 0.5) * DX_REF_M;
             assert!((v - want).abs() < 1e-12, "{j}: {v} vs {want}");
         }
+    }
+
+    #[test]
+    fn a_long_runs_box_average_keeps_its_digits() {
+        // Regression: a running integral of the whole run differenced per
+        // window lost digits as the integral grew (over 3.9 km at a 10 m
+        // offset, errors of 6e-11 m); summed per window they stay near the
+        // rounding of the values themselves. Sample and window lengths are
+        // powers of two, so that every window edge is exact and only the
+        // sums can err.
+        let (dx, dx_ref) = (1.0 / 32.0, 5.0 / 32.0);
+        let line = |x: f64| 10.0 + 1e-3 * x;
+        let y: Vec<f64> = (0..125_001).map(|i| line(i as f64 * dx)).collect();
+        let (r, _) = resample_to_ref(&y, dx, dx_ref);
+        assert_eq!(r.len(), 25_000);
+        let worst = r.iter().enumerate().map(|(j, v)| (v - line((j as f64 + 0.5) * dx_ref)).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-12, "worst error {worst:e} m");
     }
 
     #[test]

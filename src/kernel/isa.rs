@@ -73,3 +73,38 @@ fn detect() -> Isa {
     }
     Isa::Portable
 }
+
+/// Whether the interval indices' loops run their AVX2 build: where the
+/// kernel dispatches to AVX2 or AVX-512 (so `TRRI_ISA=portable` keeps the
+/// baseline build for both).
+pub fn vector_loops() -> bool {
+    isa() != Isa::Portable
+}
+
+/// Defines a function twice, as written and compiled for AVX2, calling the
+/// AVX2 build where [`vector_loops`] says so: for loops over samples written
+/// as independent per-lane sums, which the compiler packs into one vector per
+/// sum (two SSE2 vectors per 4-lane sum on the baseline x86-64 build). Only
+/// AVX2 is enabled, not FMA, and no sum is reordered, so both builds give the
+/// same bits. (A closure passed to a `#[target_feature]` function is called,
+/// not inlined, and stays on the baseline build.)
+macro_rules! vectorised_fn {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[inline(always)]
+            fn body($($arg: $ty),*) $(-> $ret)? $body
+            #[cfg(target_arch = "x86_64")]
+            if $crate::kernel::isa::vector_loops() {
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    body($($arg),*)
+                }
+                // SAFETY: `vector_loops` holds only where the CPU reports AVX2.
+                return unsafe { avx2($($arg),*) };
+            }
+            body($($arg),*)
+        }
+    };
+}
+pub(crate) use vectorised_fn;

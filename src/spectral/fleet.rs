@@ -359,14 +359,21 @@ fn discrete_state_gain(d: &Discrete, e: Complex<f64>) -> [Complex<f64>; 4] {
         }
         m[i][4] = Complex::new(d.pr[i], 0.0);
     }
-    // Gaussian elimination with partial pivoting on the augmented 4×5 matrix.
+    // Gaussian elimination with partial pivoting on the augmented 4×5
+    // matrix, dividing by each pivot once: by its reciprocal, which the
+    // back substitution reuses (10 complex divisions were most of the cost
+    // of a 256-entry fleet's weights).
+    let mut inv = [Complex::new(0.0, 0.0); 4];
     for col in 0..4 {
         let p = (col..4).max_by(|&a, &b| m[a][col].norm_sqr().total_cmp(&m[b][col].norm_sqr())).expect("rows left");
         m.swap(col, p);
         let pivot = m[col][col];
+        let r = 1.0 / pivot.norm_sqr();
+        inv[col] = Complex::new(pivot.re * r, -pivot.im * r);
         for row in col + 1..4 {
-            let f = m[row][col] / pivot;
-            for k in col..5 {
+            let f = m[row][col] * inv[col];
+            // Column `col` of the rows below is not read again.
+            for k in col + 1..5 {
                 let v = m[col][k];
                 m[row][k] -= f * v;
             }
@@ -378,7 +385,7 @@ fn discrete_state_gain(d: &Discrete, e: Complex<f64>) -> [Complex<f64>; 4] {
         for k in i + 1..4 {
             acc -= m[i][k] * z[k];
         }
-        z[i] = acc / m[i][i];
+        z[i] = acc * inv[i];
     }
     z
 }
@@ -386,19 +393,20 @@ fn discrete_state_gain(d: &Discrete, e: Complex<f64>) -> [Complex<f64>; 4] {
 /// Squared gains |a_s|², |f|², |z3 − z1|², |Wk·a_s|² per unit slope amplitude at `theta` [rad/sample].
 pub fn squared_gains(d: &Discrete, mu: f64, theta: f64) -> [f64; QUANTITIES] {
     let f_hz = theta / (2.0 * std::f64::consts::PI) * d.v / d.dx;
-    squared_gains_at(d, mu, Complex::from_polar(1.0, -theta), f_hz)
+    squared_gains_at(d, mu, Complex::from_polar(1.0, -theta), crate::model::iso2631::WK.power_gain(f_hz))
 }
 
 /// [`squared_gains`] given the phasor `e^{−jθ}`, which a fleet's entries
-/// share, and its frequency in time `f_hz` (θ/2π samples at v/dx per second).
-fn squared_gains_at(d: &Discrete, mu: f64, e: Complex<f64>, f_hz: f64) -> [f64; QUANTITIES] {
+/// share, and ISO 2631-1's |Wk|² at its frequency in time (θ/2π samples at
+/// v/dx per second), which the entries at one speed share.
+fn squared_gains_at(d: &Discrete, mu: f64, e: Complex<f64>, wk_power: f64) -> [f64; QUANTITIES] {
     let z = discrete_state_gain(d, e);
     let mut g = [0.0; QUANTITIES];
     g[Q_ACCEL] = (z[1] * d.v).norm_sqr();
     g[Q_LOAD] = ((z[1] + z[3] * mu) * d.v).norm_sqr();
     g[Q_SLOPE] = (z[2] - z[0]).norm_sqr();
     // ISO 2631-1: the seated person's weighting of the body's acceleration.
-    g[Q_ACCEL_WK] = g[Q_ACCEL] * crate::model::iso2631::WK.power_gain(f_hz);
+    g[Q_ACCEL_WK] = g[Q_ACCEL] * wk_power;
     g
 }
 
@@ -419,11 +427,18 @@ impl ResponseWeights {
         // One phasor per frequency for every entry (a sine and a cosine each).
         let phasors: Vec<Complex<f64>> =
             grid.gain_points().map(|n| Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * n * dx)).collect();
+        // |Wk|² per speed of the fleet (a sweep has a few speeds and many vehicles).
+        let mut speeds: Vec<f64> = fleet.iter().map(FleetEntry::speed_m_s).collect();
+        speeds.sort_by(f64::total_cmp);
+        speeds.dedup();
+        let wk: Vec<Vec<f64>> =
+            speeds.par_iter().map(|&v| grid.gain_points().map(|n| crate::model::iso2631::WK.power_gain(n * v)).collect()).collect();
         let per_entry: Vec<Vec<[f64; QUANTITIES]>> = fleet
             .par_iter()
             .map(|e| {
                 let d = Discrete::new(&e.vehicle, e.speed_m_s(), dx);
-                grid.node_means(|k, n| squared_gains_at(&d, e.vehicle.mu, phasors[k], n * e.speed_m_s()))
+                let wk = &wk[speeds.partition_point(|&v| v < e.speed_m_s())];
+                grid.node_means(|k, _| squared_gains_at(&d, e.vehicle.mu, phasors[k], wk[k]))
             })
             .collect();
         let cols = fleet.len() * QUANTITIES;

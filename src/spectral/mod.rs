@@ -56,66 +56,93 @@ impl Welch {
 
     /// See [`welch`].
     pub fn psd(&mut self, x: &[f64], fs: f64, detrend: Detrend) -> Option<Vec<f64>> {
-        let n = self.nfft;
-        if x.len() < n || n < 2 {
-            return None;
-        }
-        let step = n / 2;
-        let bins = n / 2 + 1;
-        let mut acc = vec![0.0; bins];
-        let mut count = 0usize;
-        let w2: f64 = self.window.iter().map(|w| w * w).sum();
-        // Two real segments per complex FFT (z = x + i·y): X_k = (Z_k + Z*_{N−k})/2,
-        // Y_k = (Z_k − Z*_{N−k})/2i, so |X_k|² + |Y_k|² = (|Z_k + Z*_{N−k}|² + |Z_k − Z*_{N−k}|²)/4.
-        let starts: Vec<usize> = (0..).map(|i| i * step).take_while(|s| s + n <= x.len()).collect();
-        for pair in starts.chunks(2) {
-            let a = &x[pair[0]..pair[0] + n];
-            let (a0, a1) = trend(a, detrend);
-            let w = &self.window;
-            if let [_, second] = *pair {
-                let b = &x[second..second + n];
-                let (b0, b1) = trend(b, detrend);
-                for (i, c) in self.buf.iter_mut().enumerate() {
-                    let t = i as f64;
-                    *c = Complex::new((a[i] - a0 - a1 * t) * w[i], (b[i] - b0 - b1 * t) * w[i]);
-                }
-            } else {
-                for (i, c) in self.buf.iter_mut().enumerate() {
-                    *c = Complex::new((a[i] - a0 - a1 * i as f64) * w[i], 0.0);
-                }
-            }
-            self.fft.process_with_scratch(&mut self.buf, &mut self.scratch);
-            if let [_, _] = *pair {
-                let both = |zk: Complex<f64>, zn: Complex<f64>| 0.5 * ((zk + zn).norm_sqr() + (zk - zn).norm_sqr()) / 2.0;
-                // Bin 0 pairs with itself; bin k ≥ 1 with N − k (no division per bin).
-                acc[0] += both(self.buf[0], self.buf[0].conj());
-                for (k, s) in acc.iter_mut().enumerate().skip(1) {
-                    *s += both(self.buf[k], self.buf[n - k].conj());
-                }
-            } else {
-                for (s, z) in acc.iter_mut().zip(&self.buf) {
-                    *s += z.norm_sqr();
-                }
-            }
-            count += pair.len();
-        }
-        let scale = 1.0 / (fs * w2 * count as f64);
-        for (k, s) in acc.iter_mut().enumerate() {
-            let one_sided = if k == 0 || (n.is_multiple_of(2) && k == n / 2) { 1.0 } else { 2.0 };
-            *s *= one_sided * scale;
-        }
-        Some(acc)
+        welch_psd(self, x, fs, detrend)
     }
 }
 
-/// Offset and slope (per sample) removed from a segment, in one pass.
+crate::kernel::isa::vectorised_fn! {
+/// [`Welch::psd`]: the segments' trends, windowing and bin sums over samples.
+fn welch_psd(est: &mut Welch, x: &[f64], fs: f64, detrend: Detrend) -> Option<Vec<f64>> {
+    let n = est.nfft;
+    if x.len() < n || n < 2 {
+        return None;
+    }
+    let step = n / 2;
+    let bins = n / 2 + 1;
+    let mut acc = vec![0.0; bins];
+    let mut count = 0usize;
+    let w2: f64 = est.window.iter().map(|w| w * w).sum();
+    // Two real segments per complex FFT (z = x + i·y): X_k = (Z_k + Z*_{N−k})/2,
+    // Y_k = (Z_k − Z*_{N−k})/2i, so |X_k|² + |Y_k|² = (|Z_k + Z*_{N−k}|² + |Z_k − Z*_{N−k}|²)/4.
+    let starts: Vec<usize> = (0..).map(|i| i * step).take_while(|s| s + n <= x.len()).collect();
+    for pair in starts.chunks(2) {
+        let a = &x[pair[0]..pair[0] + n];
+        let (a0, a1) = trend(a, detrend);
+        let w = &est.window;
+        if let [_, second] = *pair {
+            let b = &x[second..second + n];
+            let (b0, b1) = trend(b, detrend);
+            // The sample index as a float stepped by one: exact, and no integer conversion per sample.
+            let mut t = 0.0;
+            for (((c, &w), &a), &b) in est.buf.iter_mut().zip(w).zip(a).zip(b) {
+                *c = Complex::new((a - a0 - a1 * t) * w, (b - b0 - b1 * t) * w);
+                t += 1.0;
+            }
+        } else {
+            let mut t = 0.0;
+            for ((c, &w), &a) in est.buf.iter_mut().zip(w).zip(a) {
+                *c = Complex::new((a - a0 - a1 * t) * w, 0.0);
+                t += 1.0;
+            }
+        }
+        est.fft.process_with_scratch(&mut est.buf, &mut est.scratch);
+        if let [_, _] = *pair {
+            let both = |zk: Complex<f64>, zn: Complex<f64>| 0.5 * ((zk + zn).norm_sqr() + (zk - zn).norm_sqr()) / 2.0;
+            // Bin 0 pairs with itself; bin k ≥ 1 with N − k (no division per bin).
+            acc[0] += both(est.buf[0], est.buf[0].conj());
+            for (k, s) in acc.iter_mut().enumerate().skip(1) {
+                *s += both(est.buf[k], est.buf[n - k].conj());
+            }
+        } else {
+            for (s, z) in acc.iter_mut().zip(&est.buf) {
+                *s += z.norm_sqr();
+            }
+        }
+        count += pair.len();
+    }
+    let scale = 1.0 / (fs * w2 * count as f64);
+    for (k, s) in acc.iter_mut().enumerate() {
+        let one_sided = if k == 0 || (n.is_multiple_of(2) && k == n / 2) { 1.0 } else { 2.0 };
+        *s *= one_sided * scale;
+    }
+    Some(acc)
+}
+}
+
+/// Offset and slope (per sample) removed from a segment, in one pass: the
+/// sums in 4 independent lanes (a single chain of additions held each
+/// sample for an addition's latency, twice per sample at 50 % overlap).
+#[inline(always)]
 fn trend(seg: &[f64], detrend: Detrend) -> (f64, f64) {
     let n = seg.len() as f64;
-    let (mut sv, mut siv) = (0.0, 0.0);
-    for (i, &v) in seg.iter().enumerate() {
-        sv += v;
-        siv += i as f64 * v;
+    let (mut lv, mut liv) = ([0.0f64; 4], [0.0f64; 4]);
+    let quads = seg.chunks_exact(4);
+    let tail = quads.remainder();
+    // Sample indices as floats, stepped exactly (integers below 2⁵³).
+    let mut idx = [0.0, 1.0, 2.0, 3.0];
+    for q in quads {
+        for l in 0..4 {
+            lv[l] += q[l];
+            liv[l] += idx[l] * q[l];
+            idx[l] += 4.0;
+        }
     }
+    let first_tail = seg.len() - tail.len();
+    for (i, &v) in tail.iter().enumerate() {
+        lv[0] += v;
+        liv[0] += (first_tail + i) as f64 * v;
+    }
+    let (sv, siv) = ((lv[0] + lv[1]) + (lv[2] + lv[3]), (liv[0] + liv[1]) + (liv[2] + liv[3]));
     let mean = sv / n;
     match detrend {
         Detrend::Mean => (mean, 0.0),

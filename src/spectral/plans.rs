@@ -1,11 +1,13 @@
-//! Per-thread caches of FFT plans (real and complex) and Welch estimators. Planning a length
-//! computes its twiddles (a sine and a cosine each): when every run planned
-//! its own, that cost as much as the transforms (11 % of a spectral job's
-//! CPU time at 25 mm sampling).
+//! FFT plans (real and complex) shared by the process's threads, and
+//! per-thread buffers and Welch estimators. Planning a length computes its
+//! twiddles (a sine and a cosine each): when every run planned its own, that
+//! cost as much as the transforms (11 % of a spectral job's CPU time at 25 mm
+//! sampling); planned once per thread, it was still 3.5 % of a fleet-only
+//! job, each thread planning the same lengths.
 
 use std::cell::RefCell;
 use std::collections::HashMap;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use realfft::{RealFftPlanner, RealToComplex};
 use rustfft::num_complex::Complex;
@@ -13,84 +15,87 @@ use rustfft::{Fft, FftPlanner};
 
 use super::Welch;
 
-/// Most samples of real-FFT lengths a thread keeps plans for (a plan holds
-/// about 16 bytes per sample: ≤ 32 MB). Fixed-length intervals give a few
-/// lengths per job, the full ones and each run's last one; past the limit
-/// the cache starts afresh, so memory stays bounded whatever the lengths.
+/// Most samples of FFT lengths kept planned, per kind (a plan holds about 16
+/// bytes per sample: ≤ 32 MB). Fixed-length intervals give a few lengths per
+/// job, the full ones and each run's last one; past the limit the cache
+/// starts afresh, so memory stays bounded whatever the lengths.
 const MAX_PLANNED_SAMPLES: usize = 1 << 21;
 
 /// Most Welch segment lengths a thread keeps (ISO 8608 uses powers of two up
 /// to 2¹⁶, TRRI one length).
 const MAX_WELCH_LENGTHS: usize = 24;
 
-#[derive(Default)]
-struct RealPlans {
-    planner: RealFftPlanner<f64>,
-    plans: HashMap<usize, Arc<dyn RealToComplex<f64>>>,
+/// A planner and the plans it made, by length.
+struct Planned<P, T: ?Sized> {
+    new_planner: fn() -> P,
+    planner: P,
+    plans: HashMap<usize, Arc<T>>,
     samples: usize,
 }
 
-/// Complex FFT plans of one thread, with its input and scratch buffers.
-struct ComplexPlans {
-    planner: FftPlanner<f64>,
-    plans: HashMap<usize, Arc<dyn Fft<f64>>>,
-    samples: usize,
+impl<P, T: ?Sized> Planned<P, T> {
+    fn new(new_planner: fn() -> P) -> Self {
+        Planned { new_planner, planner: new_planner(), plans: HashMap::new(), samples: 0 }
+    }
+
+    /// The plan of length `n`, made by `plan` on a miss.
+    fn get(&mut self, n: usize, plan: impl FnOnce(&mut P, usize) -> Arc<T>) -> Arc<T> {
+        if let Some(p) = self.plans.get(&n) {
+            return p.clone();
+        }
+        if self.samples + n > MAX_PLANNED_SAMPLES {
+            // The planner caches the inner transforms too: start both afresh.
+            *self = Planned::new(self.new_planner);
+        }
+        let p = plan(&mut self.planner, n);
+        self.plans.insert(n, p.clone());
+        self.samples += n;
+        p
+    }
+}
+
+type RealPlans = Planned<RealFftPlanner<f64>, dyn RealToComplex<f64>>;
+type ComplexPlans = Planned<FftPlanner<f64>, dyn Fft<f64>>;
+
+fn real_plans() -> &'static Mutex<RealPlans> {
+    static PLANS: OnceLock<Mutex<RealPlans>> = OnceLock::new();
+    PLANS.get_or_init(|| Mutex::new(Planned::new(RealFftPlanner::new)))
+}
+
+fn complex_plans() -> &'static Mutex<ComplexPlans> {
+    static PLANS: OnceLock<Mutex<ComplexPlans>> = OnceLock::new();
+    PLANS.get_or_init(|| Mutex::new(Planned::new(FftPlanner::new)))
+}
+
+/// A thread's input and scratch buffers for complex transforms.
+#[derive(Default)]
+struct Buffers {
     buf: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
 
-impl Default for ComplexPlans {
-    fn default() -> Self {
-        ComplexPlans { planner: FftPlanner::new(), plans: HashMap::new(), samples: 0, buf: Vec::new(), scratch: Vec::new() }
-    }
-}
-
 thread_local! {
-    static REAL_PLANS: RefCell<RealPlans> = RefCell::new(RealPlans::default());
-    static COMPLEX_PLANS: RefCell<ComplexPlans> = RefCell::new(ComplexPlans::default());
+    static BUFFERS: RefCell<Buffers> = RefCell::new(Buffers::default());
     static WELCH: RefCell<HashMap<usize, Welch>> = RefCell::new(HashMap::new());
 }
 
-/// The forward real FFT of length `n`, planned once per thread.
+/// The forward real FFT of length `n`, planned once per process.
 pub fn real_fft(n: usize) -> Arc<dyn RealToComplex<f64>> {
-    REAL_PLANS.with_borrow_mut(|c| {
-        if let Some(plan) = c.plans.get(&n) {
-            return plan.clone();
-        }
-        if c.samples + n > MAX_PLANNED_SAMPLES {
-            // The planner caches the inner transforms too: start both afresh.
-            *c = RealPlans::default();
-        }
-        let plan = c.planner.plan_fft_forward(n);
-        c.plans.insert(n, plan.clone());
-        c.samples += n;
-        plan
-    })
+    // A poisoned lock still holds whole plans: a panic cannot leave one half made.
+    real_plans().lock().unwrap_or_else(|p| p.into_inner()).get(n, |planner, n| planner.plan_fft_forward(n))
 }
 
 /// Runs `f` with the forward complex FFT of length `n` (planned once per
-/// thread, within the same bound as the real ones), a buffer to fill with
-/// its input and its scratch, both reused by the thread's next call.
+/// process, within the same bound as the real ones), a buffer to fill with
+/// its input and its scratch, both this thread's and kept for its next call.
 pub fn with_complex_fft<R>(n: usize, f: impl FnOnce(&dyn Fft<f64>, &mut Vec<Complex<f64>>, &mut [Complex<f64>]) -> R) -> R {
-    COMPLEX_PLANS.with_borrow_mut(|c| {
-        let plan = match c.plans.get(&n) {
-            Some(plan) => plan.clone(),
-            None => {
-                if c.samples + n > MAX_PLANNED_SAMPLES {
-                    let (buf, scratch) = (std::mem::take(&mut c.buf), std::mem::take(&mut c.scratch));
-                    *c = ComplexPlans { buf, scratch, ..ComplexPlans::default() };
-                }
-                let plan = c.planner.plan_fft_forward(n);
-                c.plans.insert(n, plan.clone());
-                c.samples += n;
-                plan
-            }
-        };
+    let plan = complex_plans().lock().unwrap_or_else(|p| p.into_inner()).get(n, |planner, n| planner.plan_fft_forward(n));
+    BUFFERS.with_borrow_mut(|b| {
         let need = plan.get_inplace_scratch_len();
-        if c.scratch.len() < need {
-            c.scratch.resize(need, Complex::default());
+        if b.scratch.len() < need {
+            b.scratch.resize(need, Complex::default());
         }
-        let ComplexPlans { buf, scratch, .. } = c;
+        let Buffers { buf, scratch } = b;
         f(&*plan, buf, &mut scratch[..need])
     })
 }
@@ -110,25 +115,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_length_is_planned_once_per_thread_and_the_cache_stays_bounded() {
+    fn a_length_is_planned_once_per_process_and_the_cache_stays_bounded() {
         let a = real_fft(1000);
         assert!(Arc::ptr_eq(&a, &real_fft(1000)), "the second request reuses the plan");
+        let other = std::thread::spawn(|| real_fft(1000)).join().unwrap();
+        assert!(Arc::ptr_eq(&a, &other), "another thread reuses it too");
         // Lengths past the limit start the cache afresh instead of growing it.
         for n in 0..40 {
             real_fft(100_000 + n);
         }
-        REAL_PLANS.with_borrow(|c| assert!(c.samples <= MAX_PLANNED_SAMPLES, "{} samples planned", c.samples));
+        assert!(real_plans().lock().unwrap().samples <= MAX_PLANNED_SAMPLES);
     }
 
     #[test]
-    fn complex_plans_are_reused_and_their_buffers_kept() {
+    fn complex_plans_are_shared_and_each_threads_buffers_kept() {
         let first = with_complex_fft(1000, |fft, buf, _| {
             buf.resize(1000, Complex::default());
             fft.len()
         });
         assert_eq!(first, 1000);
         with_complex_fft(1000, |_, buf, _| assert_eq!(buf.len(), 1000, "the buffer comes back as it was left"));
-        COMPLEX_PLANS.with_borrow(|c| assert_eq!(c.plans.len(), 1));
+        std::thread::spawn(|| with_complex_fft(1000, |_, buf, _| assert!(buf.is_empty(), "a thread's own buffer"))).join().unwrap();
+        assert!(complex_plans().lock().unwrap().plans.contains_key(&1000));
     }
 
     #[test]

@@ -70,11 +70,16 @@ fn absurd_geometry_fails_its_run_with_the_limit_named_never_an_abort() {
 /// pages of an uncompressed inventory until the parquet decoder panics on it
 /// ("Num of bytes exceed MAX_VLQ_BYTE_LEN", an assert in its bit reader).
 fn corrupt_page_inventory() -> Vec<u8> {
+    corrupt_page_inventory_from(4)
+}
+
+/// [`corrupt_page_inventory`] with the damage at or after byte `first`.
+fn corrupt_page_inventory_from(first: usize) -> Vec<u8> {
     trri::io::plumbing::guard::install_panic_hook();
     let clean = std::fs::read(fx("wide_plain.parquet")).unwrap();
     let footer = u32::from_le_bytes(clean[clean.len() - 8..clean.len() - 4].try_into().unwrap()) as usize;
     let data_end = clean.len() - 8 - footer;
-    for at in 4..data_end - 12 {
+    for at in first..data_end - 12 {
         let mut bytes = clean.clone();
         bytes[at..at + 12].fill(0xFF);
         let before = trri::io::plumbing::guard::panics_caught();
@@ -128,6 +133,30 @@ fn a_decoder_panic_on_a_corrupt_page_is_an_error_naming_file_and_column() {
         }
     }
     assert!(failed >= 1, "the damage is reported by a shard");
+}
+
+/// The right path's column is decoded on a thread of its own: a decoder
+/// panic there is caught and reported as one in the main decoder is, naming
+/// the column, and the job leaves nothing.
+#[test]
+fn a_decoder_panic_in_the_right_paths_own_decoder_names_that_column() {
+    use parquet::file::reader::{FileReader, SerializedFileReader};
+    let clean = bytes::Bytes::from(std::fs::read(fx("wide_plain.parquet")).unwrap());
+    let md = SerializedFileReader::new(clean).unwrap().metadata().clone();
+    let schema = md.file_metadata().schema_descr();
+    let leaf = (0..schema.num_columns()).find(|&c| schema.column(c).path().string().starts_with("right_elev")).expect("a right path");
+    let (start, _) = md.row_group(0).column(leaf).byte_range();
+    let dir = outdir("corrupt-right-page");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("corrupt.parquet");
+    std::fs::write(&file, corrupt_page_inventory_from(start as usize)).unwrap();
+    let out = dir.join("out");
+    let o = trri(&["run", file.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("corrupt Parquet") && err.contains("row group") && err.contains("column 'right_elev'"), "{err}");
+    assert_no_panic_text(&err);
+    assert!(!out.exists(), "{:?}", names(&out));
 }
 
 /// A network and a 16-entry fleet that take about a second to run here.

@@ -12,9 +12,8 @@ impl InventoryReader {
             check_run_id_length(&self.path, &run_id)?;
             let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
             let scale = |k: usize| self.units[k].map_or(1.0, LengthUnit::to_m);
-            let elev = |col: Option<usize>, k: usize| {
-                col.and_then(|j| list_row_f64(b.column(j).as_ref(), i)).map(|v| v.into_iter().map(|y| y * scale(k)).collect::<Vec<f64>>())
-            };
+            // Converted and scaled to metres in one pass.
+            let elev = |col: Option<usize>, k: usize| col.and_then(|j| list_row_f64_scaled(b.column(j).as_ref(), i, scale(k)));
             let (left, right) = (elev(c.left, 0), elev(c.right, 1));
             let scalar = |col: Option<usize>| col.and_then(|j| to_f64(&b.column(j).slice(i, 1)).map(|v| v[0]));
             let start = scalar(c.start).filter(|v| !v.is_nan()).unwrap_or(0.0);

@@ -4,6 +4,7 @@
 
 mod decode;
 mod selection;
+mod split;
 
 use std::collections::{HashSet, VecDeque};
 use std::fs::File;
@@ -17,7 +18,7 @@ use parquet::arrow::ProjectionMask;
 use parquet::file::reader::ChunkReader;
 
 use super::{InputError, RawRun, Stations};
-use crate::io::plumbing::arrays::{is_numeric, is_string, list_item, list_row_f64, string_at, to_f64, Strings};
+use crate::io::plumbing::arrays::{is_numeric, is_string, list_item, list_row_f64, list_row_f64_scaled, string_at, to_f64, Strings};
 use crate::io::plumbing::checked::{builder_of, check_pages, column_fails, guarded_batches, open_builder, reader_of, Source};
 use crate::profile::LengthUnit;
 
@@ -70,7 +71,10 @@ pub struct InventoryReader {
     path: PathBuf,
     source: Source,
     pub layout: Layout,
-    reader: ParquetRecordBatchReader,
+    reader: split::BatchReader,
+    /// Position among the projected columns of the one a second decoder
+    /// reads (`right_elev`, in the wide layout with both paths).
+    split_at: Option<usize>,
     /// Rows of each row group, and the rows decoded so far (to name the row group of a decoder failure).
     row_group_rows: Vec<u64>,
     rows_read: u64,
@@ -285,7 +289,13 @@ impl InventoryReader {
             passthrough: passthrough.iter().map(|&i| pos(i)).collect(),
         };
         let passthrough_fields = passthrough.iter().map(|&i| Arc::new(schema.field(i).clone().with_nullable(true))).collect();
-        let mask = ProjectionMask::roots(builder.parquet_schema(), keep.iter().copied());
+        // Both paths of the wide layout: the right one on a decoder of its own.
+        let split_at = match (layout, right) {
+            (Layout::Wide, Some(r)) if left.is_some() => Some(pos(r)),
+            _ => None,
+        };
+        let main_roots: Vec<usize> = keep.iter().enumerate().filter(|&(k, _)| Some(k) != split_at).map(|(_, &r)| r).collect();
+        let mask = ProjectionMask::roots(builder.parquet_schema(), main_roots.iter().copied());
         let batch = match layout {
             Layout::Wide => 1,
             Layout::Long => 65_536,
@@ -294,12 +304,16 @@ impl InventoryReader {
         let path_samples = elev_fields.iter().map(|&root| elevation_values(builder.metadata(), root).unwrap_or(rows)).sum();
         check_pages(path, &source, builder.metadata(), &keep)?;
         let projected = keep.iter().map(|&i| (i, schema.field(i).name().clone())).collect();
-        let reader = match crate::io::plumbing::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
+        let main = match crate::io::plumbing::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
             Ok(Ok(r)) => r,
             Ok(Err(e)) => return Err(InputError::file(path, format!("cannot read: {e}"))),
             Err(_panic) => {
                 return Err(InputError::file(path, "corrupt Parquet metadata: the decoder could not read it; the file is damaged"))
             }
+        };
+        let reader = match split_at {
+            Some(at) => split::BatchReader::split(main, open_source(path, &source, &[keep[at]], batch, None)?, at),
+            None => split::BatchReader::whole(main),
         };
         Ok(InventoryReader {
             path: path.to_path_buf(),
@@ -309,6 +323,7 @@ impl InventoryReader {
             projected,
             layout,
             reader,
+            split_at,
             cols,
             units,
             passthrough_fields,
@@ -326,6 +341,36 @@ impl InventoryReader {
             long_runs: None,
             long_ranges: Vec::new(),
         })
+    }
+}
+
+/// A decoder of the top-level fields `roots` of the file or bytes `source`.
+fn open_source(
+    path: &Path,
+    source: &Source,
+    roots: &[usize],
+    batch: usize,
+    selection: Option<(Vec<usize>, RowSelection)>,
+) -> Result<ParquetRecordBatchReader, InputError> {
+    match source {
+        Source::File => {
+            let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
+            reader_of(path, file, roots, batch, selection)
+        }
+        Source::Bytes(b) => reader_of(path, b.clone(), roots, batch, selection),
+    }
+}
+
+impl InventoryReader {
+    /// Decoders of this reader's projection over `selection`: two where the
+    /// right path has its own ([`split::BatchReader::split`]).
+    fn open_batches(&self, batch: usize, selection: Option<(Vec<usize>, RowSelection)>) -> Result<split::BatchReader, InputError> {
+        let Some(at) = self.split_at else {
+            return Ok(split::BatchReader::whole(open_source(&self.path, &self.source, &self.roots, batch, selection)?));
+        };
+        let main_roots: Vec<usize> = self.roots.iter().enumerate().filter(|&(k, _)| k != at).map(|(_, &r)| r).collect();
+        let main = open_source(&self.path, &self.source, &main_roots, batch, selection.clone())?;
+        Ok(split::BatchReader::split(main, open_source(&self.path, &self.source, &[self.roots[at]], batch, selection)?, at))
     }
 }
 
@@ -421,7 +466,7 @@ impl Iterator for InventoryReader {
                     }
                 }
             }
-            let next = crate::io::plumbing::guard::decode(|| self.reader.next());
+            let next = self.reader.next_batch();
             match next {
                 Err(_panic) => {
                     self.done = true;

@@ -43,23 +43,15 @@ impl InventoryReader {
         if self.rows_read > 0 || self.selection.is_some() || self.long_runs.is_some() {
             return Ok(false);
         }
-        let (path, source) = (self.path.clone(), self.source.clone());
-        let open = move |roots: &[usize], batch: usize, selection: Option<(Vec<usize>, RowSelection)>| match &source {
-            Source::File => {
-                let file = File::open(&path).map_err(|e| InputError::file(&path, format!("cannot open: {e}")))?;
-                reader_of(&path, file, roots, batch, selection)
-            }
-            Source::Bytes(b) => reader_of(&path, b.clone(), roots, batch, selection),
-        };
         // Pass 1: ids and passthrough values (small: one value per run).
         let id_root = self.roots[self.cols.run_id];
         let pass_roots: Vec<usize> = self.cols.passthrough.iter().map(|&k| self.roots[k]).collect();
         let mut small: Vec<usize> = std::iter::once(id_root).chain(pass_roots.iter().copied()).collect();
         small.sort_unstable();
         let pos = |i: usize| small.iter().position(|&k| k == i).expect("projected");
-        let reader = open(&small, 65_536, None)?;
+        let reader = open_source(&self.path, &self.source, &small, 65_536, None)?;
         if self.layout == Layout::Long {
-            return self.select_long_runs(reader, keep, pos(id_root), pass_roots.iter().map(|&r| pos(r)).collect(), open);
+            return self.select_long_runs(reader, keep, pos(id_root), pass_roots.iter().map(|&r| pos(r)).collect());
         }
         let mut runs = VecDeque::new();
         for batch in guarded_batches(&self.path, reader) {
@@ -94,7 +86,7 @@ impl InventoryReader {
         let ranges: Vec<std::ops::Range<u64>> = ranges.into_iter().map(|r| r.start as u64..r.end as u64).collect();
         let selection = select_in_groups(&self.row_group_rows, &ranges);
         // A page index the reader cannot use: read the file whole instead.
-        let Ok(reader) = open(&self.roots, 1, Some(selection)) else { return Ok(false) };
+        let Ok(reader) = self.open_batches(1, Some(selection)) else { return Ok(false) };
         self.reader = reader;
         self.selection = Some(runs);
         Ok(true)
@@ -111,7 +103,6 @@ impl InventoryReader {
         keep: &dyn Fn(&str, &[ArrayRef]) -> bool,
         id_col: usize,
         pass_cols: Vec<usize>,
-        open: impl Fn(&[usize], usize, Option<(Vec<usize>, RowSelection)>) -> Result<ParquetRecordBatchReader, InputError>,
     ) -> Result<bool, InputError> {
         let mut runs: VecDeque<(String, Vec<ArrayRef>, bool)> = VecDeque::new();
         let mut spans: Vec<std::ops::Range<u64>> = Vec::new();
@@ -159,7 +150,7 @@ impl InventoryReader {
             }
         }
         let selection = select_in_groups(&self.row_group_rows, &ranges);
-        let Ok(reader) = open(&self.roots, 65_536, Some(selection)) else { return Ok(false) };
+        let Ok(reader) = self.open_batches(65_536, Some(selection)) else { return Ok(false) };
         self.reader = reader;
         self.long_runs = Some(runs);
         self.long_ranges = ranges;
