@@ -137,7 +137,12 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     let mut seen: HashSet<String> = HashSet::new();
 
     let written = std::thread::scope(|scope| -> Result<writer::Written, JobError> {
-        let (tx, groups) = std::sync::mpsc::sync_channel(1);
+        // A rendezvous: the reader hands a finished group over and only then
+        // starts the next, so at most one group waits beside the one being
+        // computed. With a queue of one, the reader (two decoders since
+        // issue 24) held a third group: peak 0.40 GB instead of 0.36 on the
+        // 2000 lane-km season, for no measurable speed.
+        let (tx, groups) = std::sync::mpsc::sync_channel(0);
         scope.spawn(move || groups::read_groups(cfg, inputs, budget, tx));
         let (wtx, wrx) = std::sync::mpsc::sync_channel::<writer::WriteJob>(2);
         // Named, so that profilers (perf --sort comm) tell writing from computing.
