@@ -239,20 +239,22 @@ fn push_responses<'a>(
     if let Some(b) = r.segment_id.as_mut() {
         rows.iter().for_each(|row| b.append_option(seg(row.interval)));
     }
-    rows.iter().for_each(|row| r.index.append_value(row.interval as u32));
+    // A run's rows at once: the builders reserve for them (growing per
+    // value was 2 % of a 256-entry fleet-only job).
+    r.index.extend_from_iter_option(rows.iter().map(|row| Some(row.interval as u32)));
     for c in &mut r.tail {
         match c.value {
             Value::Station(f) => {
                 let b = c.numbers();
-                rows.iter().for_each(|row| b.append_value(f(&result.intervals[row.interval])));
+                b.extend_from_iter_option(rows.iter().map(|row| Some(f(&result.intervals[row.interval]))));
             }
             Value::Milepost(f) => {
                 let b = c.numbers();
-                rows.iter().for_each(|row| b.append_option(mp.map(|m| m.at(f(&result.intervals[row.interval])))));
+                b.extend_from_iter_option(rows.iter().map(|row| mp.map(|m| m.at(f(&result.intervals[row.interval])))));
             }
             Value::Response(f) => {
                 let b = c.numbers();
-                rows.iter().for_each(|row| b.append_option(f(&view(row, result, fleet))));
+                b.extend_from_iter_option(rows.iter().map(|row| f(&view(row, result, fleet))));
             }
             Value::ResponseText(f) => {
                 let b = c.text();
