@@ -68,6 +68,11 @@ fn quad_sums(ahead: &[f64], here: &[f64], behind: &[f64]) -> ([f64; 4], [f64; 4]
         // SAFETY: `vector_loops` holds only where the CPU reports AVX2.
         return unsafe { quad_sums_avx2(ahead, here, behind) };
     }
+    quad_sums_portable(ahead, here, behind)
+}
+
+/// [`quad_sums`] on any instruction set.
+fn quad_sums_portable(ahead: &[f64], here: &[f64], behind: &[f64]) -> ([f64; 4], [f64; 4]) {
     let (mut sq, mut ab) = ([0.0f64; 4], [0.0f64; 4]);
     for ((a, h), b) in ahead.chunks_exact(4).zip(here.chunks_exact(4)).zip(behind.chunks_exact(4)) {
         for l in 0..4 {
@@ -113,25 +118,25 @@ mod tests {
     use super::*;
 
     #[test]
+    #[allow(clippy::print_stderr)] // says that the comparison was skipped, and why
     fn the_vector_build_of_the_lane_sums_gives_the_portable_loops_bits() {
+        if !crate::kernel::isa::vector_loops() {
+            eprintln!("SKIPPED the_vector_build_of_the_lane_sums_gives_the_portable_loops_bits: no AVX2 build dispatched on this CPU");
+            return;
+        }
         // A rough profile with a trend and steps: sums over 10⁴ points, 3 offsets of the base.
         let y: Vec<f64> =
             (0..10_007).map(|i| (i as f64 * 0.37).sin() * 1e-3 + i as f64 * 2e-5 + if i % 97 < 3 { 4e-3 } else { 0.0 }).collect();
         for k in [1, 6, 49] {
             let (ahead, here, behind) = (&y[2 * k..], &y[k..y.len() - k], &y[..y.len() - 2 * k]);
-            let portable = {
-                let (mut sq, mut ab) = ([0.0f64; 4], [0.0f64; 4]);
-                for c in 0..here.len() / 4 {
-                    for l in 0..4 {
-                        let i = 4 * c + l;
-                        let d = ahead[i] + behind[i] - 2.0 * here[i];
-                        sq[l] += d * d;
-                        ab[l] += d.abs();
-                    }
-                }
-                (sq, ab)
-            };
-            assert_eq!(quad_sums(ahead, here, behind), portable, "base of {k} samples");
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `vector_loops` holds only where the CPU reports AVX2.
+            let vector = unsafe { quad_sums_avx2(ahead, here, behind) };
+            #[cfg(not(target_arch = "x86_64"))]
+            let vector = quad_sums(ahead, here, behind);
+            let portable = quad_sums_portable(ahead, here, behind);
+            assert_eq!(vector, portable, "base of {k} samples");
+            assert!(portable.0.iter().all(|&s| s > 0.0), "the sums are not empty");
         }
     }
 }

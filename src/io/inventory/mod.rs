@@ -294,7 +294,10 @@ impl InventoryReader {
             (Layout::Wide, Some(r)) if left.is_some() => Some(pos(r)),
             _ => None,
         };
-        let main_roots: Vec<usize> = keep.iter().enumerate().filter(|&(k, _)| Some(k) != split_at).map(|(_, &r)| r).collect();
+        let main_roots = match split_at {
+            Some(at) => all_but(&keep, at),
+            None => keep.clone(),
+        };
         let mask = ProjectionMask::roots(builder.parquet_schema(), main_roots.iter().copied());
         let batch = match layout {
             Layout::Wide => 1,
@@ -344,6 +347,11 @@ impl InventoryReader {
     }
 }
 
+/// `roots` without the one at position `at` (the second decoder's).
+fn all_but(roots: &[usize], at: usize) -> Vec<usize> {
+    roots.iter().enumerate().filter(|&(k, _)| k != at).map(|(_, &r)| r).collect()
+}
+
 /// A decoder of the top-level fields `roots` of the file or bytes `source`.
 fn open_source(
     path: &Path,
@@ -368,8 +376,7 @@ impl InventoryReader {
         let Some(at) = self.split_at else {
             return Ok(split::BatchReader::whole(open_source(&self.path, &self.source, &self.roots, batch, selection)?));
         };
-        let main_roots: Vec<usize> = self.roots.iter().enumerate().filter(|&(k, _)| k != at).map(|(_, &r)| r).collect();
-        let main = open_source(&self.path, &self.source, &main_roots, batch, selection.clone())?;
+        let main = open_source(&self.path, &self.source, &all_but(&self.roots, at), batch, selection.clone())?;
         Ok(split::BatchReader::split(main, open_source(&self.path, &self.source, &[self.roots[at]], batch, selection)?, at))
     }
 }

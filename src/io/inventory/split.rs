@@ -71,38 +71,35 @@ impl BatchReader {
 
 impl Side {
     fn next(&mut self) -> Decoded {
-        if let SideState::Idle(_) = self.state {
-            let SideState::Idle(mut reader) = std::mem::replace(&mut self.state, SideState::Done) else { unreachable!("idle") };
-            let (tx, rx) = sync_channel(AHEAD);
-            let spawned = std::thread::Builder::new().name("trri-decode".into()).spawn(move || loop {
-                let decoded = guard::decode(|| reader.next());
-                let last = !matches!(decoded, Ok(Some(Ok(_))));
-                // The reader was dropped (the job stopped): stop decoding.
-                if tx.send(decoded).is_err() || last {
-                    break;
-                }
-            });
-            match spawned {
-                Ok(_) => self.state = SideState::Running(rx),
-                Err(e) => return Err(format!("cannot start a decoder thread: {e}")),
-            }
+        let rx = match std::mem::replace(&mut self.state, SideState::Done) {
+            SideState::Idle(reader) => start(reader)?,
+            SideState::Running(rx) => rx,
+            SideState::Done => return Ok(None),
+        };
+        let Ok(decoded) = rx.recv() else { return Err("the decoder thread stopped".into()) };
+        // After the end or an error the thread has stopped: the state stays `Done`.
+        if matches!(decoded, Ok(Some(Ok(_)))) {
+            self.state = SideState::Running(rx);
         }
-        match &self.state {
-            SideState::Running(rx) => match rx.recv() {
-                Ok(decoded) => {
-                    if !matches!(decoded, Ok(Some(Ok(_)))) {
-                        self.state = SideState::Done;
-                    }
-                    decoded
-                }
-                Err(_) => {
-                    self.state = SideState::Done;
-                    Err("the decoder thread stopped".into())
-                }
-            },
-            _ => Ok(None),
-        }
+        decoded
     }
+}
+
+/// Starts the thread that decodes `reader` ahead, until its end, its first
+/// error, or the receiver is dropped (the job stopped).
+fn start(mut reader: ParquetRecordBatchReader) -> Result<Receiver<Decoded>, String> {
+    let (tx, rx) = sync_channel(AHEAD);
+    std::thread::Builder::new()
+        .name("trri-decode".into())
+        .spawn(move || loop {
+            let decoded = guard::decode(|| reader.next());
+            let last = !matches!(decoded, Ok(Some(Ok(_))));
+            if tx.send(decoded).is_err() || last {
+                break;
+            }
+        })
+        .map_err(|e| format!("cannot start a decoder thread: {e}"))?;
+    Ok(rx)
 }
 
 /// `a`'s columns with `b`'s one column inserted at position `at`.

@@ -57,26 +57,23 @@ fn convert(a: &dyn Array, then: impl Fn(f64) -> f64) -> Option<Vec<f64>> {
 
 /// Row `i` of a list column as f64 values (`None` when the row is null).
 pub fn list_row_f64(a: &dyn Array, i: usize) -> Option<Vec<f64>> {
-    list_row_scaled(a, i, None)
+    to_f64(list_row(a, i)?.as_ref())
 }
 
 /// [`list_row_f64`] times `scale`, in one pass.
 pub fn list_row_f64_scaled(a: &dyn Array, i: usize, scale: f64) -> Option<Vec<f64>> {
-    list_row_scaled(a, i, Some(scale))
+    to_f64_scaled(list_row(a, i)?.as_ref(), scale)
 }
 
-fn list_row_scaled(a: &dyn Array, i: usize, scale: Option<f64>) -> Option<Vec<f64>> {
+/// Row `i` of a list column (`None` when the row is null or `a` is no list).
+fn list_row(a: &dyn Array, i: usize) -> Option<ArrayRef> {
     if a.is_null(i) {
         return None;
     }
-    let values: ArrayRef = match a.data_type() {
-        DataType::List(_) => a.as_list::<i32>().value(i),
-        DataType::LargeList(_) => a.as_list::<i64>().value(i),
-        _ => return None,
-    };
-    match scale {
-        Some(s) => to_f64_scaled(values.as_ref(), s),
-        None => to_f64(values.as_ref()),
+    match a.data_type() {
+        DataType::List(_) => Some(a.as_list::<i32>().value(i)),
+        DataType::LargeList(_) => Some(a.as_list::<i64>().value(i)),
+        _ => None,
     }
 }
 
