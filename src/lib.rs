@@ -21,6 +21,7 @@ macro_rules! diagln {
     }};
 }
 
+pub mod allocator;
 pub mod analysis;
 pub mod cli;
 pub mod dev;

@@ -3,6 +3,8 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
+    // Before any thread allocates (see the function for why).
+    trri::allocator::keep_freed_memory();
     // A panic is a bug, but it still must not break the exit-code contract
     // (0 ok, 1 some runs failed, 2 stopped): report it and exit 2.
     match std::panic::catch_unwind(trri::cli::run) {

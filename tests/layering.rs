@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 /// Layers, lowest first: a module may use its own layer or lower, never higher. Edit freely.
 const LAYERS: &[(u32, &[&str])] = &[
-    (0, &["model", "profile", "usage", "shard", "interrupt"]), // plain data and utilities
+    (0, &["model", "profile", "usage", "shard", "interrupt", "allocator"]), // plain data and utilities
     (1, &["kernel"]),
     (2, &["spectral", "engine"]),
     (3, &["indices"]),

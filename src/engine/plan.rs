@@ -104,17 +104,24 @@ impl LanePlan {
     /// `chunk` is the shortest chunk, made longer when the plan's backend has
     /// lanes enough without it (see [`auto_chunk`]).
     pub fn add(&mut self, slopes: &[f32], variants: Vec<Variant>, segments: Vec<Segment>, n_slots: usize, chunk: usize) -> usize {
-        debug_assert_eq!(segments.iter().map(|s| s.len as usize).sum::<usize>(), slopes.len(), "segments must cover the series");
-        let s = Series {
-            input_start: self.input.len(),
-            len: slopes.len(),
-            coeff_start: self.coeffs.len(),
-            variants,
-            segments,
-            n_slots,
-            chunk: chunk.clamp(1, MAX_CHUNK),
-        };
-        self.input.extend_from_slice(slopes);
+        self.add_from(|input| input.extend_from_slice(slopes), variants, segments, n_slots, chunk)
+    }
+
+    /// [`Self::add`] of the slopes `fill` appends to the plan's input (computed
+    /// in place, not copied from a series of their own).
+    pub fn add_from(
+        &mut self,
+        fill: impl FnOnce(&mut Vec<f32>),
+        variants: Vec<Variant>,
+        segments: Vec<Segment>,
+        n_slots: usize,
+        chunk: usize,
+    ) -> usize {
+        let input_start = self.input.len();
+        fill(&mut self.input);
+        let len = self.input.len() - input_start;
+        debug_assert_eq!(segments.iter().map(|s| s.len as usize).sum::<usize>(), len, "segments must cover the series");
+        let s = Series { input_start, len, coeff_start: self.coeffs.len(), variants, segments, n_slots, chunk: chunk.clamp(1, MAX_CHUNK) };
         self.coeffs.extend(s.variants.iter().map(|v| v.coeffs));
         self.series.push(s);
         self.series.len() - 1

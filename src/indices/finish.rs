@@ -27,6 +27,18 @@ fn trri_td(t: &TrriPlan, results: &[Vec<Vec<Sums>>], n_slots: usize) -> Vec<Opti
     td_sums.iter().map(|s| (s.n >= NFFT as u64).then(|| s.accel_rms())).collect()
 }
 
+/// Points of `range` measured on every path of `measured` (one flag per
+/// point and path). Summed as integers over whole slices, which the
+/// compiler vectorises: testing each point's flags one by one through the
+/// list of paths was 4 % of a season's CPU time (issue 24).
+fn measured_on_all(measured: &[&Vec<bool>], range: std::ops::Range<usize>) -> u64 {
+    match measured {
+        [one] => one[range].iter().map(|&m| u64::from(m)).sum(),
+        [a, b] => a[range.clone()].iter().zip(&b[range]).map(|(&x, &y)| u64::from(x & y)).sum(),
+        _ => range.filter(|&i| measured.iter().all(|m| m[i])).count() as u64,
+    }
+}
+
 /// Every index of a planned run, from its statistics and the executed plan
 /// (`results` indexed by the group plan's series).
 pub(super) fn finish_run(
@@ -58,7 +70,7 @@ pub(super) fn finish_run(
     let measured: Vec<u64> = if path_measured.is_empty() {
         vec![0; n_slots] // no usable path at all
     } else {
-        grid.iter().map(|r| r.clone().filter(|&i| path_measured.iter().all(|m| m[i])).count() as u64).collect()
+        grid.iter().map(|r| measured_on_all(&path_measured, r.clone())).collect()
     };
 
     let lr: [&Option<PathSeries>; 2] = [&run.left, &run.right];
@@ -246,4 +258,23 @@ pub(super) fn finish_run(
         }
     }
     results
+}
+
+#[cfg(test)]
+mod tests {
+    use super::measured_on_all;
+
+    #[test]
+    fn measured_points_count_only_where_every_path_is_measured() {
+        let a: Vec<bool> = (0..1000).map(|i| i % 3 != 0).collect();
+        let b: Vec<bool> = (0..1000).map(|i| i % 5 != 0).collect();
+        let c: Vec<bool> = (0..1000).map(|i| i % 7 != 0).collect();
+        let by_point = |paths: &[&Vec<bool>], r: std::ops::Range<usize>| r.filter(|&i| paths.iter().all(|m| m[i])).count() as u64;
+        for r in [0..1000, 17..18, 5..5, 3..998] {
+            for paths in [vec![&a], vec![&a, &b], vec![&a, &b, &c]] {
+                assert_eq!(measured_on_all(&paths, r.clone()), by_point(&paths, r.clone()), "{r:?}, {} paths", paths.len());
+            }
+        }
+        assert_eq!(measured_on_all(&[&a, &b], 0..15), 15 - 5 - 3 + 1); // 0 is missing on both: 15 − |{0,3,6,9,12} ∪ {0,5,10}|
+    }
 }

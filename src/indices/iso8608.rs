@@ -35,36 +35,84 @@ pub fn gd_n0(y: &[f64], dx: f64) -> Option<f64> {
     }
     let nfft = (1usize << (usize::BITS - 1 - y.len().leading_zeros())).min(1 << 16);
     let psd = with_welch(nfft, |w| w.psd(y, 1.0 / dx, Detrend::Linear))?;
+    with_bands(nfft, dx, |bands| {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for band in bands {
+            let psum: f64 = psd[band.bins.clone()].iter().fold(0.0, |s, &g| s + g);
+            if psum <= 0.0 {
+                continue;
+            }
+            sum += (psum / band.bins.len() as f64).ln() + band.log_term;
+            count += 1;
+        }
+        if count == 0 && !bands.is_empty() {
+            return Some(0.0); // bins in range, all without power: a perfectly smooth profile
+        }
+        (count > 0).then(|| (sum / count as f64).exp())
+    })
+}
+
+/// One third-octave band of the fit: its periodogram bins and
+/// `2·ln(n_mid/n0)`, n_mid the geometric mean of its bins' frequencies.
+struct Band {
+    bins: std::ops::Range<usize>,
+    log_term: f64,
+}
+
+/// The bands with bins of a periodogram of `nfft` points at `dx`, in order
+/// (third-octave bands centred on n0·2^(j/3): bin n is in band
+/// round(3·log2(n/n0)); only bands lying wholly inside the fit range count).
+/// They depend on `nfft` and `dx` alone, so each thread keeps the few a job
+/// uses: evaluated per interval, two logarithms per bin were 2.5 % of a
+/// season's CPU time (issue 24).
+fn bands_of(nfft: usize, dx: f64) -> Vec<Band> {
     let dn = 1.0 / (nfft as f64 * dx);
-    // Third-octave bands centred on n0·2^(j/3): bin n is in band round(3·log2(n/n0)).
-    // Only bands lying wholly inside the fit range count.
     let j_min = (3.0 * (N_MIN / N0).log2() + 0.5).ceil() as i32;
     let j_max = (3.0 * (N_MAX / N0).log2() - 0.5).floor() as i32;
-    let bands = (j_max - j_min + 1) as usize;
-    let (mut psum, mut lnsum, mut nb) = (vec![0.0; bands], vec![0.0; bands], vec![0usize; bands]);
     let k_lo = ((N_MIN / dn).floor() as usize).max(1);
-    let k_hi = ((N_MAX / dn).ceil() as usize).min(psd.len() - 1);
-    for (k, &g) in psd.iter().enumerate().take(k_hi + 1).skip(k_lo) {
+    let k_hi = ((N_MAX / dn).ceil() as usize).min(nfft / 2);
+    let mut bands: Vec<(i32, Band, f64)> = Vec::new();
+    for k in k_lo..=k_hi {
         let n = k as f64 * dn;
         let j = (3.0 * (n / N0).log2()).round() as i32;
-        if (j_min..=j_max).contains(&j) {
-            let b = (j - j_min) as usize;
-            psum[b] += g;
-            lnsum[b] += n.ln();
-            nb[b] += 1;
-        }
-    }
-    let (mut sum, mut count) = (0.0, 0usize);
-    for b in 0..bands {
-        if nb[b] == 0 || psum[b] <= 0.0 {
+        if !(j_min..=j_max).contains(&j) {
             continue;
         }
-        let n_mid = (lnsum[b] / nb[b] as f64).exp();
-        sum += (psum[b] / nb[b] as f64).ln() + 2.0 * (n_mid / N0).ln();
-        count += 1;
+        match bands.last_mut() {
+            Some((last, band, lnsum)) if *last == j => {
+                band.bins.end = k + 1;
+                *lnsum += n.ln();
+            }
+            _ => bands.push((j, Band { bins: k..k + 1, log_term: 0.0 }, n.ln())),
+        }
     }
-    if count == 0 && nb.iter().any(|&n| n > 0) {
-        return Some(0.0); // bins in range, all without power: a perfectly smooth profile
-    }
-    (count > 0).then(|| (sum / count as f64).exp())
+    bands
+        .into_iter()
+        .map(|(_, mut band, lnsum)| {
+            let n_mid = (lnsum / band.bins.len() as f64).exp();
+            band.log_term = 2.0 * (n_mid / N0).ln();
+            band
+        })
+        .collect()
+}
+
+/// Runs `f` on this thread's bands for `nfft` and `dx` ([`bands_of`]).
+fn with_bands<R>(nfft: usize, dx: f64, f: impl FnOnce(&[Band]) -> R) -> R {
+    use std::cell::RefCell;
+    type Kept = Vec<((usize, u64), std::rc::Rc<Vec<Band>>)>;
+    thread_local! { static KEPT: RefCell<Kept> = const { RefCell::new(Vec::new()) }; }
+    let key = (nfft, dx.to_bits());
+    let bands = KEPT.with(|k| {
+        let mut k = k.borrow_mut();
+        if let Some((_, b)) = k.iter().find(|(kk, _)| *kk == key) {
+            return b.clone();
+        }
+        let b = std::rc::Rc::new(bands_of(nfft, dx));
+        if k.len() >= 16 {
+            k.remove(0);
+        }
+        k.push((key, b.clone()));
+        b
+    });
+    f(&bands)
 }

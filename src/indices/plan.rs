@@ -10,7 +10,7 @@ use super::trri::{resample_to_ref, Resampling, DX_REF_M};
 use crate::engine::{LanePlan, Segment, Sums, Variant, NO_SLOT};
 use crate::model::{Discrete, FleetEntry, Vehicle};
 use crate::profile::path::{mean_grade, mean_path, prepare_path, PathSeries};
-use crate::profile::{kernel_slopes, lead_in_slope, RunProfile};
+use crate::profile::{enveloping_base_samples, extend_kernel_slopes, kernel_slopes, lead_in_slope, RunProfile};
 
 /// Per model and slot: the sums; per slot: whether a sub-run in it was
 /// shorter than some model's lead-in (flag `lead_in_short`, numbers kept).
@@ -141,14 +141,19 @@ fn plan_path(
         // sub-run's mean grade is taken out of input and state: same
         // response, without f32 rounding of a large common offset.
         let grade = mean_grade(y, dx);
-        let (series, ibase) = kernel_slopes(y, dx, base_m, grade);
-        if series.is_empty() {
+        // The slopes go straight into the plan's input (`extend_kernel_slopes`): y.len() − ibase of them.
+        let ibase = enveloping_base_samples(dx, base_m);
+        let n_slopes = y.len().saturating_sub(ibase);
+        if n_slopes == 0 {
             continue;
         }
+        let slopes = |input: &mut Vec<f32>| {
+            extend_kernel_slopes(y, dx, base_m, grade, input);
+        };
         // Step k's slope spans the base [x_k, x_k+ibase]: it counts in the
         // interval holding the span's midpoint x_k + ibase·dx/2 (SPEC §3).
         let first = x0 + (r.start as f64 + ibase as f64 / 2.0) * dx;
-        let segments = loc.segments(series.len(), first, dx);
+        let segments = loc.segments(n_slopes, first, dx);
         let mut short = false;
         let variants: Vec<Variant> = models
             .iter()
@@ -165,13 +170,13 @@ fn plan_path(
             }
         }
         match cells.filter(|_| with_iri) {
-            None => out.series.push(plan.add(&series, variants, segments, n_slots, chunk)),
+            None => out.series.push(plan.add_from(slopes, variants, segments, n_slots, chunk)),
             Some(cells) => {
                 // The IRI car (model 0) over the pieces of intervals and cells, on the same slopes.
                 let mut variants = variants;
                 let iri = variants.remove(0);
-                let (piece_segments, map) = pieces(&segments, &cells.segments(series.len(), first, dx));
-                let index = plan.add(&series, variants, segments, n_slots, chunk);
+                let (piece_segments, map) = pieces(&segments, &cells.segments(n_slopes, first, dx));
+                let index = plan.add_from(slopes, variants, segments, n_slots, chunk);
                 out.series.push(index);
                 let apart = plan.add_over(index, vec![iri], piece_segments, map.len(), chunk);
                 out.iri_apart.push((apart, map));

@@ -68,6 +68,10 @@ pub fn start_runs(
     let fleet = settings.fleet_of(fleet);
     let mut planned: Vec<PlannedRun> = runs.into_par_iter().map(|r| plan_run(r.profile, r.intervals, fleet, settings)).collect();
     let mut plan = LanePlan::new();
+    // Sized once: grown run by run, the group's input was copied again at each doubling.
+    plan.input.reserve_exact(planned.iter().map(|r| r.plan.input.len()).sum());
+    plan.coeffs.reserve_exact(planned.iter().map(|r| r.plan.coeffs.len()).sum());
+    plan.series.reserve_exact(planned.iter().map(|r| r.plan.series.len()).sum());
     for run in &mut planned {
         let n = run.plan.series.len();
         let base = plan.append(std::mem::take(&mut run.plan));

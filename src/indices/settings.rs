@@ -78,6 +78,31 @@ impl Default for Settings {
 }
 
 impl Settings {
+    /// Vehicle simulations per profile sample a job runs (the lanes of pass
+    /// 2): the IRI's car where an index needs it, TRRI_td's truck, and each
+    /// fleet entry where the time method computes the fleet (the spectral
+    /// method simulates none). What `--backend auto` weighs.
+    ///
+    /// ```
+    /// use trri::indices::settings::{FleetMethod, Settings};
+    /// use trri::indices::selection::IndexSet;
+    /// use trri::model::{FleetEntry, Vehicle};
+    /// let fleet = vec![FleetEntry { vehicle: Vehicle::preset("quarter_truck").unwrap(), speed_kmh: 80.0 }; 4];
+    /// let mut s = Settings::default();
+    /// assert_eq!(s.lanes_per_sample(&fleet), 6); // IRI car, TRRI_td, 4 entries
+    /// s.method = FleetMethod::Spectral;
+    /// assert_eq!(s.lanes_per_sample(&fleet), 2);
+    /// s.indices = IndexSet::parse("fleet").unwrap();
+    /// assert_eq!(s.lanes_per_sample(&fleet), 0);
+    /// ```
+    pub fn lanes_per_sample(&self, fleet: &[crate::model::FleetEntry]) -> u64 {
+        use super::selection::IndexKind;
+        let asked = &self.indices;
+        let iri_car = asked.iri_car_on_wheel_paths(self.continuous.is_some()) || asked.has(IndexKind::Hri);
+        let fleet_lanes = if self.method == FleetMethod::Time { self.fleet_of(fleet).len() as u64 } else { 0 };
+        u64::from(iri_car) + u64::from(asked.has(IndexKind::TrriTd)) + fleet_lanes
+    }
+
     /// The fleet whose responses the job computes: none where `fleet` is not among the indices.
     pub fn fleet_of<'a>(&self, fleet: &'a [crate::model::FleetEntry]) -> &'a [crate::model::FleetEntry] {
         if self.indices.has(super::selection::IndexKind::Fleet) {

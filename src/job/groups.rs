@@ -38,12 +38,20 @@ impl JobRun {
 /// prepared f64 paths, mean path, slope series, f32 copies).
 pub(super) const BYTES_PER_POINT: u64 = 160;
 
-/// Largest group of profile points computed at once on the CPU: 2 M
-/// (about 160 lane-km of two paths at 0.1 m, 50 at 25 mm). With up to
+/// Largest group of profile points computed at once on the CPU: 1 M
+/// (about 80 lane-km of two paths at 0.1 m, 25 at 25 mm). With up to
 /// three groups in flight, the 2 000 lane-km season at 25 mm peaks at
-/// 0.33–0.34 GB with it, 0.46–0.49 GB with 4 M, at the same speed within
-/// this machine's noise (issue 24, docs/performance.md).
-const MAX_GROUP_POINTS: u64 = 2 << 20;
+/// 0.20 GB with it, 0.30–0.32 GB with 2 M and 0.46–0.49 GB with 4 M, at the
+/// same speed or better within this machine's noise (issue 24,
+/// docs/performance.md).
+const MAX_GROUP_POINTS: u64 = 1 << 20;
+
+/// The first group's profile points (about 3 km of two paths at 25 mm);
+/// each next group may hold twice as many, up to the budget. Nothing is
+/// computed while the first group is read, so it is small: with 4 M-point
+/// groups the fleet-only spectral job of 200 lane-km spent its first 15 %
+/// reading alone (issue 24).
+const FIRST_GROUP_POINTS: u64 = 1 << 18;
 
 /// What a run costs beyond its points, while it is read, prepared, computed
 /// and written [bytes]: its id and passthrough arrays, its plan's lanes
@@ -65,7 +73,7 @@ const BYTES_PER_ROW: u64 = 320;
 /// How much of the job is in memory at once.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Budget {
-    /// Profile points of a group.
+    /// Profile points of a group (the first groups get fewer: [`Budget::points_of_group`]).
     pub points: u64,
     /// Response rows computed at once.
     pub rows: u64,
@@ -80,14 +88,21 @@ impl Budget {
         // thread, and a third may wait in the queue: each gets a third of the
         // budget; a quarter where a GPU computes one group while the next is
         // prepared (`pipelined`).
-        // On the CPU, groups are also kept small enough (a few million points)
-        // that the first read and the last computation, which cannot overlap, stay short.
+        // On the CPU, groups are also kept small (a million points), which
+        // keeps the last computation, which overlaps no reading, short; the
+        // first read is kept short by the first groups' smaller sizes.
         let most = if fill_device { u64::MAX } else { MAX_GROUP_POINTS };
         let shares = if pipelined { 4 } else { 3 };
         Budget {
             points: (cfg.memory_budget / BYTES_PER_POINT / shares).clamp(1, most),
             rows: (cfg.memory_budget / shares / BYTES_PER_ROW).clamp(4096, MAX_GROUP_ROWS),
         }
+    }
+
+    /// Profile points of the job's group number `k` (from 0): [`FIRST_GROUP_POINTS`]
+    /// doubled `k` times, within the budget. A group holds at least one run whatever its size.
+    pub fn points_of_group(&self, k: u32) -> u64 {
+        FIRST_GROUP_POINTS.checked_shl(k).unwrap_or(u64::MAX).min(self.points)
     }
 }
 
@@ -100,6 +115,8 @@ pub(super) fn read_groups(cfg: &JobConfig, inputs: Inputs, budget: Budget, tx: S
     // Every run id of the job, before a shard drops any: a run id in
     // two inventories is the same duplicate on every shard as in the whole job.
     let mut ids_so_far: HashSet<String> = HashSet::new();
+    // Groups sent so far, over every inventory of the job.
+    let mut sent: u32 = 0;
     for (reader, columns) in readers.into_iter().zip(&columns_of) {
         let shard = cfg.shard.as_ref();
         let (ordinal, ids, job_fields) = (&mut next_ordinal, &mut ids_so_far, &passthrough);
@@ -134,12 +151,13 @@ pub(super) fn read_groups(cfg: &JobConfig, inputs: Inputs, budget: Budget, tx: S
             }
             let mut group: Vec<JobRun> = Vec::new();
             let (mut points, mut rows) = (0u64, 0u64);
+            let most_points = budget.points_of_group(sent);
             while let Some(next) = runs.peek() {
                 // A run's points, and its fixed cost in points' worth of memory.
                 let size =
                     next.as_ref().map_or(0, |run| run.run.as_ref().map_or(0, |r| r.len() as u64)) + RUN_OVERHEAD_BYTES / BYTES_PER_POINT;
                 let more_rows = next.as_ref().map_or(0, |run| estimated_rows(run, cfg));
-                if !group.is_empty() && (points + size > budget.points || rows + more_rows > budget.rows) {
+                if !group.is_empty() && (points + size > most_points || rows + more_rows > budget.rows) {
                     break;
                 }
                 rows += more_rows;
@@ -158,6 +176,7 @@ pub(super) fn read_groups(cfg: &JobConfig, inputs: Inputs, budget: Budget, tx: S
             if tx.send(Ok(group)).is_err() {
                 return; // the consumer stopped on an error
             }
+            sent = sent.saturating_add(1);
         }
     }
 }
@@ -180,5 +199,21 @@ fn estimated_rows(run: &JobRun, cfg: &JobConfig) -> u64 {
     match &run.run {
         Ok(raw) => estimate::rows_of_raw(&run.run_id, raw, cfg),
         Err(_) => 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_first_groups_are_small_and_double_up_to_the_budget() {
+        let b = Budget { points: MAX_GROUP_POINTS, rows: 4096 };
+        let sizes: Vec<u64> = (0..5).map(|k| b.points_of_group(k)).collect();
+        assert_eq!(sizes, [1 << 18, 1 << 19, 1 << 20, 1 << 20, 1 << 20]);
+        assert_eq!(b.points_of_group(u32::MAX), MAX_GROUP_POINTS, "no overflow however many groups");
+        // A budget under the first group's size caps every group.
+        let small = Budget { points: 1000, rows: 4096 };
+        assert_eq!((small.points_of_group(0), small.points_of_group(7)), (1000, 1000));
     }
 }

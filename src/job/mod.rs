@@ -96,8 +96,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     let (cpu_start, encode_cpu_start) = (crate::usage::process_cpu_seconds(), crate::io::plumbing::column_writer::encode_cpu_seconds());
     // Every inventory is opened and checked, and the backend chosen, before anything is staged.
     let inputs = inputs::open(cfg)?;
-    // Lane-steps of pass 2: every sample of every path through each fleet entry and the IRI's quarter-car.
-    let lane_steps = inputs.path_samples.saturating_mul(cfg.settings.fleet_of(&cfg.fleet).len() as u64 + 1);
+    // Lane-steps of pass 2: every sample of every path through each vehicle the job simulates
+    // (none in a fleet-only spectral job, which then opens no GPU to find it has nothing to do).
+    let lane_steps = inputs.path_samples.saturating_mul(cfg.settings.lanes_per_sample(&cfg.fleet));
     let (backend, reason) = crate::engine::select(&cfg.backend, lane_steps)?;
     cfg.observer.emit(JobEvent::Backend { name: backend.describe(), reason: reason.clone() });
     let segment_table = match &cfg.reporting {

@@ -12,8 +12,8 @@ pub mod units;
 pub use failure::RunFailure;
 pub use limits::Limits;
 pub use prep::{
-    bridge_dropouts, enveloped_slopes, enveloping_base_samples, kernel_slopes, lead_in_slope, median_spacing, resample_uniform, Dropouts,
-    LeadIn, SubRun, PLAUSIBLE_ELEVATION_M,
+    bridge_dropouts, enveloped_slopes, enveloping_base_samples, extend_kernel_slopes, kernel_slopes, lead_in_slope, median_spacing,
+    resample_uniform, Dropouts, LeadIn, SubRun, PLAUSIBLE_ELEVATION_M,
 };
 pub use raw::{RawRun, Stations};
 pub use run::RunProfile;

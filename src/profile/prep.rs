@@ -87,8 +87,11 @@ pub struct Dropouts {
 /// in place; longer gaps split the series into sub-runs (SPEC §4.3).
 /// Leading and trailing gaps are never bridged: they just shorten the run.
 pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
-    // Fast path: a clean series (the common case) is one sub-run.
-    if elev.iter().all(|y| y.abs() <= PLAUSIBLE_ELEVATION_M) {
+    // Fast path: a clean series (the common case) is one sub-run. Tested a
+    // block at a time without an early exit inside it, which the compiler
+    // vectorises (a test per sample that could stop the loop did not).
+    let plausible = |y: &f64| y.abs() <= PLAUSIBLE_ELEVATION_M; // false for NaN
+    if elev.chunks(256).all(|block| block.iter().fold(true, |ok, y| ok & plausible(y))) {
         return Dropouts { sub_runs: vec![SubRun { start: 0, end: elev.len() }], measured: vec![true; elev.len()] };
     }
     let measured: Vec<bool> = elev.iter().map(|y| y.is_finite() && y.abs() <= PLAUSIBLE_ELEVATION_M).collect();
@@ -153,10 +156,21 @@ pub fn enveloping_base_samples(dx: f64, base_m: f64) -> usize {
 
 /// The kernel's input: [`enveloped_slopes`] less `grade`, in f32, in one pass.
 pub fn kernel_slopes(y: &[f64], dx: f64, base_m: f64, grade: f64) -> (Vec<f32>, usize) {
+    let mut s = Vec::new();
+    let ibase = extend_kernel_slopes(y, dx, base_m, grade, &mut s);
+    (s, ibase)
+}
+
+/// [`kernel_slopes`] appended to `out` (a lane plan's input, with no copy
+/// in between); returns `ibase`. `y.len() − ibase` slopes, none where `y`
+/// is not longer than the base.
+pub fn extend_kernel_slopes(y: &[f64], dx: f64, base_m: f64, grade: f64, out: &mut Vec<f32>) -> usize {
     let ibase = enveloping_base_samples(dx, base_m);
     let w = ibase as f64 * dx;
-    let s = if y.len() > ibase { y.windows(ibase + 1).map(|v| ((v[ibase] - v[0]) / w - grade) as f32).collect() } else { Vec::new() };
-    (s, ibase)
+    if y.len() > ibase {
+        out.extend(y.windows(ibase + 1).map(|v| ((v[ibase] - v[0]) / w - grade) as f32));
+    }
+    ibase
 }
 
 /// The initial slope for z1 = z3, and whether the series was shorter than its lead-in.

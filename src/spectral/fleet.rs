@@ -272,22 +272,15 @@ impl<'a> NodePower<'a> {
         if n < 2 {
             return;
         }
-        let mean = |x: &[f32]| x.iter().map(|&s| s as f64).sum::<f64>() / n as f64;
-        let (ml, mr) = (mean(left), mean(right));
+        // Both sums in one pass: two chains of additions side by side
+        // (each as `Iterator::sum` adds, from −0.0 in order).
+        let (sl, sr) = left.iter().zip(right).fold((-0.0f64, -0.0f64), |(a, b), (&l, &r)| (a + l as f64, b + r as f64));
+        let (ml, mr) = (sl / n as f64, sr / n as f64);
         let m = transform_len(n);
         super::plans::with_complex_fft(m, |fft, buf, scratch| {
-            buf.clear();
-            buf.extend(left.iter().zip(right).map(|(&l, &r)| Complex::new(l as f64 - ml, r as f64 - mr)));
-            buf.resize(m, Complex::default());
+            fill_pair(buf, left, right, ml, mr, m);
             fft.process_with_scratch(buf, scratch);
-            let z = &*buf;
-            NodePower::add_bins(acc, n, m, |k| {
-                // Z = X + iY for real x, y: X_k = (Z_k + Z*_{m−k})/2, Y_k = (Z_k − Z*_{m−k})/2i.
-                let (zk, zn) = (z[k], z[m - k].conj()); // k ≥ 1: m − k < m
-                let x = (zk + zn) * 0.5;
-                let y = (zk - zn) * Complex::new(0.0, -0.5);
-                [x.norm_sqr(), y.norm_sqr(), ((x + y) * 0.5).norm_sqr()]
-            });
+            add_pair_bins(acc, n, m, buf);
         });
     }
 
@@ -295,6 +288,7 @@ impl<'a> NodePower<'a> {
     /// transformed at length `m` ≥ n, `|X_k|²` per accumulator, between the
     /// nodes: bin k is at k/(m·dx) cycles/m, with power `|X_k|²/(n·m)` per
     /// sign of frequency (Parseval: `Σ|X_k|² = m·Σx²`).
+    #[inline(always)] // into the AVX2 build of its callers
     fn add_bins<const K: usize>(mut acc: [&mut NodePower<'a>; K], n: usize, m: usize, norm_sqr: impl Fn(usize) -> [f64; K]) {
         let (nodes, dx) = (&acc[0].grid.nodes, acc[0].dx);
         let last = nodes.len() - 2;
@@ -347,6 +341,28 @@ impl<'a> NodePower<'a> {
         let n = self.samples as f64;
         (self.samples > 0).then(|| self.power.into_iter().map(|p| p / n).collect())
     }
+}
+
+crate::kernel::isa::vectorised_fn! {
+/// `buf` ← `left − ml + i·(right − mr)`, zero-padded to `m` points.
+fn fill_pair(buf: &mut Vec<Complex<f64>>, left: &[f32], right: &[f32], ml: f64, mr: f64, m: usize) {
+    buf.clear();
+    buf.extend(left.iter().zip(right).map(|(&l, &r)| Complex::new(l as f64 - ml, r as f64 - mr)));
+    buf.resize(m, Complex::default());
+}
+}
+
+crate::kernel::isa::vectorised_fn! {
+/// [`NodePower::add_pair`]'s bins from the transform `z` of `left + i·right`.
+fn add_pair_bins(acc: [&mut NodePower<'_>; 3], n: usize, m: usize, z: &[Complex<f64>]) {
+    NodePower::add_bins(acc, n, m, |k| {
+        // Z = X + iY for real x, y: X_k = (Z_k + Z*_{m−k})/2, Y_k = (Z_k − Z*_{m−k})/2i.
+        let (zk, zn) = (z[k], z[m - k].conj()); // k ≥ 1: m − k < m
+        let x = (zk + zn) * 0.5;
+        let y = (zk - zn) * Complex::new(0.0, -0.5);
+        [x.norm_sqr(), y.norm_sqr(), ((x + y) * 0.5).norm_sqr()]
+    });
+}
 }
 
 /// Steady-state response of the discrete recursion to a unit slope

@@ -37,6 +37,8 @@ pub struct Welch {
     nfft: usize,
     fft: std::sync::Arc<dyn rustfft::Fft<f64>>,
     window: Vec<f64>,
+    /// Σ window² (the PSD's scale), summed once here rather than per estimate.
+    window_power: f64,
     buf: Vec<Complex<f64>>,
     scratch: Vec<Complex<f64>>,
 }
@@ -45,9 +47,10 @@ impl Welch {
     pub fn new(nfft: usize) -> Self {
         let fft = FftPlanner::new().plan_fft_forward(nfft);
         // Periodic Hann (the usual choice for Welch: exact 50 % overlap-add).
-        let window = (0..nfft).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nfft as f64).cos()).collect();
+        let window: Vec<f64> = (0..nfft).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / nfft as f64).cos()).collect();
+        let window_power = window.iter().map(|w| w * w).sum();
         let scratch = vec![Complex::default(); fft.get_inplace_scratch_len()];
-        Welch { nfft, fft, window, buf: vec![Complex::default(); nfft], scratch }
+        Welch { nfft, fft, window, window_power, buf: vec![Complex::default(); nfft], scratch }
     }
 
     pub fn nfft(&self) -> usize {
@@ -71,7 +74,7 @@ fn welch_psd(est: &mut Welch, x: &[f64], fs: f64, detrend: Detrend) -> Option<Ve
     let bins = n / 2 + 1;
     let mut acc = vec![0.0; bins];
     let mut count = 0usize;
-    let w2: f64 = est.window.iter().map(|w| w * w).sum();
+    let w2 = est.window_power;
     // Two real segments per complex FFT (z = x + i·y): X_k = (Z_k + Z*_{N−k})/2,
     // Y_k = (Z_k − Z*_{N−k})/2i, so |X_k|² + |Y_k|² = (|Z_k + Z*_{N−k}|² + |Z_k − Z*_{N−k}|²)/4.
     let starts: Vec<usize> = (0..).map(|i| i * step).take_while(|s| s + n <= x.len()).collect();
@@ -82,26 +85,19 @@ fn welch_psd(est: &mut Welch, x: &[f64], fs: f64, detrend: Detrend) -> Option<Ve
         if let [_, second] = *pair {
             let b = &x[second..second + n];
             let (b0, b1) = trend(b, detrend);
-            // The sample index as a float stepped by one: exact, and no integer conversion per sample.
-            let mut t = 0.0;
-            for (((c, &w), &a), &b) in est.buf.iter_mut().zip(w).zip(a).zip(b) {
-                *c = Complex::new((a - a0 - a1 * t) * w, (b - b0 - b1 * t) * w);
-                t += 1.0;
-            }
+            detrended_windowed(&mut est.buf, w, a, (a0, a1), Some((b, (b0, b1))));
         } else {
-            let mut t = 0.0;
-            for ((c, &w), &a) in est.buf.iter_mut().zip(w).zip(a) {
-                *c = Complex::new((a - a0 - a1 * t) * w, 0.0);
-                t += 1.0;
-            }
+            detrended_windowed(&mut est.buf, w, a, (a0, a1), None);
         }
         est.fft.process_with_scratch(&mut est.buf, &mut est.scratch);
         if let [_, _] = *pair {
             let both = |zk: Complex<f64>, zn: Complex<f64>| 0.5 * ((zk + zn).norm_sqr() + (zk - zn).norm_sqr()) / 2.0;
             // Bin 0 pairs with itself; bin k ≥ 1 with N − k (no division per bin).
             acc[0] += both(est.buf[0], est.buf[0].conj());
-            for (k, s) in acc.iter_mut().enumerate().skip(1) {
-                *s += both(est.buf[k], est.buf[n - k].conj());
+            // Bins 1..bins against N−1 down to N+1−bins: a reversed slice, which vectorises.
+            let (low, high) = (&est.buf[1..bins], &est.buf[n + 1 - bins..]);
+            for ((s, &zk), &zn) in acc[1..].iter_mut().zip(low).zip(high.iter().rev()) {
+                *s += both(zk, zn.conj());
             }
         } else {
             for (s, z) in acc.iter_mut().zip(&est.buf) {
@@ -117,6 +113,35 @@ fn welch_psd(est: &mut Welch, x: &[f64], fs: f64, detrend: Detrend) -> Option<Ve
     }
     Some(acc)
 }
+}
+
+/// Fills `buf` with segment `a` less its trend `(offset, slope per sample)`,
+/// windowed by `w`, as the real parts, and segment `b` so (or zero) as the
+/// imaginary parts. The sample index is a float, exact below 2⁵³, in four
+/// lanes stepped by four: one index stepped by one held each sample for an
+/// addition's latency, and kept the loop scalar (the same values either way).
+#[inline(always)]
+fn detrended_windowed(buf: &mut [Complex<f64>], w: &[f64], a: &[f64], trend_a: (f64, f64), b: Option<(&[f64], (f64, f64))>) {
+    match b {
+        Some((b, trend_b)) => fill_lanes(buf, w, a, trend_a, |i, t| (b[i] - trend_b.0 - trend_b.1 * t) * w[i]),
+        None => fill_lanes(buf, w, a, trend_a, |_, _| 0.0),
+    }
+}
+
+#[inline(always)]
+fn fill_lanes(buf: &mut [Complex<f64>], w: &[f64], a: &[f64], (a0, a1): (f64, f64), im: impl Fn(usize, f64) -> f64) {
+    let (n, mut t) = (buf.len(), [0.0, 1.0, 2.0, 3.0]);
+    let (w, a) = (&w[..n], &a[..n]);
+    let whole = n - n % 4;
+    for i in (0..whole).step_by(4) {
+        for l in 0..4 {
+            buf[i + l] = Complex::new((a[i + l] - a0 - a1 * t[l]) * w[i + l], im(i + l, t[l]));
+            t[l] += 4.0;
+        }
+    }
+    for (i, l) in (whole..n).zip(0..) {
+        buf[i] = Complex::new((a[i] - a0 - a1 * t[l]) * w[i], im(i, t[l]));
+    }
 }
 
 /// Offset and slope (per sample) removed from a segment, in one pass: the

@@ -1,0 +1,24 @@
+//! How the process's allocator treats freed memory. A job allocates and
+//! frees buffers of a few MB all the time (decoded pages, a group's paths,
+//! the writer's column buffers); glibc's default hands such blocks back to
+//! the kernel on free (`mmap` above a threshold, heap trimming), so every
+//! group touched fresh pages again: page faults were a quarter of the CPU
+//! time of a fleet-only spectral job (issue 24, docs/performance.md).
+
+/// Keeps freed blocks of up to 32 MB (glibc's largest `M_MMAP_THRESHOLD`)
+/// in the process for reuse, and its heaps untrimmed up to 256 MB. The
+/// resident size stays near the job's peak instead of rising and falling
+/// with each group; the peak itself does not grow. A no-op where the C
+/// library is not glibc.
+///
+/// Call it once, at the start of `main`, before threads allocate.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        // SAFETY: mallopt only sets allocator parameters; both values are within glibc's documented ranges.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, 32 << 20);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 256 << 20);
+        }
+    }
+}
