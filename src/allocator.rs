@@ -8,8 +8,9 @@
 /// Keeps freed blocks of up to 32 MB (glibc's largest `M_MMAP_THRESHOLD`)
 /// in the process for reuse, and its heaps untrimmed up to 256 MB. The
 /// resident size stays near the job's peak instead of rising and falling
-/// with each group; the peak itself does not grow. A no-op where the C
-/// library is not glibc.
+/// with each group; the peak grows by what the heaps keep unused (0.01–0.02
+/// GB on the season and the fleet-only jobs). A no-op where the C library
+/// is not glibc.
 ///
 /// Call it once, at the start of `main`, before threads allocate.
 pub fn keep_freed_memory() {

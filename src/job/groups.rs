@@ -38,15 +38,15 @@ impl JobRun {
 /// prepared f64 paths, mean path, slope series, f32 copies).
 pub(super) const BYTES_PER_POINT: u64 = 160;
 
-/// Largest group of profile points computed at once on the CPU: 1 M
-/// (about 80 lane-km of two paths at 0.1 m, 25 at 25 mm). With up to
+/// Largest group of profile points (a run's stations) computed at once on
+/// the CPU: 1 M (100 km of runs at 0.1 m, 25 km at 25 mm). With up to
 /// three groups in flight, the 2 000 lane-km season at 25 mm peaks at
 /// 0.20 GB with it, 0.30–0.32 GB with 2 M and 0.46–0.49 GB with 4 M, at the
 /// same speed or better within this machine's noise (issue 24,
 /// docs/performance.md).
 const MAX_GROUP_POINTS: u64 = 1 << 20;
 
-/// The first group's profile points (about 3 km of two paths at 25 mm);
+/// The first group's profile points (6.5 km of runs at 25 mm);
 /// each next group may hold twice as many, up to the budget. Nothing is
 /// computed while the first group is read, so it is small: with 4 M-point
 /// groups the fleet-only spectral job of 200 lane-km spent its first 15 %
