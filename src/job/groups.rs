@@ -48,7 +48,7 @@ const MAX_GROUP_POINTS: u64 = 1 << 20;
 
 /// The first group's profile points (6.5 km of runs at 25 mm);
 /// each next group may hold twice as many, up to the budget. Nothing is
-/// computed while the first group is read, so it is small: with 4 M-point
+/// computed while the first group is read, so it is small: with 2 M-point
 /// groups the fleet-only spectral job of 200 lane-km spent its first 15 %
 /// reading alone (issue 24).
 const FIRST_GROUP_POINTS: u64 = 1 << 18;
