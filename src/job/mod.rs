@@ -18,6 +18,13 @@ use crate::io::results::{ResultSink, RunOutcome, SinkColumns};
 use crate::model::FleetEntry;
 use crate::profile::{LengthUnit, Limits};
 
+/// Runs' results that may wait for the writer (a run's at most a group's row
+/// budget of rows). With room for two, the computing thread waited for the
+/// writer's turn on a core while the workers idled: 0.07 s of a 3.3 s
+/// season; the fleet-only spectral job at 256 variants took 0.43 s against
+/// 0.38 s with room for eight (mean of 8 rounds alternating, issue 24).
+const WRITE_QUEUE_RUNS: usize = 8;
+
 mod compute;
 mod error;
 mod estimate;
@@ -145,7 +152,7 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
         // 2000 lane-km season, for no measurable speed.
         let (tx, groups) = std::sync::mpsc::sync_channel(0);
         scope.spawn(move || groups::read_groups(cfg, inputs, budget, tx));
-        let (wtx, wrx) = std::sync::mpsc::sync_channel::<writer::WriteJob>(2);
+        let (wtx, wrx) = std::sync::mpsc::sync_channel::<writer::WriteJob>(WRITE_QUEUE_RUNS);
         // Named, so that profilers (perf --sort comm) tell writing from computing.
         let writer = std::thread::Builder::new()
             .name("trri-writer".into())
