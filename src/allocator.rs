@@ -5,7 +5,7 @@
 //! group touched fresh pages again: page faults were a quarter of the CPU
 //! time of a fleet-only spectral job (issue 24, docs/performance.md).
 
-/// Keeps freed blocks of up to 32 MB (glibc's largest `M_MMAP_THRESHOLD`)
+/// Keeps freed blocks below 32 MB (glibc's largest `M_MMAP_THRESHOLD`)
 /// in the process for reuse, and its heaps untrimmed up to 256 MB. The
 /// resident size stays near the job's peak instead of rising and falling
 /// with each group; the peak grows by what the heaps keep unused (0.01–0.02

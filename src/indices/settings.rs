@@ -78,10 +78,12 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// Vehicle simulations per profile sample a job runs (the lanes of pass
-    /// 2): the IRI's car where an index needs it, TRRI_td's truck, and each
-    /// fleet entry where the time method computes the fleet (the spectral
-    /// method simulates none). What `--backend auto` weighs.
+    /// About how many vehicle simulations (the lanes of pass 2) a job runs
+    /// per wheel-path sample: the IRI's car where an index needs it, TRRI_td's
+    /// truck, and each fleet entry where the time method computes the fleet,
+    /// twice with `--hotspots` (the spectral method simulates none). An
+    /// estimate, which `--backend auto` weighs: the mean path's series and
+    /// TRRI_td's coarser one are not counted apart.
     ///
     /// ```
     /// use trri::indices::settings::{FleetMethod, Settings};
@@ -100,7 +102,8 @@ impl Settings {
         let asked = &self.indices;
         let iri_car = asked.iri_car_on_wheel_paths(self.continuous.is_some()) || asked.has(IndexKind::Hri);
         let fleet_lanes = if self.method == FleetMethod::Time { self.fleet_of(fleet).len() as u64 } else { 0 };
-        u64::from(iri_car) + u64::from(asked.has(IndexKind::TrriTd)) + fleet_lanes
+        let hot_spot_lanes = if self.hotspots.is_some() { fleet_lanes } else { 0 };
+        u64::from(iri_car) + u64::from(asked.has(IndexKind::TrriTd)) + fleet_lanes + hot_spot_lanes
     }
 
     /// The fleet whose responses the job computes: none where `fleet` is not among the indices.

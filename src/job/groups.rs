@@ -82,7 +82,7 @@ pub(super) struct Budget {
 impl Budget {
     /// The budget of a job; `fill_device`: its backend is a hardware GPU,
     /// which needs ~10⁵ lanes in flight and gets groups as large as the
-    /// memory budget allows.
+    /// memory budget allows (after the first few, [`Budget::points_of_group`]).
     pub fn of(cfg: &JobConfig, fill_device: bool, pipelined: bool) -> Self {
         // One group is computed while the next is read and decoded on its own
         // thread, and a third may wait in the queue: each gets a third of the
@@ -102,7 +102,9 @@ impl Budget {
     /// Profile points of the job's group number `k` (from 0): [`FIRST_GROUP_POINTS`]
     /// doubled `k` times, within the budget. A group holds at least one run whatever its size.
     pub fn points_of_group(&self, k: u32) -> u64 {
-        FIRST_GROUP_POINTS.checked_shl(k).unwrap_or(u64::MAX).min(self.points)
+        // `checked_shl` only refuses shifts of 64 or more: bits shifted out below that are lost.
+        let doubled = if k < FIRST_GROUP_POINTS.leading_zeros() { FIRST_GROUP_POINTS << k } else { u64::MAX };
+        doubled.min(self.points)
     }
 }
 
@@ -211,6 +213,13 @@ mod tests {
         let b = Budget { points: MAX_GROUP_POINTS, rows: 4096 };
         let sizes: Vec<u64> = (0..5).map(|k| b.points_of_group(k)).collect();
         assert_eq!(sizes, [1 << 18, 1 << 19, 1 << 20, 1 << 20, 1 << 20]);
+        // Regression: the doubling once wrapped to 0 for groups 46–63 (one run each).
+        let unbounded = Budget { points: u64::MAX, rows: 4096 };
+        for k in 0..200 {
+            assert!(unbounded.points_of_group(k) >= FIRST_GROUP_POINTS, "group {k}");
+            assert!(unbounded.points_of_group(k + 1) >= unbounded.points_of_group(k), "group {k}");
+            assert_eq!(b.points_of_group(k), (FIRST_GROUP_POINTS << k.min(2)).min(MAX_GROUP_POINTS), "group {k}");
+        }
         assert_eq!(b.points_of_group(u32::MAX), MAX_GROUP_POINTS, "no overflow however many groups");
         // A budget under the first group's size caps every group.
         let small = Budget { points: 1000, rows: 4096 };

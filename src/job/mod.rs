@@ -18,13 +18,6 @@ use crate::io::results::{ResultSink, RunOutcome, SinkColumns};
 use crate::model::FleetEntry;
 use crate::profile::{LengthUnit, Limits};
 
-/// Runs' results that may wait for the writer (a run's at most a group's row
-/// budget of rows). With room for two, the computing thread waited for the
-/// writer's turn on a core while the workers idled: 0.07 s of a 3.3 s
-/// season; the fleet-only spectral job at 256 variants took 0.43 s against
-/// 0.38 s with room for eight (mean of 8 rounds alternating, issue 24).
-const WRITE_QUEUE_RUNS: usize = 8;
-
 mod compute;
 mod error;
 mod estimate;
@@ -148,11 +141,16 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
         // A rendezvous: the reader hands a finished group over and only then
         // starts the next, so at most one group waits beside the one being
         // computed. With a queue of one, the reader (two decoders since
-        // issue 24) held a third group: peak 0.40 GB instead of 0.36 on the
+        // issue 24) held a third group: peak 0.40 GB instead of 0.36 (2 M-point groups) on the
         // 2000 lane-km season, for no measurable speed.
         let (tx, groups) = std::sync::mpsc::sync_channel(0);
         scope.spawn(move || groups::read_groups(cfg, inputs, budget, tx));
-        let (wtx, wrx) = std::sync::mpsc::sync_channel::<writer::WriteJob>(WRITE_QUEUE_RUNS);
+        // Batches of runs' results, each within a group's row budget (a group's
+        // runs, or a slice of a wide fleet), two of them at most in the queue.
+        // Sent run by run, two runs in the queue made the computing thread wait
+        // for the writer's turn on a core while the workers idled (0.07 s of a
+        // 3.3 s season, more in a fleet-only job: issue 24).
+        let (wtx, wrx) = std::sync::mpsc::sync_channel::<Vec<writer::WriteJob>>(2);
         // Named, so that profilers (perf --sort comm) tell writing from computing.
         let writer = std::thread::Builder::new()
             .name("trri-writer".into())
@@ -167,6 +165,9 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
         };
         let mut finish = |group: Vec<groups::JobRun>, started: compute::StartedGroup| -> Result<(), JobError> {
             let group = &group;
+            let (mut batch, mut batch_rows): (Vec<writer::WriteJob>, u64) = (Vec::new(), 0);
+            // A closed queue means the writer stopped on an error, reported below.
+            let send = |batch: Vec<writer::WriteJob>| wtx.send(batch).map_err(|_| JobError::Internal("the result writer stopped".into()));
             started.finish(cfg, &backend, budget.rows, &mut |k, c, slice| {
                 let run = &group[k];
                 let first = slice.start == 0;
@@ -194,9 +195,17 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
                     outcome,
                     fleet: slice,
                 };
-                // A closed queue means the writer stopped on an error, reported below.
-                wtx.send(job).map_err(|_| JobError::Internal("the result writer stopped".into()))
+                if !batch.is_empty() && batch_rows + job.rows() > budget.rows {
+                    send(std::mem::take(&mut batch))?;
+                    batch_rows = 0;
+                }
+                batch_rows += job.rows();
+                batch.push(job);
+                Ok(())
             })?;
+            if !batch.is_empty() {
+                send(batch)?;
+            }
             cfg.observer.emit(JobEvent::Progress {
                 runs: summary.runs,
                 failed: summary.failed.len(),

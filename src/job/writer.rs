@@ -1,5 +1,6 @@
 //! The writing stage: rows are encoded and written on a thread of their own
-//! while the next group computes (a queue of two slices bounds the memory).
+//! while the next group computes (a queue of two batches, each within a
+//! group's row budget, bounds the memory).
 
 use std::sync::mpsc::Receiver;
 use std::time::Instant;
@@ -19,6 +20,18 @@ pub(super) struct WriteJob {
     pub fleet: std::ops::Range<usize>,
 }
 
+impl WriteJob {
+    /// Rows the job writes (intervals and responses; one for a run without intervals).
+    pub fn rows(&self) -> u64 {
+        match &self.outcome {
+            RunOutcome::Computed { result, with_intervals, .. } => {
+                (if *with_intervals { result.intervals.len() } else { 0 } + result.responses.len()) as u64
+            }
+            RunOutcome::NoIntervals { .. } => 1,
+        }
+    }
+}
+
 /// What the writer thread hands back: the sink to finish, the seconds it
 /// was busy writing, and its thread's CPU time [s].
 pub(super) struct Written {
@@ -28,9 +41,9 @@ pub(super) struct Written {
 }
 
 /// Writes every job of `jobs` to `sink` until the queue closes.
-pub(super) fn write_all(mut sink: ResultSink, jobs: Receiver<WriteJob>, fleet: &[FleetEntry]) -> Result<Written, JobError> {
+pub(super) fn write_all(mut sink: ResultSink, batches: Receiver<Vec<WriteJob>>, fleet: &[FleetEntry]) -> Result<Written, JobError> {
     let mut busy = 0.0;
-    for job in jobs {
+    for job in batches.into_iter().flatten() {
         let t = Instant::now();
         sink.write_run(&job.run_id, &job.passthrough, job.extra.as_deref(), &job.outcome, &fleet[job.fleet])
             .map_err(|source| JobError::Write { run: job.run_id.clone(), source })?;
