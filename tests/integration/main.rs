@@ -7,6 +7,7 @@ mod cli;
 mod comfort;
 mod common;
 mod dataset;
+mod decoding;
 mod edges;
 mod fuzz_corpus;
 mod indices;

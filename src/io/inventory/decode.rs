@@ -1,38 +1,36 @@
 //! Record batches into runs: the wide layout a row per run, the long layout
 //! a run from consecutive rows of one run_id.
 
+use super::elevations::Elevations;
 use super::*;
 
 impl InventoryReader {
-    pub(super) fn wide_batch(&mut self, b: &RecordBatch) -> Result<(), InputError> {
+    /// A wide-layout row (`b` holds one) and its elevations, read beside it.
+    pub(super) fn wide_row(&mut self, b: &RecordBatch, elevations: [Option<Elevations>; 2]) -> Result<(), InputError> {
         let c = self.cols.clone();
-        for i in 0..b.num_rows() {
-            let run_id = string_at(b.column(c.run_id).as_ref(), i)
-                .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every run needs an id"))?;
-            check_run_id_length(&self.path, &run_id)?;
-            let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
-            let scale = |k: usize| self.units[k].map_or(1.0, LengthUnit::to_m);
-            // Converted and scaled to metres in one pass.
-            let elev = |col: Option<usize>, k: usize| col.and_then(|j| list_row_f64_scaled(b.column(j).as_ref(), i, scale(k)));
-            let (left, right) = (elev(c.left, 0), elev(c.right, 1));
-            let scalar = |col: Option<usize>| col.and_then(|j| to_f64(&b.column(j).slice(i, 1)).map(|v| v[0]));
-            let start = scalar(c.start).filter(|v| !v.is_nan()).unwrap_or(0.0);
-            let stations = match (c.station.and_then(|j| list_row_f64(b.column(j).as_ref(), i)), scalar(c.dx)) {
-                (Some(x), _) => Ok(Stations::Irregular(x)),
-                (None, Some(dx)) if dx > 0.0 && dx.is_finite() => Ok(Stations::Uniform { start_m: start, dx_m: dx }),
-                (None, Some(dx)) => Err(format!("dx_m = {dx}: the sample interval must be > 0")),
-                (None, None) => Err("neither dx_m nor station_m is set for this run".to_string()),
-            };
-            let run = stations.and_then(|stations| {
-                if left.is_none() && right.is_none() {
-                    return Err("both left_elev and right_elev are null".into());
-                }
-                Ok(RawRun { run_id: run_id.clone(), stations, left, right, metadata: Vec::new() })
-            });
-            let mut item = RunItem { run_id, ordinal: 0, run, passthrough };
-            self.check_unique(&mut item);
-            self.pending.push_back(item);
-        }
+        let i = 0;
+        let run_id = string_at(b.column(c.run_id).as_ref(), i)
+            .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every run needs an id"))?;
+        check_run_id_length(&self.path, &run_id)?;
+        let passthrough = c.passthrough.iter().map(|&k| b.column(k).slice(i, 1)).collect();
+        let [left, right] = elevations.map(Option::flatten);
+        let scalar = |col: Option<usize>| col.and_then(|j| to_f64(&b.column(j).slice(i, 1)).map(|v| v[0]));
+        let start = scalar(c.start).filter(|v| !v.is_nan()).unwrap_or(0.0);
+        let stations = match (c.station.and_then(|j| list_row_f64(b.column(j).as_ref(), i)), scalar(c.dx)) {
+            (Some(x), _) => Ok(Stations::Irregular(x)),
+            (None, Some(dx)) if dx > 0.0 && dx.is_finite() => Ok(Stations::Uniform { start_m: start, dx_m: dx }),
+            (None, Some(dx)) => Err(format!("dx_m = {dx}: the sample interval must be > 0")),
+            (None, None) => Err("neither dx_m nor station_m is set for this run".to_string()),
+        };
+        let run = stations.and_then(|stations| {
+            if left.is_none() && right.is_none() {
+                return Err("both left_elev and right_elev are null".into());
+            }
+            Ok(RawRun { run_id: run_id.clone(), stations, left, right, metadata: Vec::new() })
+        });
+        let mut item = RunItem { run_id, ordinal: 0, run, passthrough };
+        self.check_unique(&mut item);
+        self.pending.push_back(item);
         Ok(())
     }
 

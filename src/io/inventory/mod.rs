@@ -3,6 +3,7 @@
 //! schema, streamed as record batches.
 
 mod decode;
+mod elevations;
 mod selection;
 mod split;
 
@@ -18,8 +19,10 @@ use parquet::arrow::ProjectionMask;
 use parquet::file::reader::ChunkReader;
 
 use super::{InputError, RawRun, Stations};
-use crate::io::plumbing::arrays::{is_numeric, is_string, list_item, list_row_f64, list_row_f64_scaled, string_at, to_f64, Strings};
-use crate::io::plumbing::checked::{builder_of, check_pages, column_fails, guarded_batches, open_builder, reader_of, Source};
+use crate::io::plumbing::arrays::{is_numeric, is_string, list_item, list_row_f64, string_at, to_f64, Strings};
+use crate::io::plumbing::checked::{
+    builder_of, check_pages, column_fails, guarded_batches, metadata_with_page_index, open_builder, reader_of, Source,
+};
 use crate::profile::LengthUnit;
 
 /// What the reader expects, for error messages.
@@ -72,9 +75,10 @@ pub struct InventoryReader {
     source: Source,
     pub layout: Layout,
     reader: split::BatchReader,
-    /// Position among the projected columns of the one a second decoder
-    /// reads (`right_elev`, in the wide layout with both paths).
-    split_at: Option<usize>,
+    /// The wide layout's elevation columns (top-level fields, left and
+    /// right), read beside the batches, and their units' factors to metres.
+    elevation_roots: [Option<usize>; 2],
+    scales: [f64; 2],
     /// Rows of each row group, and the rows decoded so far (to name the row group of a decoder failure).
     row_group_rows: Vec<u64>,
     rows_read: u64,
@@ -94,7 +98,8 @@ pub struct InventoryReader {
     pub path_samples: u64,
     pub rows: u64,
     done: bool,
-    /// Schema indices of the projected columns (to build the reader again).
+    /// Schema indices of the columns read in batches (all projected ones
+    /// but the wide layout's elevations), to build the reader again.
     roots: Vec<usize>,
     /// After [`InventoryReader::select_runs`] (wide layout): every run's id,
     /// passthrough values and whether it is decoded, in file order.
@@ -278,26 +283,25 @@ impl InventoryReader {
             keep.push(i);
         }
         keep.sort_unstable();
-        let pos = |i: usize| keep.iter().position(|&k| k == i).expect("kept column");
+        // The wide layout's elevations are read beside the other columns
+        // (`ElevationColumn`), the rest in Arrow batches.
+        let elevation_roots = match layout {
+            Layout::Wide => [left, right],
+            Layout::Long => [None, None],
+        };
+        let main_roots: Vec<usize> = keep.iter().copied().filter(|&r| !elevation_roots.contains(&Some(r))).collect();
+        let pos = |i: usize| main_roots.iter().position(|&k| k == i).expect("kept column");
+        let long_pos = |i: Option<usize>| i.filter(|_| layout == Layout::Long).map(pos);
         let cols = Columns {
             run_id: pos(run_id),
             start: start.map(pos),
             dx: dx.map(pos),
             station: station.map(pos),
-            left: left.map(pos),
-            right: right.map(pos),
+            left: long_pos(left),
+            right: long_pos(right),
             passthrough: passthrough.iter().map(|&i| pos(i)).collect(),
         };
         let passthrough_fields = passthrough.iter().map(|&i| Arc::new(schema.field(i).clone().with_nullable(true))).collect();
-        // Both paths of the wide layout: the right one on a decoder of its own.
-        let split_at = match (layout, right) {
-            (Layout::Wide, Some(r)) if left.is_some() => Some(pos(r)),
-            _ => None,
-        };
-        let main_roots = match split_at {
-            Some(at) => all_but(&keep, at),
-            None => keep.clone(),
-        };
         let mask = ProjectionMask::roots(builder.parquet_schema(), main_roots.iter().copied());
         let batch = match layout {
             Layout::Wide => 1,
@@ -307,6 +311,7 @@ impl InventoryReader {
         let path_samples = elev_fields.iter().map(|&root| elevation_values(builder.metadata(), root).unwrap_or(rows)).sum();
         check_pages(path, &source, builder.metadata(), &keep)?;
         let projected = keep.iter().map(|&i| (i, schema.field(i).name().clone())).collect();
+        let metadata = builder.metadata().clone();
         let main = match crate::io::plumbing::guard::decode(|| builder.with_projection(mask).with_batch_size(batch).build()) {
             Ok(Ok(r)) => r,
             Ok(Err(e)) => return Err(InputError::file(path, format!("cannot read: {e}"))),
@@ -314,10 +319,9 @@ impl InventoryReader {
                 return Err(InputError::file(path, "corrupt Parquet metadata: the decoder could not read it; the file is damaged"))
             }
         };
-        let reader = match split_at {
-            Some(at) => split::BatchReader::split(main, open_source(path, &source, &[keep[at]], batch, None)?, at),
-            None => split::BatchReader::whole(main),
-        };
+        let scales = [0, 1].map(|k| units[k].map_or(1.0, LengthUnit::to_m));
+        let elevations = elevation_columns(path, &source, &metadata, elevation_roots, scales, None)?;
+        let reader = split::BatchReader::new(main, elevations);
         Ok(InventoryReader {
             path: path.to_path_buf(),
             source,
@@ -326,7 +330,8 @@ impl InventoryReader {
             projected,
             layout,
             reader,
-            split_at,
+            elevation_roots,
+            scales,
             cols,
             units,
             passthrough_fields,
@@ -337,7 +342,7 @@ impl InventoryReader {
             rows,
             path_samples,
             done: false,
-            roots: keep,
+            roots: main_roots,
             selection: None,
             next_row: 0,
             expected: None,
@@ -347,9 +352,21 @@ impl InventoryReader {
     }
 }
 
-/// `roots` without the one at position `at` (the second decoder's).
-fn all_but(roots: &[usize], at: usize) -> Vec<usize> {
-    roots.iter().enumerate().filter(|&(k, _)| k != at).map(|(_, &r)| r).collect()
+/// The wide layout's elevation columns `roots` (left, right), each in metres by its scale.
+fn elevation_columns(
+    path: &Path,
+    source: &Source,
+    metadata: &Arc<parquet::file::metadata::ParquetMetaData>,
+    roots: [Option<usize>; 2],
+    scales: [f64; 2],
+    selection: Option<&(Vec<usize>, RowSelection)>,
+) -> Result<[Option<elevations::ElevationColumn>; 2], InputError> {
+    let open = |k: usize| {
+        roots[k]
+            .map(|root| elevations::ElevationColumn::open(path, source, metadata.clone(), root, scales[k], selection.cloned()))
+            .transpose()
+    };
+    Ok([open(0)?, open(1)?])
 }
 
 /// A decoder of the top-level fields `roots` of the file or bytes `source`.
@@ -370,14 +387,19 @@ fn open_source(
 }
 
 impl InventoryReader {
-    /// Decoders of this reader's projection over `selection`: two where the
-    /// right path has its own ([`split::BatchReader::split`]).
+    /// Decoders of this reader's projection over `selection`: the batches
+    /// and, in the wide layout, the elevation columns (with the page index,
+    /// to skip the pages of rows not selected).
     fn open_batches(&self, batch: usize, selection: Option<(Vec<usize>, RowSelection)>) -> Result<split::BatchReader, InputError> {
-        let Some(at) = self.split_at else {
-            return Ok(split::BatchReader::whole(open_source(&self.path, &self.source, &self.roots, batch, selection)?));
+        let elevations = match self.elevation_roots {
+            [None, None] => [None, None],
+            roots => {
+                let metadata = metadata_with_page_index(&self.path, &self.source)?;
+                elevation_columns(&self.path, &self.source, &metadata, roots, self.scales, selection.as_ref())?
+            }
         };
-        let main = open_source(&self.path, &self.source, &all_but(&self.roots, at), batch, selection.clone())?;
-        Ok(split::BatchReader::split(main, open_source(&self.path, &self.source, &[self.roots[at]], batch, selection)?, at))
+        let main = open_source(&self.path, &self.source, &self.roots, batch, selection)?;
+        Ok(split::BatchReader::new(main, elevations))
     }
 }
 
@@ -479,10 +501,10 @@ impl Iterator for InventoryReader {
                     self.done = true;
                     return Some(Err(self.corrupt("the decoder could not read it")));
                 }
-                Ok(Some(Ok(batch))) => {
+                Ok(Some(Ok(split::Step { batch, elevations }))) => {
                     self.rows_read = if self.selection.is_some() { self.next_row } else { self.rows_read + batch.num_rows() as u64 };
                     let mut r = match self.layout {
-                        Layout::Wide => self.wide_batch(&batch),
+                        Layout::Wide => self.wide_row(&batch, elevations),
                         Layout::Long => self.long_batch(&batch),
                     };
                     // A selected row is the run its id said (else the page index misled the reader).

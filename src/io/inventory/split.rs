@@ -1,98 +1,133 @@
-//! Wide inventories with both wheel paths: the right path's column is
-//! decoded on a thread of its own, a batch ahead, beside the other columns.
-//! Decoding is most of an IRI job's time and one reader thread was its
-//! critical path; two decoders put it on two cores.
+//! The decoders of an inventory: its scalar columns in Arrow batches and,
+//! in the wide layout, each wheel path's elevations a row at a time
+//! ([`ElevationColumn`]). With both paths the right one is decoded on a
+//! thread of its own, rows ahead: decoding is most of an IRI job's time
+//! and one reader thread was its critical path; two put it on two cores.
 
 use std::sync::mpsc::{sync_channel, Receiver};
-use std::sync::Arc;
 
 use arrow_array::RecordBatch;
-use arrow_schema::{ArrowError, Schema};
+use arrow_schema::ArrowError;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReader;
 
+use super::elevations::{ElevationColumn, Elevations};
 use crate::io::plumbing::guard;
 
-/// What one decoder step gives: a batch, the end, a decoder error, or the
-/// message of a decoder panic (caught by [`guard::decode`]).
-pub(super) type Decoded = Result<Option<Result<RecordBatch, ArrowError>>, String>;
-
-/// Batches decoded ahead by the side thread (each holds one run's column).
-const AHEAD: usize = 2;
-
-/// The projected columns' batches, from one decoder or two.
-pub(super) struct BatchReader {
-    main: ParquetRecordBatchReader,
-    side: Option<Side>,
+/// One step of the decoders: the batch of the columns other than the
+/// elevations and, in the wide layout, the row's elevations per wheel path
+/// (`None` where the file has no such column).
+pub(super) struct Step {
+    pub batch: RecordBatch,
+    pub elevations: [Option<Elevations>; 2],
 }
 
-/// The column a second decoder reads, and where it goes in the batch.
-struct Side {
-    /// Its position among the projected columns.
-    at: usize,
-    state: SideState,
+/// What one decoder step gives: a step, the end, a decoder error, or the
+/// message of a decoder panic (caught by [`guard::decode`]).
+pub(super) type Decoded = Result<Option<Result<Step, ArrowError>>, String>;
+
+/// What the side thread gives per row: its elevations, the end, a decoder
+/// error, or a decoder panic's message.
+type SideDecoded = Result<Option<Result<Elevations, String>>, String>;
+
+/// Rows decoded ahead by the side thread.
+const AHEAD: usize = 2;
+
+/// The projected columns' batches, and the elevation columns of a wide
+/// inventory (the right one on its own thread where there are both).
+pub(super) struct BatchReader {
+    main: ParquetRecordBatchReader,
+    left: Option<ElevationColumn>,
+    right: Option<Right>,
+}
+
+/// The right path's column: read inline (the only path), or on a thread of its own.
+enum Right {
+    Inline(Box<ElevationColumn>),
+    Side(SideState),
 }
 
 enum SideState {
-    /// Not started: the thread starts at the first batch, so that a job's
+    /// Not started: the thread starts at the first row, so that a job's
     /// readers, all opened up front, do not all decode at once.
-    Idle(ParquetRecordBatchReader),
-    Running(Receiver<Decoded>),
+    Idle(Box<ElevationColumn>),
+    Running(Receiver<SideDecoded>),
     Done,
 }
 
 impl BatchReader {
-    /// All projected columns from one decoder.
-    pub(super) fn whole(main: ParquetRecordBatchReader) -> Self {
-        BatchReader { main, side: None }
+    /// `main`'s batches, with the elevation columns `[left, right]` read a
+    /// row per batch beside them (the wide layout: `main` in batches of one
+    /// row over the same rows).
+    pub(super) fn new(main: ParquetRecordBatchReader, elevations: [Option<ElevationColumn>; 2]) -> Self {
+        let [left, right] = elevations;
+        let right = right.map(|r| if left.is_some() { Right::Side(SideState::Idle(Box::new(r))) } else { Right::Inline(Box::new(r)) });
+        BatchReader { main, left, right }
     }
 
-    /// The projected columns but one from `main`, that one (at position
-    /// `at` among them) from `side`, on its own thread. Both must read the
-    /// same rows in the same batches.
-    pub(super) fn split(main: ParquetRecordBatchReader, side: ParquetRecordBatchReader, at: usize) -> Self {
-        BatchReader { main, side: Some(Side { at, state: SideState::Idle(side) }) }
-    }
-
-    /// The next batch of all projected columns, in projection order.
+    /// The next batch of the projected columns, with the row's elevations.
     pub(super) fn next_batch(&mut self) -> Decoded {
-        let main = guard::decode(|| self.main.next());
-        let Some(side) = self.side.as_mut() else { return main };
-        let other = side.next();
-        match (main, other) {
-            (Err(panic), _) | (_, Err(panic)) => Err(panic),
-            (Ok(Some(Err(e))), _) | (_, Ok(Some(Err(e)))) => Ok(Some(Err(e))),
-            (Ok(None), Ok(None)) => Ok(None),
-            (Ok(Some(Ok(a))), Ok(Some(Ok(b)))) if a.num_rows() == b.num_rows() && b.num_columns() == 1 => Ok(Some(join(a, b, side.at))),
+        let main = guard::decode(|| self.main.next())?;
+        if self.left.is_none() && self.right.is_none() {
+            return Ok(main.map(|b| b.map(|batch| Step { batch, elevations: [None, None] })));
+        }
+        let left = match self.left.as_mut() {
+            Some(c) => Some(guard::decode(|| c.next_run())?),
+            None => None,
+        };
+        let right = match self.right.as_mut() {
+            Some(Right::Inline(c)) => Some(guard::decode(|| c.next_run())?),
+            Some(Right::Side(side)) => Some(match side.next()? {
+                None => Ok(None),
+                Some(Ok(e)) => Ok(Some(e)),
+                Some(Err(e)) => Err(e),
+            }),
+            None => None,
+        };
+        let damaged = |why: String| Ok(Some(Err(ArrowError::ParquetError(why))));
+        let (mut elevations, mut columns, mut ended) = ([None, None], 0, 0);
+        for (k, column) in [left, right].into_iter().enumerate() {
+            match column {
+                None => continue,
+                Some(Err(why)) => return damaged(why),
+                Some(Ok(None)) => ended += 1,
+                Some(Ok(Some(e))) => elevations[k] = Some(e),
+            }
+            columns += 1;
+        }
+        match main {
+            Some(Err(e)) => Ok(Some(Err(e))),
+            None if ended == columns => Ok(None),
+            Some(Ok(batch)) if ended == 0 && batch.num_rows() == 1 => Ok(Some(Ok(Step { batch, elevations }))),
             // The decoders disagree on the rows: the caller finds the damaged column.
-            _ => Ok(Some(Err(ArrowError::ParquetError("the columns of a row group hold different numbers of rows".into())))),
+            _ => damaged("the columns of a row group hold different numbers of rows".into()),
         }
     }
 }
 
-impl Side {
-    fn next(&mut self) -> Decoded {
-        let rx = match std::mem::replace(&mut self.state, SideState::Done) {
-            SideState::Idle(reader) => start(reader)?,
+impl SideState {
+    fn next(&mut self) -> SideDecoded {
+        let rx = match std::mem::replace(self, SideState::Done) {
+            SideState::Idle(column) => start(*column)?,
             SideState::Running(rx) => rx,
             SideState::Done => return Ok(None),
         };
         let Ok(decoded) = rx.recv() else { return Err("the decoder thread stopped".into()) };
         // After the end or an error the thread has stopped: the state stays `Done`.
         if matches!(decoded, Ok(Some(Ok(_)))) {
-            self.state = SideState::Running(rx);
+            *self = SideState::Running(rx);
         }
         decoded
     }
 }
 
-/// Starts the thread that decodes `reader` ahead, until its end, its first
+/// Starts the thread that decodes `column` ahead, until its end, its first
 /// error, or the receiver is dropped (the job stopped).
-fn start(mut reader: ParquetRecordBatchReader) -> Result<Receiver<Decoded>, String> {
+fn start(mut column: ElevationColumn) -> Result<Receiver<SideDecoded>, String> {
     let (tx, rx) = sync_channel(AHEAD);
     std::thread::Builder::new()
         .name("trri-decode".into())
         .spawn(move || loop {
-            let decoded = guard::decode(|| reader.next());
+            let decoded = guard::decode(|| column.next_run()).map(Result::transpose);
             let last = !matches!(decoded, Ok(Some(Ok(_))));
             if tx.send(decoded).is_err() || last {
                 break;
@@ -100,13 +135,4 @@ fn start(mut reader: ParquetRecordBatchReader) -> Result<Receiver<Decoded>, Stri
         })
         .map_err(|e| format!("cannot start a decoder thread: {e}"))?;
     Ok(rx)
-}
-
-/// `a`'s columns with `b`'s one column inserted at position `at`.
-fn join(a: RecordBatch, b: RecordBatch, at: usize) -> Result<RecordBatch, ArrowError> {
-    let mut fields: Vec<_> = a.schema().fields().iter().cloned().collect();
-    let mut columns = a.columns().to_vec();
-    fields.insert(at, b.schema().field(0).clone().into());
-    columns.insert(at, b.column(0).clone());
-    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
 }

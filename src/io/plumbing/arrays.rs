@@ -25,32 +25,20 @@ pub fn list_item(t: &DataType) -> Option<&DataType> {
 
 /// Numeric array to f64, nulls as NaN.
 pub fn to_f64(a: &dyn Array) -> Option<Vec<f64>> {
-    convert(a, |v| v)
-}
-
-/// [`to_f64`] times `scale` (a unit's factor to metres) in the same pass:
-/// the same values as scaling `to_f64`'s, without a second pass over them.
-pub fn to_f64_scaled(a: &dyn Array, scale: f64) -> Option<Vec<f64>> {
-    convert(a, |v| v * scale)
-}
-
-/// Numeric array to `then(value as f64)`, nulls as `then(NaN)`.
-#[inline(always)]
-fn convert(a: &dyn Array, then: impl Fn(f64) -> f64) -> Option<Vec<f64>> {
-    fn conv<T: arrow_array::ArrowPrimitiveType>(a: &dyn Array, cast: impl Fn(T::Native) -> f64, then: impl Fn(f64) -> f64) -> Vec<f64> {
+    fn conv<T: arrow_array::ArrowPrimitiveType>(a: &dyn Array, cast: impl Fn(T::Native) -> f64) -> Vec<f64> {
         let p = a.as_primitive::<T>();
         if p.null_count() == 0 {
             // The common case, as one vectorised pass over the values (a
             // test of the validity bitmap per value was 6 % of a fleet job).
-            return p.values().iter().map(|&v| then(cast(v))).collect();
+            return p.values().iter().map(|&v| cast(v)).collect();
         }
-        (0..p.len()).map(|i| then(if p.is_null(i) { f64::NAN } else { cast(p.value(i)) })).collect()
+        (0..p.len()).map(|i| if p.is_null(i) { f64::NAN } else { cast(p.value(i)) }).collect()
     }
     Some(match a.data_type() {
-        DataType::Float64 => conv::<Float64Type>(a, |v| v, then),
-        DataType::Float32 => conv::<Float32Type>(a, |v| v as f64, then),
-        DataType::Int32 => conv::<Int32Type>(a, |v| v as f64, then),
-        DataType::Int64 => conv::<Int64Type>(a, |v| v as f64, then),
+        DataType::Float64 => conv::<Float64Type>(a, |v| v),
+        DataType::Float32 => conv::<Float32Type>(a, |v| v as f64),
+        DataType::Int32 => conv::<Int32Type>(a, |v| v as f64),
+        DataType::Int64 => conv::<Int64Type>(a, |v| v as f64),
         _ => return None,
     })
 }
@@ -58,11 +46,6 @@ fn convert(a: &dyn Array, then: impl Fn(f64) -> f64) -> Option<Vec<f64>> {
 /// Row `i` of a list column as f64 values (`None` when the row is null).
 pub fn list_row_f64(a: &dyn Array, i: usize) -> Option<Vec<f64>> {
     to_f64(list_row(a, i)?.as_ref())
-}
-
-/// [`list_row_f64`] times `scale`, in one pass.
-pub fn list_row_f64_scaled(a: &dyn Array, i: usize, scale: f64) -> Option<Vec<f64>> {
-    to_f64_scaled(list_row(a, i)?.as_ref(), scale)
 }
 
 /// Row `i` of a list column (`None` when the row is null or `a` is no list).

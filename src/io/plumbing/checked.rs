@@ -52,6 +52,31 @@ pub(crate) fn reader_of<T: ChunkReader + 'static>(
     }
 }
 
+/// The footer of `source` with its page index where the file has one (a
+/// selection's readers skip the pages no selected row is on).
+pub(crate) fn metadata_with_page_index(
+    path: &Path,
+    source: &Source,
+) -> Result<std::sync::Arc<parquet::file::metadata::ParquetMetaData>, InputError> {
+    let options = || ArrowReaderOptions::new().with_page_index_policy(PageIndexPolicy::Optional);
+    let built = match source {
+        Source::File => {
+            let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
+            crate::io::plumbing::guard::decode(|| {
+                ParquetRecordBatchReaderBuilder::try_new_with_options(file, options()).map(|b| b.metadata().clone())
+            })
+        }
+        Source::Bytes(b) => crate::io::plumbing::guard::decode(|| {
+            ParquetRecordBatchReaderBuilder::try_new_with_options(b.clone(), options()).map(|b| b.metadata().clone())
+        }),
+    };
+    match built {
+        Ok(Ok(m)) => Ok(m),
+        Ok(Err(e)) => Err(InputError::file(path, format!("cannot read: {e}"))),
+        Err(_) => Err(InputError::file(path, "corrupt Parquet metadata: the decoder could not read it; the file is damaged")),
+    }
+}
+
 pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
     let file = File::open(path).map_err(|e| {
         crate::io::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| InputError::file(path, format!("cannot open: {e}")))
