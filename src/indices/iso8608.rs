@@ -34,8 +34,10 @@ pub fn gd_n0(y: &[f64], dx: f64) -> Option<f64> {
         return None;
     }
     let nfft = (1usize << (usize::BITS - 1 - y.len().leading_zeros())).min(1 << 16);
-    let psd = with_welch(nfft, |w| w.psd(y, 1.0 / dx, Detrend::Linear))?;
     with_bands(nfft, dx, |bands| {
+        // The fit's bins only: the bands end below 2.83 cycles/m.
+        let used = bands.last()?.bins.end;
+        let psd = with_welch(nfft, |w| w.psd_below(y, 1.0 / dx, Detrend::Linear, used))?;
         let (mut sum, mut count) = (0.0, 0usize);
         for band in bands {
             let psum: f64 = psd[band.bins.clone()].iter().fold(0.0, |s, &g| s + g);

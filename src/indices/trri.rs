@@ -68,15 +68,47 @@ pub fn resample_to_ref(y: &[f64], dx: f64, dx_ref: f64) -> (Vec<f64>, Resampling
     // the last (7 % of a season job) and lost digits to the difference of
     // two large sums.
     let partial = |(i, t): (usize, f64)| dx * t * (y[i] + 0.5 * t * (y[i + 1] - y[i]));
+    let edges: Vec<(usize, f64)> = (0..=m).map(|j| piece(j as f64 * dx_ref)).collect();
     let mut out = Vec::with_capacity(m);
-    let mut left = piece(0.0);
-    for j in 0..m {
-        let right = piece((j + 1) as f64 * dx_ref);
-        let whole: f64 = (left.0..right.0).map(|i| 0.5 * (y[i] + y[i + 1]) * dx).sum();
-        out.push((whole + partial(right) - partial(left)) / dx_ref);
-        left = right;
+    box_windows(y, dx, &edges, &mut out);
+    // Each edge's partial piece once (a window's right edge is the next one's left).
+    let partials: Vec<f64> = edges.iter().map(|&e| partial(e)).collect();
+    for (o, p) in out.iter_mut().zip(partials.windows(2)) {
+        *o = (*o + p[1] - p[0]) / dx_ref;
     }
     (out, Resampling::BoxAverage)
+}
+
+crate::kernel::isa::vectorised_fn! {
+/// Per window `[edges[j], edges[j+1])`, the sum of the whole trapezoids
+/// `0.5·(y[i] + y[i+1])·dx` it covers, in order from −0.0 (as
+/// `Iterator::sum`). Four windows at a time, one a lane, over the
+/// trapezoids computed once: a window's chain of additions no longer waits
+/// on the last window's, and the loop's length (6 or 7 pieces at 25 mm) is
+/// the longest of four, not a branch per window that the predictor missed.
+fn box_windows(y: &[f64], dx: f64, edges: &[(usize, f64)], out: &mut Vec<f64>) {
+    let m = edges.len() - 1;
+    let longest = edges.windows(2).map(|w| w[1].0 - w[0].0).max().unwrap_or(0);
+    // Padded so that a lane past its window's end reads within bounds.
+    let mut trapezoids: Vec<f64> = y.windows(2).map(|w| 0.5 * (w[0] + w[1]) * dx).collect();
+    trapezoids.resize(trapezoids.len() + longest, 0.0);
+    let quads = m / 4;
+    for q in 0..quads {
+        let first: [usize; 4] = std::array::from_fn(|l| edges[4 * q + l].0);
+        let pieces: [usize; 4] = std::array::from_fn(|l| edges[4 * q + l + 1].0 - first[l]);
+        let mut whole = [-0.0f64; 4];
+        for k in 0..pieces.into_iter().max().unwrap_or(0) {
+            for l in 0..4 {
+                let v = trapezoids[first[l] + k];
+                whole[l] = if k < pieces[l] { whole[l] + v } else { whole[l] };
+            }
+        }
+        out.extend_from_slice(&whole);
+    }
+    for j in 4 * quads..m {
+        out.push(trapezoids[edges[j].0..edges[j + 1].0].iter().sum());
+    }
+}
 }
 
 /// Precomputed Simpson-weighted |H_a(f_k)|²·Δf of the TRRI truck.
@@ -139,6 +171,23 @@ mod tests {
         for (j, v) in r.iter().enumerate() {
             let want = 2.0 + 0.3 * (j as f64 + 0.5) * DX_REF_M;
             assert!((v - want).abs() < 1e-12, "{j}: {v} vs {want}");
+        }
+    }
+
+    #[test]
+    fn box_windows_in_lanes_sum_each_window_as_iterator_sum_does() {
+        // Regression guard for the four-lane sums: the same bits as one
+        // window at a time, over windows of 6 and 7 pieces and a tail.
+        let (dx, dx_ref) = (0.025, DX_REF_M);
+        let y: Vec<f64> = (0..10_007).map(|i| ((i * 7919) % 1013) as f64 * 1e-4 - 0.05).collect();
+        let m = (((y.len() - 1) as f64 * dx / dx_ref) + 1e-9).floor() as usize;
+        assert_ne!(m % 4, 0, "a tail of windows");
+        let edges: Vec<(usize, f64)> = (0..=m).map(|j| ((j as f64 * dx_ref / dx) as usize, 0.0)).collect();
+        let mut lanes = Vec::new();
+        box_windows(&y, dx, &edges, &mut lanes);
+        for (j, w) in edges.windows(2).enumerate() {
+            let one: f64 = (w[0].0..w[1].0).map(|i| 0.5 * (y[i] + y[i + 1]) * dx).sum();
+            assert_eq!(lanes[j].to_bits(), one.to_bits(), "window {j}");
         }
     }
 

@@ -59,19 +59,36 @@ impl Welch {
 
     /// See [`welch`].
     pub fn psd(&mut self, x: &[f64], fs: f64, detrend: Detrend) -> Option<Vec<f64>> {
-        welch_psd(self, x, fs, detrend)
+        welch_psd(self, x, fs, detrend, usize::MAX)
+    }
+
+    /// [`Self::psd`]'s first `bins` bins only (the same values): an
+    /// estimate that uses the low bins alone skips summing the others
+    /// (ISO 8608's fit stops at 2.83 cycles/m, a seventh of the bins at 25 mm).
+    ///
+    /// ```
+    /// let x: Vec<f64> = (0..4096).map(|i| ((i * i) % 17) as f64).collect();
+    /// let mut w = trri::spectral::Welch::new(512);
+    /// let all = w.psd(&x, 40.0, trri::spectral::Detrend::Linear).unwrap();
+    /// let low = w.psd_below(&x, 40.0, trri::spectral::Detrend::Linear, 37).unwrap();
+    /// assert_eq!(low.len(), 37);
+    /// assert_eq!(low[..], all[..37]);
+    /// ```
+    pub fn psd_below(&mut self, x: &[f64], fs: f64, detrend: Detrend, bins: usize) -> Option<Vec<f64>> {
+        welch_psd(self, x, fs, detrend, bins)
     }
 }
 
 crate::kernel::isa::vectorised_fn! {
-/// [`Welch::psd`]: the segments' trends, windowing and bin sums over samples.
-fn welch_psd(est: &mut Welch, x: &[f64], fs: f64, detrend: Detrend) -> Option<Vec<f64>> {
+/// [`Welch::psd`]: the segments' trends, windowing and bin sums over
+/// samples, for the first `keep` bins.
+fn welch_psd(est: &mut Welch, x: &[f64], fs: f64, detrend: Detrend, keep: usize) -> Option<Vec<f64>> {
     let n = est.nfft;
     if x.len() < n || n < 2 {
         return None;
     }
     let step = n / 2;
-    let bins = n / 2 + 1;
+    let bins = (n / 2 + 1).min(keep.max(1));
     let mut acc = vec![0.0; bins];
     let mut count = 0usize;
     let w2 = est.window_power;
