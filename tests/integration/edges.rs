@@ -579,6 +579,46 @@ open(path, "wb").write(bytes(b))
     assert!(!out.exists());
 }
 
+/// A data page whose first row does not begin a list (its first
+/// repetition level patched from 0 to 1, in a pyarrow file) is an error
+/// naming the column and row group: the elevations decoded from the levels
+/// (issue 24) check what Arrow's list reader checked, and do not shift the
+/// rows after it (review of the decoder).
+#[test]
+fn a_row_that_does_not_begin_a_list_is_an_error_naming_column_and_row_group() {
+    let dir = outdir("first-repetition-level");
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    py(&format!(
+        r#"
+import pyarrow as pa, pyarrow.parquet as pq
+elev = pa.field("item", pa.float64())
+schema = pa.schema([pa.field("run_id", pa.string()), pa.field("dx_m", pa.float64()),
+    pa.field("left_elev", pa.list_(elev), metadata={{"unit": "m"}})])
+t = pa.table({{"run_id": ["a", "b"], "dx_m": [0.25, 0.25],
+    "left_elev": [[0.001 * i for i in range(300)], [0.002 * i for i in range(300)]]}}, schema=schema)
+path = {path:?}
+pq.write_table(t, path, compression="none", use_dictionary=False, data_page_version="1.0")
+b = bytearray(open(path, "rb").read())
+m = pq.ParquetFile(path).metadata.row_group(0).column(2)
+p = m.data_page_offset
+# The repetition levels: 10 bytes (length prefix), eight bit-packed (0, then 1s), 292 ones.
+at = bytes(b[p:p + m.total_compressed_size]).find(bytes.fromhex("0a00000003fe"))
+assert at > 0, "repetition levels not found"
+b[p + at + 5] = 0xff
+open(path, "wb").write(bytes(b))
+"#,
+        path = inv.display().to_string()
+    ));
+    let out = dir.join("out");
+    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("left_elev") && err.contains("row group 0") && err.contains("does not begin a list"), "{err}");
+    assert_no_panic_text(&err);
+    assert!(!out.exists());
+}
+
 /// Issue 21: `--interval` takes its unit; `0.1mi` and `528ft` are the same
 /// sections as `160.9344` (metres), bit for bit, and a unit it does not know
 /// is refused by name.

@@ -117,6 +117,8 @@ enum Typed {
 
 /// One elevation column of a wide inventory, a run at a time.
 pub(super) struct ElevationColumn {
+    /// The column's name, for messages.
+    name: String,
     chunks: Chunks,
     metadata: Arc<ParquetMetaData>,
     descr: ColumnDescPtr,
@@ -129,6 +131,10 @@ pub(super) struct ElevationColumn {
     reader: Option<Typed>,
     /// Rows of the open row group not yet read or skipped.
     rows_left: usize,
+    /// The open row group, and the levels read from it while none was
+    /// skipped (at its end they must be all the column chunk holds).
+    group: usize,
+    group_levels: Option<u64>,
     /// With a selection: the rows to skip and to read, over the chosen row groups in order.
     plan: Option<VecDeque<RowSelector>>,
     defs: Vec<i16>,
@@ -169,6 +175,7 @@ impl ElevationColumn {
             None => ((0..metadata.num_row_groups()).collect(), None),
         };
         Ok(ElevationColumn {
+            name: crate::io::printable(&name).into_owned(),
             chunks,
             metadata,
             descr,
@@ -178,6 +185,8 @@ impl ElevationColumn {
             groups,
             reader: None,
             rows_left: 0,
+            group: 0,
+            group_levels: None,
             plan,
             defs: Vec::new(),
             reps: Vec::new(),
@@ -185,8 +194,13 @@ impl ElevationColumn {
     }
 
     /// The next run's elevations, `Ok(None)` after the last. An error is
-    /// the decoder's (damaged data): the caller names the row group.
+    /// the decoder's (damaged data), naming the column: the caller names
+    /// the row group.
     pub(super) fn next_run(&mut self) -> Result<Option<Elevations>, String> {
+        self.next().map_err(|e| format!("column {}: {e}", self.name))
+    }
+
+    fn next(&mut self) -> Result<Option<Elevations>, String> {
         while let Some(plan) = self.plan.as_mut() {
             let Some(s) = plan.front_mut() else { return Ok(None) };
             if s.row_count > 0 && !s.skip {
@@ -215,6 +229,7 @@ impl ElevationColumn {
             let Some(g) = self.groups.pop_front() else { return Ok(false) };
             let group = self.metadata.row_group(g);
             self.rows_left = group.num_rows().max(0) as usize;
+            (self.group, self.group_levels) = (g, Some(0));
             let column = group.column(self.leaf);
             let locations = self.plan.as_ref().and(self.metadata.page_index_for_row_group(g).page_locations(self.leaf).cloned());
             let props = Arc::new(ReaderProperties::builder().build());
@@ -254,6 +269,7 @@ impl ElevationColumn {
             }
             // Skipping a group's last rows: the group is done without reading them.
             self.rows_left -= k;
+            self.group_levels = None;
             n -= k;
         }
         Ok(())
@@ -280,7 +296,18 @@ impl ElevationColumn {
         if records != 1 && !(records == 0 && read > 0 && self.rows_left == 1) {
             return Err(format!("the column ends {} rows before its row group", self.rows_left));
         }
+        if self.reps.first() != Some(&0) {
+            return Err("a row that does not begin a list (its first repetition level is not 0)".into());
+        }
         self.rows_left -= 1;
+        // A group read whole holds no levels beyond its rows' (else its rows were miscounted).
+        if let Some(n) = self.group_levels.as_mut() {
+            *n += read as u64;
+            let chunk = self.metadata.row_group(self.group).column(self.leaf).num_values().max(0) as u64;
+            if self.rows_left == 0 && *n != chunk {
+                return Err(format!("its rows hold {n} values, the column chunk {chunk}: the rows are miscounted"));
+            }
+        }
         match self.reader.as_ref().expect("opened") {
             Typed::F32(_, values) => levels.assemble(&self.defs, values, |v| v as f64 * scale),
             Typed::F64(_, values) => levels.assemble(&self.defs, values, |v| v * scale),
