@@ -534,15 +534,9 @@ fn a_column_chunk_past_the_end_of_the_file_is_refused_before_decoding() {
 /// is refused before the decoder sizes a buffer by it.
 #[test]
 fn a_dictionary_page_claiming_more_values_than_its_bytes_is_refused_before_decoding() {
-    let dir = outdir("dictionary-claims");
-    std::fs::create_dir_all(&dir).unwrap();
-    let inv = dir.join("net.parquet");
+    let (dir, inv) = patched_dir("dictionary-claims");
     py(&format!(
-        r#"
-import pyarrow as pa, pyarrow.parquet as pq
-elev = pa.field("item", pa.float64())
-schema = pa.schema([pa.field("run_id", pa.string()), pa.field("dx_m", pa.float64()),
-    pa.field("left_elev", pa.list_(elev), metadata={{"unit": "m"}})])
+        r#"{ONE_PATH_SCHEMA}
 t = pa.table({{"run_id": ["a"], "dx_m": [0.25], "left_elev": [[0.001, 0.002, 0.003] * 100]}}, schema=schema)
 path = {path:?}
 pq.write_table(t, path, compression="none", use_dictionary=True)
@@ -570,13 +564,8 @@ open(path, "wb").write(bytes(b))
 "#,
         path = inv.display().to_string()
     ));
-    let out = dir.join("out");
-    let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap()]);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = refused(&dir, &inv);
     assert!(err.contains("column 'left_elev'") && err.contains("claims 63 values in 24 bytes"), "{err}");
-    assert_no_panic_text(&err);
-    assert!(!out.exists());
 }
 
 /// A data page whose first row does not begin a list (its first
@@ -586,15 +575,9 @@ open(path, "wb").write(bytes(b))
 /// rows after it (review of the decoder).
 #[test]
 fn a_row_that_does_not_begin_a_list_is_an_error_naming_column_and_row_group() {
-    let dir = outdir("first-repetition-level");
-    std::fs::create_dir_all(&dir).unwrap();
-    let inv = dir.join("net.parquet");
+    let (dir, inv) = patched_dir("first-repetition-level");
     py(&format!(
-        r#"
-import pyarrow as pa, pyarrow.parquet as pq
-elev = pa.field("item", pa.float64())
-schema = pa.schema([pa.field("run_id", pa.string()), pa.field("dx_m", pa.float64()),
-    pa.field("left_elev", pa.list_(elev), metadata={{"unit": "m"}})])
+        r#"{ONE_PATH_SCHEMA}
 t = pa.table({{"run_id": ["a", "b"], "dx_m": [0.25, 0.25],
     "left_elev": [[0.001 * i for i in range(300)], [0.002 * i for i in range(300)]]}}, schema=schema)
 path = {path:?}
@@ -610,13 +593,34 @@ open(path, "wb").write(bytes(b))
 "#,
         path = inv.display().to_string()
     ));
+    let err = refused(&dir, &inv);
+    assert!(err.contains("left_elev") && err.contains("row group 0") && err.contains("does not begin a list"), "{err}");
+}
+
+/// The schema of the pyarrow inventories patched above: one path, in metres.
+const ONE_PATH_SCHEMA: &str = r#"
+import pyarrow as pa, pyarrow.parquet as pq
+elev = pa.field("item", pa.float64())
+schema = pa.schema([pa.field("run_id", pa.string()), pa.field("dx_m", pa.float64()),
+    pa.field("left_elev", pa.list_(elev), metadata={"unit": "m"})])"#;
+
+/// A fresh directory for a patched inventory, and the inventory's path in it.
+fn patched_dir(name: &str) -> (PathBuf, PathBuf) {
+    let dir = outdir(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    let inv = dir.join("net.parquet");
+    (dir, inv)
+}
+
+/// Runs `inv`, which must be refused (exit 2, no panic, no output); its message.
+fn refused(dir: &Path, inv: &Path) -> String {
     let out = dir.join("out");
     let o = trri(&["run", inv.to_str().unwrap(), "-o", out.to_str().unwrap()]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
-    assert!(err.contains("left_elev") && err.contains("row group 0") && err.contains("does not begin a list"), "{err}");
     assert_no_panic_text(&err);
     assert!(!out.exists());
+    err
 }
 
 /// Issue 21: `--interval` takes its unit; `0.1mi` and `528ft` are the same
