@@ -156,10 +156,8 @@ impl ElevationColumn {
         let schema = metadata.file_metadata().schema_descr_ptr();
         let name = schema.root_schema().get_fields().get(root).map_or("?".to_string(), |f| f.name().to_string());
         let unreadable = |why: &str| InputError::column(path, &name, why.to_string());
-        let mut leaves = (0..schema.num_columns()).filter(|&c| schema.get_column_root_idx(c) == root);
-        let (Some(leaf), None) = (leaves.next(), leaves.next()) else {
-            return Err(unreadable("is not a list of numbers (it has no single leaf column)"));
-        };
+        let leaf =
+            super::single_leaf(&schema, root).ok_or_else(|| unreadable("is not a list of numbers (it has no single leaf column)"))?;
         let levels = ListLevels::of(schema.get_column_root(leaf))
             .ok_or_else(|| unreadable("is not a list of numbers in a layout this reader knows (a list of one primitive)"))?;
         let descr = schema.column(leaf);

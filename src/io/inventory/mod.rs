@@ -76,9 +76,8 @@ pub struct InventoryReader {
     pub layout: Layout,
     reader: split::BatchReader,
     /// The wide layout's elevation columns (top-level fields, left and
-    /// right), read beside the batches, and their units' factors to metres.
+    /// right), read beside the batches.
     elevation_roots: [Option<usize>; 2],
-    scales: [f64; 2],
     /// Rows of each row group, and the rows decoded so far (to name the row group of a decoder failure).
     row_group_rows: Vec<u64>,
     rows_read: u64,
@@ -319,8 +318,7 @@ impl InventoryReader {
                 return Err(InputError::file(path, "corrupt Parquet metadata: the decoder could not read it; the file is damaged"))
             }
         };
-        let scales = [0, 1].map(|k| units[k].map_or(1.0, LengthUnit::to_m));
-        let elevations = elevation_columns(path, &source, &metadata, elevation_roots, scales, None)?;
+        let elevations = elevation_columns(path, &source, &metadata, elevation_roots, units, None)?;
         let reader = split::BatchReader::new(main, elevations);
         Ok(InventoryReader {
             path: path.to_path_buf(),
@@ -331,7 +329,6 @@ impl InventoryReader {
             layout,
             reader,
             elevation_roots,
-            scales,
             cols,
             units,
             passthrough_fields,
@@ -352,19 +349,18 @@ impl InventoryReader {
     }
 }
 
-/// The wide layout's elevation columns `roots` (left, right), each in metres by its scale.
+/// The wide layout's elevation columns `roots` (left, right), each in metres by its unit.
 fn elevation_columns(
     path: &Path,
     source: &Source,
     metadata: &Arc<parquet::file::metadata::ParquetMetaData>,
     roots: [Option<usize>; 2],
-    scales: [f64; 2],
+    units: [Option<LengthUnit>; 2],
     selection: Option<&(Vec<usize>, RowSelection)>,
 ) -> Result<[Option<elevations::ElevationColumn>; 2], InputError> {
     let open = |k: usize| {
-        roots[k]
-            .map(|root| elevations::ElevationColumn::open(path, source, metadata.clone(), root, scales[k], selection.cloned()))
-            .transpose()
+        let scale = units[k].map_or(1.0, LengthUnit::to_m);
+        roots[k].map(|root| elevations::ElevationColumn::open(path, source, metadata.clone(), root, scale, selection.cloned())).transpose()
     };
     Ok([open(0)?, open(1)?])
 }
@@ -395,7 +391,7 @@ impl InventoryReader {
             [None, None] => [None, None],
             roots => {
                 let metadata = metadata_with_page_index(&self.path, &self.source)?;
-                elevation_columns(&self.path, &self.source, &metadata, roots, self.scales, selection.as_ref())?
+                elevation_columns(&self.path, &self.source, &metadata, roots, self.units, selection.as_ref())?
             }
         };
         let main = open_source(&self.path, &self.source, &self.roots, batch, selection)?;
@@ -406,13 +402,17 @@ impl InventoryReader {
 /// Values of the leaf column under top-level field `root`, from the
 /// row groups' metadata (`None` when the field has no single leaf).
 fn elevation_values(md: &parquet::file::metadata::ParquetMetaData, root: usize) -> Option<u64> {
-    let schema = md.file_metadata().schema_descr();
-    let mut leaves = (0..schema.num_columns()).filter(|&c| schema.get_column_root_idx(c) == root);
-    let leaf = leaves.next()?;
-    if leaves.next().is_some() {
-        return None;
-    }
+    let leaf = single_leaf(md.file_metadata().schema_descr(), root)?;
     Some(md.row_groups().iter().map(|g| g.column(leaf).num_values().max(0) as u64).sum())
+}
+
+/// The leaf column under top-level field `root`, `None` unless it has exactly one.
+fn single_leaf(schema: &parquet::schema::types::SchemaDescriptor, root: usize) -> Option<usize> {
+    let mut leaves = (0..schema.num_columns()).filter(|&c| schema.get_column_root_idx(c) == root);
+    match (leaves.next(), leaves.next()) {
+        (Some(leaf), None) => Some(leaf),
+        _ => None,
+    }
 }
 
 impl InventoryReader {

@@ -58,17 +58,17 @@ pub(crate) fn metadata_with_page_index(
     path: &Path,
     source: &Source,
 ) -> Result<std::sync::Arc<parquet::file::metadata::ParquetMetaData>, InputError> {
-    let options = || ArrowReaderOptions::new().with_page_index_policy(PageIndexPolicy::Optional);
+    fn footer<T: ChunkReader + 'static>(
+        bytes: T,
+    ) -> Result<Result<std::sync::Arc<parquet::file::metadata::ParquetMetaData>, parquet::errors::ParquetError>, String> {
+        let options = ArrowReaderOptions::new().with_page_index_policy(PageIndexPolicy::Optional);
+        crate::io::plumbing::guard::decode(|| {
+            ParquetRecordBatchReaderBuilder::try_new_with_options(bytes, options).map(|b| b.metadata().clone())
+        })
+    }
     let built = match source {
-        Source::File => {
-            let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
-            crate::io::plumbing::guard::decode(|| {
-                ParquetRecordBatchReaderBuilder::try_new_with_options(file, options()).map(|b| b.metadata().clone())
-            })
-        }
-        Source::Bytes(b) => crate::io::plumbing::guard::decode(|| {
-            ParquetRecordBatchReaderBuilder::try_new_with_options(b.clone(), options()).map(|b| b.metadata().clone())
-        }),
+        Source::File => footer(File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?),
+        Source::Bytes(b) => footer(b.clone()),
     };
     match built {
         Ok(Ok(m)) => Ok(m),
