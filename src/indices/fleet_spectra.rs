@@ -87,6 +87,14 @@ pub(super) fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings
     out
 }
 
+/// Computes the weights of `fleet` at sample interval `dx` [m] into the
+/// process's cache, where [`spectral_variances`] finds them: what a job can do
+/// before its first run is read.
+pub fn prepare_weights(dx: f64, fleet: &[FleetEntry]) {
+    let grid = FrequencyGrid::new(dx, crate::spectral::fleet::node_ratio(fleet));
+    ResponseWeights::cached(&grid, dx, fleet);
+}
+
 /// One run's response variances (spectral method): per (path, slot) row,
 /// fleet entries × [`QUANTITIES`] values.
 pub(super) struct RunVariances {

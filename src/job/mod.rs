@@ -75,6 +75,24 @@ pub struct JobConfig {
     pub observer: Observer,
 }
 
+/// The sample interval the spectral weights can be computed for before any
+/// run is read: `--dx`, else the one `dx_m` every inventory's footer
+/// records. `None` where the job needs no weights or no interval is known
+/// (the weights are then computed with the first group's spectra).
+fn spectral_weights_dx(cfg: &JobConfig, inputs: &inputs::Inputs) -> Option<f64> {
+    if cfg.settings.method != crate::indices::FleetMethod::Spectral || cfg.settings.fleet_of(&cfg.fleet).is_empty() {
+        return None;
+    }
+    if let Some(dx) = cfg.dx {
+        return crate::profile::limits::check_dx("--dx", dx).is_ok().then_some(dx);
+    }
+    let mut dxs = inputs.readers.iter().map(|r| r.uniform_dx_m);
+    let first = dxs.next()??;
+    // A spacing no run may have is left to the runs' own checks (and errors).
+    let agreed = dxs.all(|d| d.is_some_and(|d| d.to_bits() == first.to_bits()));
+    (agreed && crate::profile::limits::check_dx("dx_m", first).is_ok()).then_some(first)
+}
+
 /// Runs a job to completion. Runs that cannot be computed are reported in the
 /// summary (and the status column); input, fleet or output errors stop the job.
 pub fn run_job(cfg: &JobConfig) -> Result<JobSummary, JobError> {
@@ -137,7 +155,21 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     // (duplicates were failed on the reading thread, before a shard's filter).
     let mut seen: HashSet<String> = HashSet::new();
 
+    let weights_dx = spectral_weights_dx(cfg, &inputs);
+
     let written = std::thread::scope(|scope| -> Result<writer::Written, JobError> {
+        // The spectral method's weights depend only on the sample interval and
+        // the fleet: computed while the first group is read (a core is then
+        // idle), not after its spectra (60 ms of both cores at 256 entries).
+        // Joined before the first group is finished, on this thread, which is
+        // no rayon worker: nothing waits on the pool while the pool waits.
+        let mut weights = weights_dx.and_then(|dx| {
+            let fleet = cfg.settings.fleet_of(&cfg.fleet);
+            std::thread::Builder::new()
+                .name("trri-weights".into())
+                .spawn_scoped(scope, move || crate::indices::fleet_spectra::prepare_weights(dx, fleet))
+                .ok()
+        });
         // A rendezvous: the reader hands a finished group over and only then
         // starts the next, so at most one group waits beside the one being
         // computed. With a queue of one, the reader (two decoders since
@@ -223,6 +255,10 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
                 seen.extend(group.iter().map(|run| run.run_id.clone()));
                 let runs = compute::take_runs(&mut group, milepost);
                 let started = compute::start_group(runs, cfg, &limits, &backend, device.as_ref(), budget.rows);
+                if let Some(w) = weights.take() {
+                    // A panic there would be the computation's own: it surfaces again where the weights are used.
+                    let _ = w.join();
+                }
                 if let Some((g, s)) = in_flight.take() {
                     finish(g, s)?;
                 }

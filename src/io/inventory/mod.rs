@@ -96,6 +96,10 @@ pub struct InventoryReader {
     /// job's size before decoding: `--backend auto` weighs it).
     pub path_samples: u64,
     pub rows: u64,
+    /// The sample spacing every run of a wide inventory has, where the
+    /// footer's statistics of `dx_m` say so (one f64 value, no nulls, in every
+    /// row group): a job can prepare what depends on it before the first run is decoded.
+    pub uniform_dx_m: Option<f64>,
     done: bool,
     /// Schema indices of the columns read in batches (all projected ones
     /// but the wide layout's elevations), to build the reader again.
@@ -308,6 +312,10 @@ impl InventoryReader {
         };
         let row_group_rows = builder.metadata().row_groups().iter().map(|g| g.num_rows().max(0) as u64).collect();
         let path_samples = elev_fields.iter().map(|&root| elevation_values(builder.metadata(), root).unwrap_or(rows)).sum();
+        let uniform_dx_m = match (layout, dx, station) {
+            (Layout::Wide, Some(root), None) => uniform_f64(builder.metadata(), root),
+            _ => None,
+        };
         check_pages(path, &source, builder.metadata(), &keep)?;
         let projected = keep.iter().map(|&i| (i, schema.field(i).name().clone())).collect();
         let metadata = builder.metadata().clone();
@@ -338,6 +346,7 @@ impl InventoryReader {
             seen: HashSet::new(),
             rows,
             path_samples,
+            uniform_dx_m,
             done: false,
             roots: main_roots,
             selection: None,
@@ -404,6 +413,24 @@ impl InventoryReader {
 fn elevation_values(md: &parquet::file::metadata::ParquetMetaData, root: usize) -> Option<u64> {
     let leaf = single_leaf(md.file_metadata().schema_descr(), root)?;
     Some(md.row_groups().iter().map(|g| g.column(leaf).num_values().max(0) as u64).sum())
+}
+
+/// The one value of a required-or-null-free f64 column, from the footer's
+/// statistics: `None` unless every row group records the same minimum and
+/// maximum and no null (a file without statistics says nothing).
+fn uniform_f64(md: &parquet::file::metadata::ParquetMetaData, root: usize) -> Option<f64> {
+    use parquet::file::statistics::Statistics;
+    let leaf = single_leaf(md.file_metadata().schema_descr(), root)?;
+    let mut value: Option<f64> = None;
+    for g in md.row_groups().iter().filter(|g| g.num_rows() > 0) {
+        let Some(Statistics::Double(s)) = g.column(leaf).statistics() else { return None };
+        let (Some(&lo), Some(&hi), Some(0)) = (s.min_opt(), s.max_opt(), s.null_count_opt()) else { return None };
+        if lo.to_bits() != hi.to_bits() || value.is_some_and(|v| v.to_bits() != lo.to_bits()) {
+            return None;
+        }
+        value = Some(lo);
+    }
+    value
 }
 
 /// The leaf column under top-level field `root`, `None` unless it has exactly one.
