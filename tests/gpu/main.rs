@@ -489,7 +489,7 @@ fn bench_parity() -> Result<(), Failed> {
 /// like intervals, so `continuous.parquet` and `localized.parquet` agree
 /// within the parity contract, row for row.
 fn parity_continuous() -> Result<(), Failed> {
-    let work = std::env::temp_dir().join(format!("trri-gpu-continuous-{}", std::process::id()));
+    let work = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("trri-gpu-continuous-{}", std::process::id()));
     let files = trri::dev::parity::check_with(
         Path::new(env!("CARGO_BIN_EXE_trri")),
         &repo("datasets/demo-network.parquet"),
@@ -518,7 +518,7 @@ fn gpu_counters_of(outdir: &Path) -> Result<serde_json::Value, Failed> {
 /// buffers and bind groups a job makes do not grow with its groups, and it
 /// reads back one 36-byte record per (lane, slot), not per block.
 fn buffers_per_job() -> Result<(), Failed> {
-    let dir = std::env::temp_dir().join(format!("trri-gpu-buffers-{}", std::process::id()));
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("trri-gpu-buffers-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let run = |memory_gb: &str| -> Result<(serde_json::Value, String), Failed> {
         let out = dir.join(format!("m{memory_gb}"));
@@ -738,7 +738,7 @@ fn read_parquet(path: &Path) -> Result<Vec<arrow_array::RecordBatch>, Failed> {
 }
 
 fn parity_cli() -> Result<(), Failed> {
-    let dir = std::env::temp_dir().join(format!("trri-gpu-parity-{}", std::process::id()));
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("trri-gpu-parity-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let mut fleet = String::new();

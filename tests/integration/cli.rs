@@ -12,7 +12,7 @@ use crate::common::repo_path;
 pub(crate) fn fixtures() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = std::env::temp_dir().join(format!("trri-fixtures-{}", std::process::id()));
+        let dir = crate::common::scratch().join(format!("trri-fixtures-{}", std::process::id()));
         let out = python(&[repo_path("tests/python/fixtures.py").to_str().unwrap(), dir.to_str().unwrap()]);
         assert!(out.status.success(), "fixtures.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
         dir
@@ -36,7 +36,7 @@ pub(crate) fn stderr(o: &Output) -> String {
 
 /// A fresh, empty output directory path (not created).
 pub(crate) fn outdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("trri-out-{}-{name}", std::process::id()));
+    let d = crate::common::scratch().join(format!("trri-out-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
 }
@@ -185,7 +185,7 @@ fn no_units_flag_fixes_a_file_without_unit_metadata() {
 #[test]
 fn output_directory_not_writable_is_an_error() {
     // Root ignores permission bits, so make the "directory" a regular file's child.
-    let blocker = std::env::temp_dir().join(format!("trri-blocker-{}", std::process::id()));
+    let blocker = crate::common::scratch().join(format!("trri-blocker-{}", std::process::id()));
     std::fs::write(&blocker, "not a directory").unwrap();
     let out = blocker.join("out");
     let o = trri(&["run", &fx("wide.parquet"), "-o", out.to_str().unwrap()]);
@@ -603,7 +603,7 @@ fn sanity_checks_on_sample_interval_output_names_and_replacing_files() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("warning: --dx 0.5 m is coarser than 0.3 m"), "{}", stderr(&o));
     // `-o results.parquet`: a file name where a directory is expected.
-    let file = std::env::temp_dir().join(format!("trri-{}-results.parquet", std::process::id()));
+    let file = crate::common::scratch().join(format!("trri-{}-results.parquet", std::process::id()));
     let o = trri(&["run", &fx("wide.parquet"), "-o", file.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("names a file") && stderr(&o).contains("directory"), "{}", stderr(&o));

@@ -1,11 +1,48 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 /// Path of a file in the repository.
 pub fn repo_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+/// This test process's scratch directory, `<target>/tmp/trri-tests/<pid>`,
+/// under which every integration test writes its files. It is removed when
+/// the process exits, and its first use removes those of test processes
+/// that are gone (killed, or aborted by a panic), so that repeated runs
+/// never fill the machine's temporary directory.
+pub fn scratch() -> &'static Path {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("trri-tests");
+        remove_dead_scratch(&root);
+        let dir = root.join(std::process::id().to_string());
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+        extern "C" fn remove_at_exit() {
+            if let Some(dir) = DIR.get() {
+                let _ = std::fs::remove_dir_all(dir);
+            }
+        }
+        // SAFETY: registers a function without arguments that only removes files.
+        unsafe { libc::atexit(remove_at_exit) };
+        dir
+    })
+}
+
+/// Removes the scratch directories of test processes that no longer run.
+fn remove_dead_scratch(root: &Path) {
+    let Ok(entries) = std::fs::read_dir(root) else { return };
+    for e in entries.flatten() {
+        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else { continue };
+        // SAFETY: signal 0 only asks whether the process exists.
+        let gone = unsafe { libc::kill(pid, 0) } != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
+        if pid as u32 != std::process::id() && gone {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
 }
 
 /// Runs one series through the engine on the CPU backend with a fixed chunk length:

@@ -671,7 +671,7 @@ fn analysis_outputs_are_not_replaced_without_overwrite() {
     assert!(trri(&["run", demo.to_str().unwrap(), "-o", out.to_str().unwrap()]).status.success());
     let dir = out.to_str().unwrap();
     let keep = |name: &str| {
-        let p = std::env::temp_dir().join(format!("trri-no-replace-{}-{name}", std::process::id()));
+        let p = crate::common::scratch().join(format!("trri-no-replace-{}-{name}", std::process::id()));
         std::fs::write(&p, "last season's file").unwrap();
         p
     };

@@ -160,7 +160,7 @@ fn basic_erd_iri_matches_the_profilers_header_within_1_in_per_mi() {
 
 #[test]
 fn erd_without_units_or_with_garbage_is_a_clear_error() {
-    let dir = std::env::temp_dir().join(format!("trri-erd-{}", std::process::id()));
+    let dir = crate::common::scratch().join(format!("trri-erd-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("nounit.erd");
     std::fs::write(&f, "ERDFILEV2.00\n 1, 3, -1, 1, 5, 0.25, -1,\nSHORTNAMLElev.\nEND\n0.1\n0.2\n0.3\n").unwrap();
@@ -199,7 +199,7 @@ fn a_hole_in_irregular_stations_is_a_dropout_not_a_bridge() {
 
 #[test]
 fn binary_erd_is_refused_not_guessed() {
-    let dir = std::env::temp_dir().join(format!("trri-erd-bin-{}", std::process::id()));
+    let dir = crate::common::scratch().join(format!("trri-erd-bin-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let f = dir.join("bin.erd");
     std::fs::write(&f, "ERDFILEV2.00\n 2, 3, -1, 1, 4, 0.25, -1,\nSHORTNAMLElev.  RElev.  \nUNITSNAMm       m       \nEND\n").unwrap();

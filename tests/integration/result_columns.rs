@@ -85,7 +85,7 @@ fn response(k: usize, interval: usize, fleet: usize, path: PathKind) -> Response
 
 #[test]
 fn every_result_column_reads_back_by_name() {
-    let dir = std::env::temp_dir().join(format!("trri-result-columns-{}", std::process::id()));
+    let dir = crate::common::scratch().join(format!("trri-result-columns-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let car = Vehicle { name: "car_b".into(), ..Vehicle::golden_car() };
     let fleet = vec![FleetEntry { vehicle: Vehicle::trri_truck(), speed_kmh: 71.0 }, FleetEntry { vehicle: car, speed_kmh: 83.0 }];

@@ -161,7 +161,7 @@ fn a_decoder_panic_in_the_right_paths_own_decoder_names_that_column() {
 
 /// A network and a 16-entry fleet that take about a second to run here.
 pub(crate) fn slow_job() -> (PathBuf, PathBuf) {
-    let dir = std::env::temp_dir().join(format!("trri-slow-{}", std::process::id()));
+    let dir = crate::common::scratch().join(format!("trri-slow-{}", std::process::id()));
     let inv = dir.join("net.parquet");
     let fleet = dir.join("fleet.toml");
     if !inv.exists() {

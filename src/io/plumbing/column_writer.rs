@@ -1,15 +1,23 @@
 //! A Parquet writer that encodes a batch's columns in parallel (one
 //! `ArrowColumnWriter` per leaf column, on a small rayon pool of its own),
-//! then appends the finished column chunks in order: the same file as
-//! `ArrowWriter` writes, in a fraction of the writer thread's time.
+//! then splices the finished column chunks in order, each page header
+//! carrying its page's CRC32: the file `ArrowWriter` writes, with checksums,
+//! in one pass and a fraction of the writer thread's time. The file's own
+//! CRC32 is taken as its bytes pass, for the result set's manifest.
 
 use std::fs::File;
-use std::sync::{Arc, OnceLock};
+use std::io::Write;
+use std::sync::{Arc, Mutex, OnceLock};
 
 use arrow_array::RecordBatch;
 use arrow_schema::SchemaRef;
-use parquet::arrow::arrow_writer::{compute_leaves, ArrowColumnChunk, ArrowColumnWriter, ArrowLeafColumn, ArrowRowGroupWriterFactory};
+use bytes::Bytes;
+use parquet::arrow::arrow_writer::{
+    compute_leaves, ArrowColumnChunk, ArrowColumnWriter, ArrowLeafColumn, ArrowRowGroupWriterFactory, PageKey, PageStore, PageStoreArgs,
+    PageStoreFactory,
+};
 use parquet::arrow::ArrowSchemaConverter;
+use parquet::column::writer::ColumnCloseResult;
 use parquet::errors::{ParquetError, Result};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
@@ -32,8 +40,94 @@ pub fn encode_cpu_seconds() -> f64 {
     pool().broadcast(|_| crate::usage::thread_cpu_seconds()).into_iter().sum()
 }
 
+/// One column chunk's serialized pages, as its column writer produced them.
+type PageBlobs = Arc<Mutex<Vec<Bytes>>>;
+
+/// Keeps each column chunk's page blobs where the splice can take them
+/// (the Arrow writer's own splice copies them out with the headers as
+/// encoded, without checksums): per leaf column of the open row group.
+#[derive(Debug, Default)]
+struct CapturedPages {
+    columns: Mutex<Vec<PageBlobs>>,
+}
+
+impl CapturedPages {
+    /// The blobs of leaf column `k` of the open row group, taken.
+    fn take(&self, k: usize) -> Result<Vec<Bytes>> {
+        let columns = self.columns.lock().unwrap_or_else(|p| p.into_inner());
+        let blobs = columns.get(k).ok_or_else(|| ParquetError::General(format!("no pages captured for leaf column {k}")))?;
+        let taken = std::mem::take(&mut *blobs.lock().unwrap_or_else(|p| p.into_inner()));
+        Ok(taken)
+    }
+}
+
+impl PageStoreFactory for CapturedPages {
+    fn create(&self, args: &PageStoreArgs<'_>) -> Result<Box<dyn PageStore>> {
+        let blobs = PageBlobs::default();
+        let mut columns = self.columns.lock().unwrap_or_else(|p| p.into_inner());
+        let k = args.column_index();
+        if columns.len() <= k {
+            columns.resize_with(k + 1, PageBlobs::default);
+        }
+        columns[k] = Arc::clone(&blobs);
+        Ok(Box::new(CapturingStore { blobs, bytes: 0 }))
+    }
+}
+
+/// A column writer's page store: its blobs kept, in order, for the checksumming splice.
+struct CapturingStore {
+    blobs: PageBlobs,
+    bytes: usize,
+}
+
+impl PageStore for CapturingStore {
+    fn put(&mut self, value: Bytes) -> Result<PageKey> {
+        self.bytes += value.len();
+        let mut blobs = self.blobs.lock().unwrap_or_else(|p| p.into_inner());
+        blobs.push(value);
+        Ok(PageKey::new(blobs.len() as u64 - 1))
+    }
+
+    fn take(&mut self, _key: PageKey) -> Result<Bytes> {
+        Err(ParquetError::General("internal error: a captured chunk is spliced with its checksums, not by the Arrow writer".into()))
+    }
+
+    fn memory_size(&self) -> usize {
+        self.bytes
+    }
+}
+
+/// A file being written, with the CRC32 and length of what has passed.
+pub struct HashingFile {
+    file: File,
+    crc: crc32fast::Hasher,
+    bytes: u64,
+}
+
+impl Write for HashingFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.crc.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+/// What a closed [`ParallelWriter`] wrote.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WrittenFile {
+    /// CRC32 of the whole file.
+    pub crc32: u32,
+    pub bytes: u64,
+}
+
 pub struct ParallelWriter {
-    file: SerializedFileWriter<File>,
+    file: SerializedFileWriter<HashingFile>,
+    pages: Arc<CapturedPages>,
     schema: SchemaRef,
     factory: ArrowRowGroupWriterFactory,
     /// The open row group's column writers and its rows so far.
@@ -47,10 +141,14 @@ impl ParallelWriter {
     pub fn try_new(file: File, schema: SchemaRef, props: WriterProperties, max_rows_per_group: usize) -> Result<Self> {
         let props = Arc::new(props);
         let parquet_schema = ArrowSchemaConverter::new().with_coerce_types(props.coerce_types()).convert(&schema)?;
+        let file = HashingFile { file, crc: crc32fast::Hasher::new(), bytes: 0 };
         let file = SerializedFileWriter::new(file, parquet_schema.root_schema_ptr(), props)?;
-        let factory = ArrowRowGroupWriterFactory::try_new(&file, Arc::clone(&schema))?;
+        let pages = Arc::new(CapturedPages::default());
+        let factory = ArrowRowGroupWriterFactory::try_new(&file, Arc::clone(&schema))?
+            .with_page_store_factory(Arc::clone(&pages) as Arc<dyn PageStoreFactory>);
         Ok(ParallelWriter {
             file,
+            pages,
             schema,
             factory,
             columns: None,
@@ -87,14 +185,25 @@ impl ParallelWriter {
         Ok(())
     }
 
-    /// Finishes the open row group's chunks in parallel and appends them in column order.
+    /// Finishes the open row group's chunks in parallel, checksums their
+    /// pages (in parallel too) and appends them in column order.
     fn close_row_group(&mut self) -> Result<()> {
         let Some(columns) = self.columns.take() else { return Ok(()) };
         let chunks: Vec<ArrowColumnChunk> =
             pool().install(|| columns.into_par_iter().map(ArrowColumnWriter::close).collect::<Result<_>>())?;
+        let captured: Vec<(Vec<Bytes>, ColumnCloseResult)> =
+            chunks.iter().enumerate().map(|(k, chunk)| Ok((self.pages.take(k)?, chunk.close().clone()))).collect::<Result<_>>()?;
+        // The chunks hold no pages (the captured store has them).
+        drop(chunks);
+        let spliced: Vec<(Bytes, ColumnCloseResult)> = pool().install(|| {
+            captured
+                .into_par_iter()
+                .map(|(blobs, close)| crate::io::plumbing::page_crc::checksum_encoded_chunk(&blobs, close))
+                .collect::<Result<_>>()
+        })?;
         let mut group = self.file.next_row_group()?;
-        for chunk in chunks {
-            chunk.append_to_row_group(&mut group)?;
+        for (bytes, close) in spliced {
+            group.append_column(&bytes, close)?;
         }
         group.close()?;
         self.rows_in_group = 0;
@@ -106,10 +215,12 @@ impl ParallelWriter {
         self.file.append_key_value_metadata(kv);
     }
 
-    /// Closes the last row group and writes the footer.
-    pub fn close(mut self) -> Result<()> {
+    /// Closes the last row group, writes the footer and flushes the file to
+    /// the kernel; returns its CRC32 and length, and the file (for a sync).
+    pub fn close(mut self) -> Result<(WrittenFile, File)> {
         self.close_row_group()?;
-        self.file.close()?;
-        Ok(())
+        let mut out = self.file.into_inner()?;
+        out.flush()?;
+        Ok((WrittenFile { crc32: out.crc.finalize(), bytes: out.bytes }, out.file))
     }
 }

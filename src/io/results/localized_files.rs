@@ -16,6 +16,7 @@ use parquet::file::metadata::KeyValue;
 
 use super::encoding::{writer_properties, MAX_ROW_GROUP_ROWS};
 use super::job_columns::RunMilepost;
+use super::publish::SetFile;
 use super::{out_err, OutputError, CONFIG_KEY};
 pub use super::{CONTINUOUS_FILE, LOCALIZED_FILE};
 use crate::indices::localized::Localized;
@@ -44,8 +45,8 @@ pub(crate) fn properties_of(fields: &[Field]) -> parquet::file::properties::Writ
 /// One optional file being written.
 pub(super) struct OptionalPart {
     name: &'static str,
-    final_path: PathBuf,
-    pub(super) tmp_path: PathBuf,
+    /// The file in the set being staged.
+    pub(super) path: PathBuf,
     writer: Option<ParallelWriter>,
     /// As readers see it (strings as utf8), and as it is written (strings as dictionaries: hashed once per row group).
     schema: SchemaRef,
@@ -75,8 +76,8 @@ pub(super) fn repeat_value(a: &ArrayRef, n: usize, file: &std::path::Path) -> Re
 
 impl OptionalPart {
     pub(super) fn open(staging: &super::publish::Staging, name: &'static str, fields: Vec<Field>) -> Result<Self, OutputError> {
-        let (final_path, tmp_path) = (staging.path(name), staging.scratch(name));
-        let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
+        let path = staging.path(name);
+        let file = File::create(&path).map_err(|e| out_err(&path, format!("cannot write in the output directory: {e}")))?;
         let props = properties_of(&fields);
         let write_fields: Vec<Field> = fields
             .iter()
@@ -84,19 +85,19 @@ impl OptionalPart {
             .collect();
         let schema = Arc::new(Schema::new(fields));
         let write_schema = Arc::new(Schema::new(write_fields));
-        let writer = ParallelWriter::try_new(file, write_schema.clone(), props, MAX_ROW_GROUP_ROWS)
-            .map_err(|e| out_err(&tmp_path, e.to_string()))?;
-        Ok(OptionalPart { name, final_path, tmp_path, writer: Some(writer), schema, write_schema, rows: 0 })
+        let writer =
+            ParallelWriter::try_new(file, write_schema.clone(), props, MAX_ROW_GROUP_ROWS).map_err(|e| out_err(&path, e.to_string()))?;
+        Ok(OptionalPart { name, path, writer: Some(writer), schema, write_schema, rows: 0 })
     }
 
     pub(super) fn write(&mut self, columns: Vec<ArrayRef>) -> Result<(), OutputError> {
-        let batch = RecordBatch::try_new(self.write_schema.clone(), columns).map_err(|e| out_err(&self.tmp_path, e.to_string()))?;
+        let batch = RecordBatch::try_new(self.write_schema.clone(), columns).map_err(|e| out_err(&self.path, e.to_string()))?;
         self.rows += batch.num_rows() as u64;
-        self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, e.to_string()))
+        self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.path, e.to_string()))
     }
 
-    /// Closes the file with the job's configuration in its footer and schema, and adds page CRCs.
-    pub(super) fn finish(&mut self, config_json: &str) -> Result<(&'static str, u64), OutputError> {
+    /// Closes the file with the job's configuration in its footer and schema (its pages checksummed as written).
+    pub(super) fn finish(&mut self, config_json: &str) -> Result<SetFile, OutputError> {
         let mut w = self.writer.take().expect("open until finish");
         w.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.to_string()));
         let with_config = self.schema.as_ref().clone().with_metadata(HashMap::from([(CONFIG_KEY.to_string(), config_json.to_string())]));
@@ -104,11 +105,8 @@ impl OptionalPart {
             parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
             parquet::arrow::encode_arrow_schema(&with_config),
         ));
-        w.close().map_err(|e| out_err(&self.tmp_path, format!("cannot finish the file: {e}")))?;
-        crate::io::plumbing::page_crc::add_page_checksums(&self.tmp_path, &self.final_path)
-            .map_err(|e| out_err(&self.final_path, format!("cannot write: {e}")))?;
-        std::fs::remove_file(&self.tmp_path).map_err(|e| out_err(&self.tmp_path, format!("cannot remove: {e}")))?;
-        Ok((self.name, self.rows))
+        let (written, _) = w.close().map_err(|e| out_err(&self.path, format!("cannot finish the file: {e}")))?;
+        Ok(SetFile { name: self.name, rows: self.rows, written })
     }
 }
 
@@ -215,7 +213,7 @@ impl LocalizedSink {
         milepost: Option<&RunMilepost>,
         fleet: &[crate::model::FleetEntry],
     ) -> Result<(), OutputError> {
-        let tmp = self.localized.tmp_path.clone();
+        let tmp = self.localized.path.clone();
         let repeat = |a: &ArrayRef, n: usize| repeat_value(a, n, &tmp);
         let with_mp = self.milepost;
         let mps = |from: &[f64], to: &[f64]| -> Vec<ArrayRef> {
@@ -280,7 +278,7 @@ impl LocalizedSink {
     }
 
     /// Closes the files; their names and rows for the set's manifest.
-    pub fn finish(mut self, config_json: &str) -> Result<Vec<(&'static str, u64)>, OutputError> {
+    pub fn finish(mut self, config_json: &str) -> Result<Vec<SetFile>, OutputError> {
         let mut out = Vec::new();
         if let Some(c) = self.continuous.as_mut() {
             out.push(c.finish(config_json)?);

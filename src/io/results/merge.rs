@@ -16,6 +16,7 @@ use parquet::file::metadata::KeyValue;
 use thiserror::Error;
 
 use crate::io::results::config::ResultConfig;
+use crate::io::results::publish::SetFile;
 use crate::io::results::{CONFIG_KEY, INTERVALS_FILE, OPTIONAL_SET_FILES, RESPONSES_FILE};
 use crate::shard::{MergedRecord, ShardRecord};
 
@@ -341,7 +342,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
             cursors.push(c);
         }
         let schema = schema.expect("at least one shard");
-        let tmp = staging.scratch(name);
+        let tmp = staging.path(name);
         let file = File::create(&tmp)
             .map_err(|e| crate::io::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot write: {e}") })?;
         let fields: Vec<arrow_schema::Field> = schema.fields().iter().map(|f| f.as_ref().clone()).collect();
@@ -400,16 +401,11 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
             parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
             parquet::arrow::encode_arrow_schema(&with_config),
         ));
-        writer.close().map_err(out_err)?;
-        let final_path = staging.path(name);
-        crate::io::plumbing::page_crc::add_page_checksums(&tmp, &final_path)
-            .map_err(|e| crate::io::results::OutputError::Path { path: final_path.clone(), msg: format!("cannot write: {e}") })?;
-        std::fs::remove_file(&tmp)
-            .map_err(|e| crate::io::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot remove: {e}") })?;
-        rows.push((name, written));
+        let (file, _) = writer.close().map_err(out_err)?;
+        rows.push(SetFile { name, rows: written, written: file });
     }
-    let files: Vec<(&str, u64)> = rows.clone();
-    staging.publish(&files, &config_json, overwrite)?;
+    staging.publish(&rows, &config_json, overwrite)?;
+    let rows: Vec<(&'static str, u64)> = rows.iter().map(|f| (f.name, f.rows)).collect();
     Ok(Merged {
         shards: shards.len(),
         runs: order.len(),

@@ -85,7 +85,7 @@ impl PsdSink {
         if n == 0 {
             return Ok(());
         }
-        let tmp = self.part.tmp_path.clone();
+        let tmp = self.part.path.clone();
         let mut cols: Vec<ArrayRef> = vec![repeated_text(Some(run_id), n)];
         for a in passthrough {
             cols.push(repeat_value(a, n, &tmp)?);
@@ -128,7 +128,7 @@ impl PsdSink {
     }
 
     /// Closes the file; its name and rows for the set's manifest.
-    pub fn finish(mut self, config_json: &str) -> Result<(&'static str, u64), OutputError> {
+    pub fn finish(mut self, config_json: &str) -> Result<super::publish::SetFile, OutputError> {
         self.part.finish(config_json)
     }
 }

@@ -43,6 +43,7 @@ use std::time::{Duration, SystemTime};
 
 use serde::{Deserialize, Serialize};
 
+pub use crate::io::plumbing::column_writer::WrittenFile;
 pub use crate::io::results::OPTIONAL_SET_FILES;
 use crate::io::results::{OutputError, FORMAT_VERSION, INTERVALS_FILE, RESPONSES_FILE};
 
@@ -245,21 +246,12 @@ pub fn is_set_id(name: &str) -> bool {
         && random.bytes().all(|c| c.is_ascii_digit() || (b'a'..=b'f').contains(&c))
 }
 
-/// CRC32 and length of a file.
-pub fn file_crc32(path: &Path) -> std::io::Result<(u32, u64)> {
-    let mut f = File::open(path)?;
-    let mut h = crc32fast::Hasher::new();
-    let mut buf = vec![0u8; 1 << 20];
-    let mut n = 0u64;
-    loop {
-        let k = f.read(&mut buf)?;
-        if k == 0 {
-            break;
-        }
-        h.update(&buf[..k]);
-        n += k as u64;
-    }
-    Ok((h.finalize(), n))
+/// A finished file of a set: its name, rows (for the manifest) and what was written.
+#[derive(Debug, Clone, Copy)]
+pub struct SetFile {
+    pub name: &'static str,
+    pub rows: u64,
+    pub written: WrittenFile,
 }
 
 /// The set `current` points at, by name.
@@ -446,27 +438,25 @@ impl Staging {
         self.dir.join(stored_name(name))
     }
 
-    /// Where a temporary file of the job lives (removed with the staging directory if the job fails).
-    pub fn scratch(&self, name: &str) -> PathBuf {
-        self.dir.join(format!(".{name}.raw"))
-    }
-
     /// Writes `_config.json`, `_columns.csv` and the manifest of the
     /// finished Parquet files, then makes the set current; returns the
-    /// published paths (`OUTDIR/<name>`).
-    pub fn publish(mut self, files: &[(&str, u64)], config_json: &str, overwrite: bool) -> Result<Vec<PathBuf>, OutputError> {
-        let config_path = self.path(CONFIG_FILE);
-        std::fs::write(&config_path, format!("{config_json}\n")).map_err(|e| out_err(&config_path, format!("cannot write: {e}")))?;
-        let columns_path = self.path(COLUMNS_FILE);
-        let columns = columns_csv(&files.iter().map(|(n, _)| (*n, self.path(n))).collect::<Vec<_>>())?;
-        std::fs::write(&columns_path, columns).map_err(|e| out_err(&columns_path, format!("cannot write: {e}")))?;
-        let mut listed = Vec::new();
-        let all = files.iter().copied().chain([(CONFIG_FILE, 1), (COLUMNS_FILE, 0)]);
-        for (name, rows) in all {
+    /// published paths (`OUTDIR/<name>`). Each file's CRC32 in the manifest
+    /// is of the bytes as they were written (the writers take it as they go).
+    pub fn publish(mut self, files: &[SetFile], config_json: &str, overwrite: bool) -> Result<Vec<PathBuf>, OutputError> {
+        let config = format!("{config_json}\n");
+        let columns = columns_csv(&files.iter().map(|f| (f.name, self.path(f.name))).collect::<Vec<_>>())?;
+        let mut all = files.to_vec();
+        for (name, rows, text) in [(CONFIG_FILE, 1, config.as_bytes()), (COLUMNS_FILE, 0, columns.as_bytes())] {
             let p = self.path(name);
+            std::fs::write(&p, text).map_err(|e| out_err(&p, format!("cannot write: {e}")))?;
+            all.push(SetFile { name, rows, written: WrittenFile { crc32: crc32fast::hash(text), bytes: text.len() as u64 } });
+        }
+        let mut listed = Vec::new();
+        for f in &all {
+            let p = self.path(f.name);
             File::open(&p).and_then(|f| f.sync_all()).map_err(|e| out_err(&p, format!("cannot flush to disk: {e}")))?;
-            let (crc, bytes) = file_crc32(&p).map_err(|e| out_err(&p, format!("cannot read back: {e}")))?;
-            listed.push(ManifestFile { name: name.to_string(), rows, bytes, crc32: format!("{crc:08x}") });
+            let WrittenFile { crc32, bytes } = f.written;
+            listed.push(ManifestFile { name: f.name.to_string(), rows: f.rows, bytes, crc32: format!("{crc32:08x}") });
         }
         let manifest = Manifest {
             format_version: FORMAT_VERSION,
@@ -520,7 +510,7 @@ impl Staging {
         // Stable names for readers (made once; `current` does the switching).
         // An optional file this set lacks loses its link (only the link trri
         // made), so that no reader meets a previous set's file or a dangling name.
-        let present: Vec<&str> = files.iter().map(|(n, _)| *n).collect();
+        let present: Vec<&str> = files.iter().map(|f| f.name).collect();
         for name in OPTIONAL_SET_FILES.iter().filter(|n| !present.contains(n)) {
             let (link, ours) = (self.root.join(name), Path::new(STORE).join(CURRENT).join(stored_name(name)));
             if std::fs::read_link(&link).ok().as_deref() == Some(ours.as_path()) {

@@ -138,3 +138,21 @@ fn check_listing(path: &Path, dir: &Path, manifest: &Manifest) -> Result<(), Inp
     }
     Ok(())
 }
+
+/// CRC32 and length of a file.
+fn file_crc32(path: &Path) -> std::io::Result<(u32, u64)> {
+    use std::io::Read;
+    let mut f = std::fs::File::open(path)?;
+    let mut h = crc32fast::Hasher::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut n = 0u64;
+    loop {
+        let k = f.read(&mut buf)?;
+        if k == 0 {
+            break;
+        }
+        h.update(&buf[..k]);
+        n += k as u64;
+    }
+    Ok((h.finalize(), n))
+}

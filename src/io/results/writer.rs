@@ -15,6 +15,7 @@ use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
 use parquet::file::metadata::KeyValue;
 
 pub use super::job_columns::{base_tag, metres_per_mp_unit, passthrough_fields, RunMilepost, START_MP};
+use super::publish::SetFile;
 use super::schema::{self, IntervalRow, ResponseView, ResultColumn, Value};
 use super::{out_err, OutputError, CONFIG_KEY, INTERVALS_FILE, RESPONSES_FILE};
 use crate::indices::{ResponseRow, RunResult};
@@ -167,9 +168,8 @@ impl Columns {
 /// One output file being written.
 struct Part {
     name: &'static str,
-    /// The file in the set being staged, and what the Arrow writer writes before page CRCs are added.
-    final_path: PathBuf,
-    tmp_path: PathBuf,
+    /// The file in the set being staged.
+    path: PathBuf,
     writer: Option<crate::io::plumbing::column_writer::ParallelWriter>,
     /// The schema readers see (embedded at `finish`).
     schema: SchemaRef,
@@ -185,7 +185,7 @@ impl Part {
             return Ok(());
         }
         let c = &mut self.cols;
-        let tmp = &self.tmp_path;
+        let tmp = &self.path;
         // Columns gathered as slices per run: joined once per flush.
         let join = |parts: &mut Vec<ArrayRef>, what: &str, k: usize| -> Result<ArrayRef, OutputError> {
             let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
@@ -213,8 +213,8 @@ impl Part {
         self.rows_written += c.rows as u64;
         c.rows = 0;
         let batch = RecordBatch::try_new(self.write_schema.clone(), arrays)
-            .map_err(|e| out_err(&self.tmp_path, format!("internal schema mismatch: {e}")))?;
-        self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.tmp_path, format!("write failed: {e}")))
+            .map_err(|e| out_err(&self.path, format!("internal schema mismatch: {e}")))?;
+        self.writer.as_mut().expect("open until finish").write(&batch).map_err(|e| out_err(&self.path, format!("write failed: {e}")))
     }
 }
 
@@ -424,9 +424,8 @@ impl ResultSink {
         segments: bool,
         n_extra: usize,
     ) -> Result<Part, OutputError> {
-        let final_path = staging.path(name);
-        let tmp_path = staging.scratch(name);
-        let file = File::create(&tmp_path).map_err(|e| out_err(&tmp_path, format!("cannot write in the output directory: {e}")))?;
+        let path = staging.path(name);
+        let file = File::create(&path).map_err(|e| out_err(&path, format!("cannot write in the output directory: {e}")))?;
         let props = writer_properties(&fields);
         let schema = Arc::new(Schema::new(fields));
         // run_id, the passthrough and the tail's string columns go in as dictionary arrays.
@@ -448,7 +447,7 @@ impl ResultSink {
         // metadata (known only then), so that readers that show the schema's
         // metadata (pyarrow, polars, DuckDB) see the configuration.
         let writer = crate::io::plumbing::column_writer::ParallelWriter::try_new(file, write_schema.clone(), props, MAX_ROW_GROUP_ROWS)
-            .map_err(|e| out_err(&tmp_path, e.to_string()))?;
+            .map_err(|e| out_err(&path, e.to_string()))?;
         // A column whose value does not fit its file or type is a bug of the table: refused before a row is written.
         let in_intervals = name == INTERVALS_FILE;
         for (column, c) in tail {
@@ -462,13 +461,12 @@ impl ResultSink {
                 Value::Key => false,
             };
             if !fits {
-                return Err(out_err(&tmp_path, format!("internal error: column {column} ({:?}) cannot be written to {name}", c.value)));
+                return Err(out_err(&path, format!("internal error: column {column} ({:?}) cannot be written to {name}", c.value)));
             }
         }
         Ok(Part {
             name,
-            final_path,
-            tmp_path,
+            path,
             writer: Some(writer),
             schema,
             write_schema,
@@ -492,11 +490,11 @@ impl ResultSink {
                 let keys = arrow_array::Int32Array::from(vec![a.is_valid(0).then_some(0); n]);
                 return Ok(Arc::new(
                     arrow_array::DictionaryArray::<arrow_array::types::Int32Type>::try_new(keys, a.clone())
-                        .map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))?,
+                        .map_err(|e| out_err(&self.intervals.path, e.to_string()))?,
                 ));
             }
             let idx = UInt32Array::from(vec![0u32; n]);
-            arrow_select::take::take(a.as_ref(), &idx, None).map_err(|e| out_err(&self.intervals.tmp_path, e.to_string()))
+            arrow_select::take::take(a.as_ref(), &idx, None).map_err(|e| out_err(&self.intervals.path, e.to_string()))
         };
         match outcome {
             RunOutcome::NoIntervals { status } => {
@@ -543,8 +541,8 @@ impl ResultSink {
                 if !extra.is_empty() {
                     let idx = UInt32Array::from(result.responses.iter().map(|row| row.interval as u32).collect::<Vec<_>>());
                     for (k, a) in extra.iter().enumerate() {
-                        let rows = arrow_select::take::take(a.as_ref(), &idx, None)
-                            .map_err(|e| out_err(&self.responses.tmp_path, e.to_string()))?;
+                        let rows =
+                            arrow_select::take::take(a.as_ref(), &idx, None).map_err(|e| out_err(&self.responses.path, e.to_string()))?;
                         r.segment_extra[k].push(rows);
                     }
                 }
@@ -560,9 +558,10 @@ impl ResultSink {
         Ok(())
     }
 
-    /// Writes the configuration, closes both files, adds page CRCs and
+    /// Writes the configuration, closes both files (their pages checksummed as written) and
     /// publishes the pair as the directory's current result set.
     pub fn finish(mut self, config_json: &str, overwrite: bool) -> Result<Vec<PathBuf>, OutputError> {
+        let mut files = Vec::new();
         for part in [&mut self.intervals, &mut self.responses] {
             part.flush()?;
             let mut w = part.writer.take().expect("open until finish");
@@ -573,12 +572,9 @@ impl ResultSink {
                 parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
                 parquet::arrow::encode_arrow_schema(&with_config),
             ));
-            w.close().map_err(|e| out_err(&part.tmp_path, format!("cannot finish the file: {e}")))?;
-            crate::io::plumbing::page_crc::add_page_checksums(&part.tmp_path, &part.final_path)
-                .map_err(|e| out_err(&part.final_path, format!("cannot write: {e}")))?;
-            std::fs::remove_file(&part.tmp_path).map_err(|e| out_err(&part.tmp_path, format!("cannot remove: {e}")))?;
+            let (written, _) = w.close().map_err(|e| out_err(&part.path, format!("cannot finish the file: {e}")))?;
+            files.push(SetFile { name: part.name, rows: part.rows_written, written });
         }
-        let mut files = vec![(self.intervals.name, self.intervals.rows_written), (self.responses.name, self.responses.rows_written)];
         if let Some((sink, _)) = self.localized.take() {
             files.extend(sink.finish(config_json)?);
         }

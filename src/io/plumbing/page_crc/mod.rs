@@ -335,6 +335,57 @@ fn checksum_chunk(
     Ok(RewrittenChunk { pages: moved.len() as u64, bytes: out, metadata, offset_index })
 }
 
+/// A column chunk as the Arrow writer encoded it, made the chunk as stored.
+/// `blobs` are its serialized pages in the order the writer produced them,
+/// each page's header then its data (a dictionary page comes after the data
+/// pages it serves); `close` is what closing its column writer returned. The
+/// result is the chunk with the dictionary page first and every page header
+/// carrying its page's CRC32, and `close` with the chunk's sizes, page offsets
+/// and offset index to match, in a frame where the chunk starts at offset 0:
+/// what [`SerializedRowGroupWriter::append_column`] splices into a file.
+///
+/// [`SerializedRowGroupWriter::append_column`]: parquet::file::writer::SerializedRowGroupWriter::append_column
+pub fn checksum_encoded_chunk(blobs: &[Bytes], close: ColumnCloseResult) -> Result<(Bytes, ColumnCloseResult)> {
+    let column = close.metadata.column_path().to_string();
+    let fail = |why: String| err(format!("column '{column}': {why}"));
+    if !blobs.len().is_multiple_of(2) {
+        return Err(fail(format!("{} page blobs, not header and data pairs", blobs.len())));
+    }
+    let (mut dictionary, mut data): (Vec<&[Bytes]>, Vec<&[Bytes]>) = (Vec::new(), Vec::new());
+    for pair in blobs.chunks(2) {
+        let header = PageHeader::parse(&pair[0]).map_err(|e| fail(format!("an encoded page header: {e}")))?;
+        if header.len != pair[0].len() || usize::try_from(header.compressed_page_size).ok() != Some(pair[1].len()) {
+            return Err(fail(format!(
+                "an encoded page's header ({} bytes, {} claimed after it) does not frame its data ({} bytes)",
+                pair[0].len(),
+                header.compressed_page_size,
+                pair[1].len()
+            )));
+        }
+        match header.page_type {
+            DICTIONARY_PAGE => dictionary.push(pair),
+            _ => data.push(pair),
+        }
+    }
+    let dictionary_len = dictionary.iter().flat_map(|p| p.iter()).map(Bytes::len).sum();
+    let close = close.update_dictionary_location(dictionary_len)?;
+    let mut chunk = Vec::with_capacity(blobs.iter().map(Bytes::len).sum());
+    for blob in dictionary.iter().chain(&data).flat_map(|p| p.iter()) {
+        chunk.extend_from_slice(blob);
+    }
+    let rewritten = checksum_chunk(&chunk, 0, &close.metadata, close.offset_index.as_ref()).map_err(fail)?;
+    let close = ColumnCloseResult {
+        bytes_written: rewritten.bytes.len() as u64,
+        metadata: rewritten.metadata,
+        offset_index: rewritten.offset_index,
+        ..close
+    };
+    Ok((Bytes::from(rewritten.bytes), close))
+}
+
+/// `PageType::DICTIONARY_PAGE` in a page header.
+const DICTIONARY_PAGE: i32 = 2;
+
 /// One page of a column chunk: where its header starts, the header, and its
 /// data (`compressed_page_size` bytes right after the header), as positions in
 /// the chunk.
@@ -479,6 +530,7 @@ mod compact;
 #[allow(clippy::print_stderr)] // says which pyarrow verified the CRCs
 mod tests {
     use super::*;
+    use crate::io::plumbing::column_writer::{ParallelWriter, WrittenFile};
 
     use std::path::PathBuf;
     use std::process::Command;
@@ -736,6 +788,76 @@ mod tests {
         }
     }
 
+    /// [`write_source`]'s rows and metadata through the job's writer, which
+    /// checksums each chunk's pages as it splices them (and hashes the file).
+    fn write_parallel(path: &Path, tweak: impl FnOnce(WriterPropertiesBuilder) -> WriterPropertiesBuilder) -> WrittenFile {
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("level")))
+            .set_data_page_row_count_limit(700)
+            .set_write_batch_size(256);
+        let file = File::create(path).expect("create");
+        let mut w = ParallelWriter::try_new(file, batch(0, 1).schema(), tweak(props).build(), 3_000).expect("writer");
+        for start in (0..ROWS).step_by(1_000) {
+            w.write(&batch(start, 1_000)).expect("write");
+        }
+        w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), r#"{"format_version":1,"dx_m":0.25}"#.to_string()));
+        // As the job's writers do (the Arrow writer embeds its schema itself).
+        let schema = parquet::arrow::encode_arrow_schema(&batch(0, 1).schema());
+        w.append_key_value_metadata(KeyValue::new(parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(), schema));
+        w.close().expect("close").0
+    }
+
+    /// The checksums written while encoding give the file the rewrite gives
+    /// the same rows from the Arrow writer: every page where the rewrite puts
+    /// it, with the same header and CRC, the same offsets and offset index.
+    #[test]
+    fn page_crc_written_while_splicing_matches_the_rewrite_of_the_arrow_writers_file() {
+        let dir = Scratch::new("parallel");
+        for (name, v2) in [("v1", false), ("v2", true)] {
+            let version = if v2 { WriterVersion::PARQUET_2_0 } else { WriterVersion::PARQUET_1_0 };
+            let (plain, rewritten, direct) = (
+                dir.path(&format!("{name}-plain.parquet")),
+                dir.path(&format!("{name}-rewritten.parquet")),
+                dir.path(&format!("{name}-direct.parquet")),
+            );
+            write_source(&plain, |p| p.set_writer_version(version));
+            add_page_checksums(&plain, &rewritten).expect("add checksums");
+            let written = write_parallel(&direct, |p| p.set_writer_version(version));
+            let bytes = std::fs::read(&direct).expect("read");
+            assert_eq!(written, WrittenFile { crc32: crc32fast::hash(&bytes), bytes: bytes.len() as u64 }, "{name}");
+            assert_eq!(read_all(&direct).expect("read direct"), read_all(&plain).expect("read plain"), "{name}");
+            let reference = std::fs::read(&rewritten).expect("read");
+            let (pd, pr) = (all_pages(&direct), all_pages(&rewritten));
+            assert!(pd.len() > 20 && pd.iter().any(|(_, h, _)| h.page_type == 2), "{name}: pages and a dictionary");
+            assert_eq!(pd.len(), pr.len(), "{name}");
+            for ((od, hd, rd), (or, hr, rr)) in pd.iter().zip(&pr) {
+                assert_eq!((od, hd), (or, hr), "{name}: page header at {od}");
+                let data = &bytes[rd.start as usize..rd.end as usize];
+                assert_eq!(data, &reference[rr.start as usize..rr.end as usize], "{name}: page at {od}");
+                assert_eq!(hd.crc, Some(crc32fast::hash(data) as i32), "{name}: page at {od}");
+            }
+            let (a, b) = (footer(&rewritten), footer(&direct));
+            assert_eq!(b.num_row_groups(), a.num_row_groups());
+            assert!(b.num_row_groups() >= 3);
+            for (rg, (ra, rb)) in a.row_groups().iter().zip(b.row_groups()).enumerate() {
+                for (c, (ca, cb)) in ra.columns().iter().zip(rb.columns()).enumerate() {
+                    let at = |m: &ColumnChunkMetaData| {
+                        (m.data_page_offset(), m.dictionary_page_offset(), m.compressed_size(), m.uncompressed_size())
+                    };
+                    assert_eq!(at(cb), at(ca), "{name}: row group {rg}, column {c}");
+                    assert_eq!(cb.statistics(), ca.statistics());
+                    let index =
+                        |m: &ParquetMetaData| m.page_index().and_then(|i| i.offset_index(rg, c)).map(|o| o.page_locations().to_vec());
+                    assert_eq!(index(&b), index(&a), "{name}: offset index of row group {rg}, column {c}");
+                }
+            }
+            // Read through the page index (skipping pages): the locations are right.
+            let expect = arrow_select::concat::concat_batches(&batch(0, 1).schema(), &[batch(4_100, 300)]).expect("concat");
+            let got = read_selection(&direct);
+            assert_eq!(arrow_select::concat::concat_batches(&got[0].schema(), &got).expect("concat"), expect);
+        }
+    }
+
     #[test]
     fn page_crc_pyarrow_verifies() {
         // pyarrow is an independent reader of the checksums: without it the test fails, never passes untested.
@@ -748,6 +870,10 @@ mod tests {
         write_source(&src, |p| p);
         add_page_checksums(&src, &dst).expect("add checksums");
         corrupt_copy(&dst, &bad, payload_byte(&dst, 0, 3));
+        // What a job writes: checksummed as the chunks are spliced.
+        let (direct, bad_direct) = (dir.path("direct.parquet"), dir.path("bad-direct.parquet"));
+        write_parallel(&direct, |p| p);
+        corrupt_copy(&direct, &bad_direct, payload_byte(&direct, 2, 1));
         let script = r#"
 import sys, pyarrow.parquet as pq
 t = pq.read_table(sys.argv[1], page_checksum_verification=True)
@@ -761,10 +887,12 @@ except Exception as e:
     sys.exit(0 if "crc" in str(e).lower() else 3)
 sys.exit(2)
 "#;
-        let out = Command::new("python3").arg("-c").arg(script).arg(&dst).arg(&bad).arg(ROWS.to_string()).output().expect("run python3");
-        let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-        assert!(out.status.success(), "pyarrow check failed ({}): {text}", out.status);
-        eprintln!("pyarrow: {}", text.trim());
+        for (good, bad) in [(&dst, &bad), (&direct, &bad_direct)] {
+            let out = Command::new("python3").arg("-c").arg(script).arg(good).arg(bad).arg(ROWS.to_string()).output().expect("run python3");
+            let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+            assert!(out.status.success(), "pyarrow check of {} failed ({}): {text}", good.display(), out.status);
+            eprintln!("pyarrow: {}", text.trim());
+        }
     }
 
     #[test]
