@@ -24,8 +24,11 @@ use crate::model::FleetEntry;
 
 pub(crate) use super::encoding::{writer_properties, MAX_ROW_GROUP_ROWS};
 
-/// Rows buffered before a record batch is written.
-const FLUSH_ROWS: usize = 65_536;
+/// Rows buffered before a record batch is written. 16 k, not 64 k: the
+/// builders and Arrow's levels of a batch are the writer's working memory,
+/// and each fresh page of it a page fault (the fleet-only spectral job's
+/// peak 0.19 → 0.17 GB, the season's 0.21 → 0.19 GB; the same values).
+const FLUSH_ROWS: usize = 16_384;
 
 /// The Arrow field of a column of the table: its `unit` and `description` in the field's metadata.
 fn field_of(c: &schema::ResultColumn) -> Field {
