@@ -33,7 +33,7 @@ pub fn scratch() -> &'static Path {
 }
 
 /// Removes the scratch directories of test processes that no longer run.
-fn remove_dead_scratch(root: &Path) {
+pub fn remove_dead_scratch(root: &Path) {
     let Ok(entries) = std::fs::read_dir(root) else { return };
     for e in entries.flatten() {
         let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else { continue };
@@ -204,4 +204,29 @@ pub fn independent_continuous(steps: &[(f64, f64)], station: f64, b: f64) -> f64
     let (lo, hi) = (station - b / 2.0, station + b / 2.0);
     let inside: Vec<f64> = steps.iter().filter(|(x, _)| *x >= lo - 1e-9 && *x < hi - 1e-9).map(|s| s.1).collect();
     1000.0 * inside.iter().sum::<f64>() / inside.len() as f64
+}
+
+/// Regression (test processes left 11 GB of directories in /tmp): a scratch
+/// directory whose process is gone is removed, a running one's is kept.
+#[test]
+fn scratch_of_a_test_process_that_is_gone_is_removed_and_a_running_ones_kept() {
+    let mine = scratch();
+    assert!(mine.starts_with(env!("CARGO_TARGET_TMPDIR")), "{} is not under the target directory", mine.display());
+    let root = mine.parent().unwrap();
+    let mut child = std::process::Command::new("true").spawn().unwrap();
+    let gone = child.id();
+    child.wait().unwrap();
+    let mut running = std::process::Command::new("sleep").arg("5").spawn().unwrap();
+    for pid in [gone, running.id()] {
+        std::fs::create_dir_all(root.join(pid.to_string()).join("out")).unwrap();
+    }
+    remove_dead_scratch(root);
+    let (gone_dir, running_dir) = (root.join(gone.to_string()), root.join(running.id().to_string()));
+    let kept = running_dir.exists();
+    running.kill().ok();
+    running.wait().ok();
+    std::fs::remove_dir_all(&running_dir).ok();
+    assert!(!gone_dir.exists(), "{} outlived its process", gone_dir.display());
+    assert!(kept, "{} was removed while its process ran", running_dir.display());
+    assert!(mine.exists(), "this process's own scratch was removed");
 }
