@@ -76,21 +76,27 @@ pub struct JobConfig {
 }
 
 /// The sample interval the spectral weights can be computed for before any
-/// run is read: `--dx`, else the one `dx_m` every inventory's footer
-/// records. `None` where the job needs no weights or no interval is known
-/// (the weights are then computed with the first group's spectra).
+/// run is read: the one `dx_m` every inventory's footer records, or `--dx`
+/// where the runs are resampled to it (the rule the runs follow,
+/// [`resampled_dx`](crate::profile::raw::resampled_dx)). `None` where the
+/// job needs no weights, no interval is known, or the job runs on a pool of
+/// its own (`--threads`: the weights' parallel loop would run on the
+/// process's global pool); the weights are then computed with the first
+/// group's spectra.
 fn spectral_weights_dx(cfg: &JobConfig, inputs: &inputs::Inputs) -> Option<f64> {
-    if cfg.settings.method != crate::indices::FleetMethod::Spectral || cfg.settings.fleet_of(&cfg.fleet).is_empty() {
+    if cfg.threads.is_some() || cfg.settings.method != crate::indices::FleetMethod::Spectral || cfg.settings.fleet_of(&cfg.fleet).is_empty()
+    {
         return None;
     }
-    if let Some(dx) = cfg.dx {
-        return crate::profile::limits::check_dx("--dx", dx).is_ok().then_some(dx);
-    }
     let mut dxs = inputs.readers.iter().map(|r| r.uniform_dx_m);
-    let first = dxs.next()??;
+    let first = dxs.next().flatten();
+    let agreed = first.filter(|&f| dxs.all(|d| d.is_some_and(|d| d.to_bits() == f.to_bits())));
+    let dx = match (agreed, cfg.dx) {
+        (Some(dx_m), requested) => crate::profile::raw::resampled_dx(requested, dx_m).unwrap_or(dx_m),
+        (None, requested) => requested?,
+    };
     // A spacing no run may have is left to the runs' own checks (and errors).
-    let agreed = dxs.all(|d| d.is_some_and(|d| d.to_bits() == first.to_bits()));
-    (agreed && crate::profile::limits::check_dx("dx_m", first).is_ok()).then_some(first)
+    crate::profile::limits::check_dx("dx", dx).is_ok().then_some(dx)
 }
 
 /// Runs a job to completion. Runs that cannot be computed are reported in the
@@ -162,12 +168,17 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
         // the fleet: computed while the first group is read (a core is then
         // idle), not after its spectra (60 ms of both cores at 256 entries).
         // Joined before the first group is finished, on this thread, which is
-        // no rayon worker: nothing waits on the pool while the pool waits.
+        // no rayon worker (no `--threads`): nothing waits on the pool while
+        // the pool waits. A panic there is caught (the scope would re-raise
+        // it on an error path): the weights are then computed where they are
+        // used, and a panic surfaces there as the computation's own.
         let mut weights = weights_dx.and_then(|dx| {
             let fleet = cfg.settings.fleet_of(&cfg.fleet);
             std::thread::Builder::new()
                 .name("trri-weights".into())
-                .spawn_scoped(scope, move || crate::indices::fleet_spectra::prepare_weights(dx, fleet))
+                .spawn_scoped(scope, move || {
+                    let _ = std::panic::catch_unwind(|| crate::indices::fleet_spectra::prepare_weights(dx, fleet));
+                })
                 .ok()
         });
         // A rendezvous: the reader hands a finished group over and only then
@@ -256,7 +267,6 @@ fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
                 let runs = compute::take_runs(&mut group, milepost);
                 let started = compute::start_group(runs, cfg, &limits, &backend, device.as_ref(), budget.rows);
                 if let Some(w) = weights.take() {
-                    // A panic there would be the computation's own: it surfaces again where the weights are used.
                     let _ = w.join();
                 }
                 if let Some((g, s)) = in_flight.take() {

@@ -78,7 +78,7 @@ impl RawRun {
                 check_station("the run's end station", start_m + span)?;
                 limits.check_grid(span, dx.unwrap_or(dx_m))?;
                 check_resample(n, span, dx)?;
-                let resample = dx.filter(|d| (d - dx_m).abs() > 1e-9 * dx_m);
+                let resample = resampled_dx(dx, dx_m);
                 let grid = |y: Vec<f64>| match resample {
                     Some(d) => {
                         let x: Vec<f64> = (0..y.len()).map(|i| start_m + i as f64 * dx_m).collect();
@@ -129,6 +129,13 @@ impl RawRun {
 /// Station spacing beyond which resampling leaves a dropout instead of
 /// interpolating: the bridging limit, but never below three typical spacings
 /// (coarse but regular stations are not holes).
+/// The spacing a uniformly sampled run is resampled to: `--dx` where it
+/// differs from the run's `dx_m` by more than 1e-9 of it (nearer, the run
+/// keeps its own samples and `dx_m`).
+pub fn resampled_dx(requested: Option<f64>, dx_m: f64) -> Option<f64> {
+    requested.filter(|d| (d - dx_m).abs() > 1e-9 * dx_m)
+}
+
 fn hole_threshold(max_gap_m: f64, spacing_m: f64) -> f64 {
     max_gap_m.max(3.0 * spacing_m)
 }

@@ -8,6 +8,7 @@ impl InventoryReader {
     /// A wide-layout row (`b` holds one) and its elevations, read beside it.
     pub(super) fn wide_row(&mut self, b: &RecordBatch, elevations: [Option<Elevations>; 2]) -> Result<(), InputError> {
         let c = self.cols.clone();
+        // The batch's one row.
         let i = 0;
         let run_id = string_at(b.column(c.run_id).as_ref(), i)
             .ok_or_else(|| InputError::column(&self.path, "run_id", "a row has a null run_id; every run needs an id"))?;

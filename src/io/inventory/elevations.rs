@@ -165,7 +165,7 @@ impl ElevationColumn {
             return Err(unreadable("has list levels this reader does not know (a list nested in another?)"));
         }
         let chunks = match source {
-            Source::File => Chunks::File(Arc::new(File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?)),
+            Source::File => Chunks::File(Arc::new(crate::io::plumbing::checked::open_file(path)?)),
             Source::Bytes(b) => Chunks::Bytes(Arc::new(b.clone())),
         };
         let (groups, plan) = match selection {
@@ -229,7 +229,7 @@ impl ElevationColumn {
             self.rows_left = group.num_rows().max(0) as usize;
             (self.group, self.group_levels) = (g, Some(0));
             let column = group.column(self.leaf);
-            let locations = self.plan.as_ref().and(self.metadata.page_index_for_row_group(g).page_locations(self.leaf).cloned());
+            let locations = self.plan.as_ref().and_then(|_| self.metadata.page_index_for_row_group(g).page_locations(self.leaf).cloned());
             let props = Arc::new(ReaderProperties::builder().build());
             let pages: Box<dyn PageReader> = match &self.chunks {
                 Chunks::File(f) => {

@@ -384,7 +384,7 @@ fn open_source(
 ) -> Result<ParquetRecordBatchReader, InputError> {
     match source {
         Source::File => {
-            let file = File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?;
+            let file = crate::io::plumbing::checked::open_file(path)?;
             reader_of(path, file, roots, batch, selection)
         }
         Source::Bytes(b) => reader_of(path, b.clone(), roots, batch, selection),

@@ -67,7 +67,7 @@ pub(crate) fn metadata_with_page_index(
         })
     }
     let built = match source {
-        Source::File => footer(File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?),
+        Source::File => footer(open_file(path)?),
         Source::Bytes(b) => footer(b.clone()),
     };
     match built {
@@ -77,11 +77,15 @@ pub(crate) fn metadata_with_page_index(
     }
 }
 
-pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
-    let file = File::open(path).map_err(|e| {
+/// Opens an input file; a process out of file handles is told so (and how to raise the limit).
+pub(crate) fn open_file(path: &Path) -> Result<File, InputError> {
+    File::open(path).map_err(|e| {
         crate::io::too_many_open_files(path, &e.to_string()).unwrap_or_else(|| InputError::file(path, format!("cannot open: {e}")))
-    })?;
-    builder_of(path, file)
+    })
+}
+
+pub(crate) fn open_builder(path: &Path) -> Result<ParquetRecordBatchReaderBuilder<File>, InputError> {
+    builder_of(path, open_file(path)?)
 }
 
 /// A reader builder over any bytes; a footer the decoder cannot read (by
@@ -156,7 +160,7 @@ pub(crate) fn check_pages(
 ) -> Result<(), InputError> {
     let schema = metadata.file_metadata().schema_descr();
     let file = match source {
-        Source::File => Some(File::open(path).map_err(|e| InputError::file(path, format!("cannot open: {e}")))?),
+        Source::File => Some(open_file(path)?),
         Source::Bytes(_) => None,
     };
     for (g, group) in metadata.row_groups().iter().enumerate() {
