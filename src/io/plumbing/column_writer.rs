@@ -5,18 +5,19 @@
 //! in one pass and a fraction of the writer thread's time. The file's own
 //! CRC32 is taken as its bytes pass, for the result set's manifest.
 
+use std::collections::HashMap;
 use std::fs::File;
 use std::io::Write;
 use std::sync::{Arc, Mutex, OnceLock};
 
 use arrow_array::RecordBatch;
-use arrow_schema::SchemaRef;
+use arrow_schema::{Schema, SchemaRef};
 use bytes::Bytes;
 use parquet::arrow::arrow_writer::{
     compute_leaves, ArrowColumnChunk, ArrowColumnWriter, ArrowLeafColumn, ArrowRowGroupWriterFactory, PageKey, PageStore, PageStoreArgs,
     PageStoreFactory,
 };
-use parquet::arrow::ArrowSchemaConverter;
+use parquet::arrow::{encode_arrow_schema, ArrowSchemaConverter, ARROW_SCHEMA_META_KEY};
 use parquet::column::writer::ColumnCloseResult;
 use parquet::errors::{ParquetError, Result};
 use parquet::file::metadata::KeyValue;
@@ -98,7 +99,7 @@ impl PageStore for CapturingStore {
 }
 
 /// A file being written, with the CRC32 and length of what has passed.
-pub struct HashingFile {
+struct HashingFile {
     file: File,
     crc: crc32fast::Hasher,
     bytes: u64,
@@ -211,16 +212,23 @@ impl ParallelWriter {
         Ok(())
     }
 
-    pub fn append_key_value_metadata(&mut self, kv: KeyValue) {
-        self.file.append_key_value_metadata(kv);
+    /// Closes the file with `value` under `key` in its footer's key-value
+    /// metadata, and `schema` (the one readers are to see: plain strings
+    /// where the writer's are dictionaries) embedded as Arrow's, the same
+    /// entry in its metadata (readers that show a schema's metadata, pyarrow,
+    /// polars and DuckDB, then show it).
+    pub fn close_with(mut self, schema: &Schema, key: &str, value: &str) -> Result<WrittenFile> {
+        self.file.append_key_value_metadata(KeyValue::new(key.to_string(), value.to_string()));
+        let with_value = schema.clone().with_metadata(HashMap::from([(key.to_string(), value.to_string())]));
+        self.file.append_key_value_metadata(KeyValue::new(ARROW_SCHEMA_META_KEY.to_string(), encode_arrow_schema(&with_value)));
+        self.close()
     }
 
-    /// Closes the last row group, writes the footer and flushes the file to
-    /// the kernel; returns its CRC32 and length, and the file (for a sync).
-    pub fn close(mut self) -> Result<(WrittenFile, File)> {
+    /// Closes the last row group and writes the footer (through to the
+    /// kernel); returns the file's CRC32 and length.
+    pub fn close(mut self) -> Result<WrittenFile> {
         self.close_row_group()?;
-        let mut out = self.file.into_inner()?;
-        out.flush()?;
-        Ok((WrittenFile { crc32: out.crc.finalize(), bytes: out.bytes }, out.file))
+        let out = self.file.into_inner()?;
+        Ok(WrittenFile { crc32: out.crc.finalize(), bytes: out.bytes })
     }
 }

@@ -12,7 +12,6 @@ use std::sync::Arc;
 use arrow_array::types::Int32Type;
 use arrow_array::{Array, ArrayRef, DictionaryArray, Float64Array, Int32Array, RecordBatch, StringArray, UInt32Array};
 use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
-use parquet::file::metadata::KeyValue;
 
 use super::encoding::{writer_properties, MAX_ROW_GROUP_ROWS};
 use super::job_columns::RunMilepost;
@@ -98,14 +97,9 @@ impl OptionalPart {
 
     /// Closes the file with the job's configuration in its footer and schema (its pages checksummed as written).
     pub(super) fn finish(&mut self, config_json: &str) -> Result<SetFile, OutputError> {
-        let mut w = self.writer.take().expect("open until finish");
-        w.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.to_string()));
-        let with_config = self.schema.as_ref().clone().with_metadata(HashMap::from([(CONFIG_KEY.to_string(), config_json.to_string())]));
-        w.append_key_value_metadata(KeyValue::new(
-            parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
-            parquet::arrow::encode_arrow_schema(&with_config),
-        ));
-        let (written, _) = w.close().map_err(|e| out_err(&self.path, format!("cannot finish the file: {e}")))?;
+        let w = self.writer.take().expect("open until finish");
+        let written =
+            w.close_with(&self.schema, CONFIG_KEY, config_json).map_err(|e| out_err(&self.path, format!("cannot finish the file: {e}")))?;
         Ok(SetFile { name: self.name, rows: self.rows, written })
     }
 }
@@ -213,8 +207,8 @@ impl LocalizedSink {
         milepost: Option<&RunMilepost>,
         fleet: &[crate::model::FleetEntry],
     ) -> Result<(), OutputError> {
-        let tmp = self.localized.path.clone();
-        let repeat = |a: &ArrayRef, n: usize| repeat_value(a, n, &tmp);
+        let path = self.localized.path.clone();
+        let repeat = |a: &ArrayRef, n: usize| repeat_value(a, n, &path);
         let with_mp = self.milepost;
         let mps = |from: &[f64], to: &[f64]| -> Vec<ArrayRef> {
             if !with_mp {

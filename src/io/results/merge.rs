@@ -12,7 +12,6 @@ use std::sync::Arc;
 use arrow_array::{Array, RecordBatch, StringArray};
 use arrow_schema::SchemaRef;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReader;
-use parquet::file::metadata::KeyValue;
 use thiserror::Error;
 
 use crate::io::results::config::ResultConfig;
@@ -342,11 +341,11 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
             cursors.push(c);
         }
         let schema = schema.expect("at least one shard");
-        let tmp = staging.path(name);
-        let file = File::create(&tmp)
-            .map_err(|e| crate::io::results::OutputError::Path { path: tmp.clone(), msg: format!("cannot write: {e}") })?;
+        let path = staging.path(name);
+        let file = File::create(&path)
+            .map_err(|e| crate::io::results::OutputError::Path { path: path.clone(), msg: format!("cannot write: {e}") })?;
         let fields: Vec<arrow_schema::Field> = schema.fields().iter().map(|f| f.as_ref().clone()).collect();
-        let out_err = |e: parquet::errors::ParquetError| crate::io::results::OutputError::Path { path: tmp.clone(), msg: e.to_string() };
+        let out_err = |e: parquet::errors::ParquetError| crate::io::results::OutputError::Path { path: path.clone(), msg: e.to_string() };
         let props = if OPTIONAL_SET_FILES.contains(&name) {
             crate::io::results::localized_files::properties_of(&fields)
         } else {
@@ -394,14 +393,7 @@ pub fn merge(dirs: &[PathBuf], outdir: &Path, overwrite: bool, cancel: &crate::i
                 });
             }
         }
-        writer.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.clone()));
-        let with_config =
-            schema.as_ref().clone().with_metadata(std::collections::HashMap::from([(CONFIG_KEY.to_string(), config_json.clone())]));
-        writer.append_key_value_metadata(KeyValue::new(
-            parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
-            parquet::arrow::encode_arrow_schema(&with_config),
-        ));
-        let (file, _) = writer.close().map_err(out_err)?;
+        let file = writer.close_with(&schema, CONFIG_KEY, &config_json).map_err(out_err)?;
         rows.push(SetFile { name, rows: written, written: file });
     }
     staging.publish(&rows, &config_json, overwrite)?;

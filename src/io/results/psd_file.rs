@@ -85,10 +85,10 @@ impl PsdSink {
         if n == 0 {
             return Ok(());
         }
-        let tmp = self.part.path.clone();
+        let path = self.part.path.clone();
         let mut cols: Vec<ArrayRef> = vec![repeated_text(Some(run_id), n)];
         for a in passthrough {
-            cols.push(repeat_value(a, n, &tmp)?);
+            cols.push(repeat_value(a, n, &path)?);
         }
         let per_band =
             |f: &dyn Fn(&PathSpectrum) -> f64| -> Vec<f64> { result.spectra.iter().flat_map(|s| std::iter::repeat_n(f(s), nb)).collect() };

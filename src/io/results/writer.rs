@@ -12,7 +12,6 @@ use std::sync::Arc;
 use arrow_array::builder::{Float64Builder, StringBuilder, UInt32Builder};
 use arrow_array::{ArrayRef, RecordBatch, UInt32Array};
 use arrow_schema::{DataType, Field, FieldRef, Schema, SchemaRef};
-use parquet::file::metadata::KeyValue;
 
 pub use super::job_columns::{base_tag, metres_per_mp_unit, passthrough_fields, RunMilepost, START_MP};
 use super::publish::SetFile;
@@ -188,11 +187,11 @@ impl Part {
             return Ok(());
         }
         let c = &mut self.cols;
-        let tmp = &self.path;
+        let path = &self.path;
         // Columns gathered as slices per run: joined once per flush.
         let join = |parts: &mut Vec<ArrayRef>, what: &str, k: usize| -> Result<ArrayRef, OutputError> {
             let refs: Vec<&dyn arrow_array::Array> = parts.iter().map(|a| a.as_ref()).collect();
-            let joined = arrow_select::concat::concat(&refs).map_err(|e| out_err(tmp, format!("{what} column {k}: {e}")))?;
+            let joined = arrow_select::concat::concat(&refs).map_err(|e| out_err(path, format!("{what} column {k}: {e}")))?;
             parts.clear();
             Ok(joined)
         };
@@ -567,15 +566,10 @@ impl ResultSink {
         let mut files = Vec::new();
         for part in [&mut self.intervals, &mut self.responses] {
             part.flush()?;
-            let mut w = part.writer.take().expect("open until finish");
-            w.append_key_value_metadata(KeyValue::new(CONFIG_KEY.to_string(), config_json.to_string()));
-            let with_config =
-                part.schema.as_ref().clone().with_metadata(HashMap::from([(CONFIG_KEY.to_string(), config_json.to_string())]));
-            w.append_key_value_metadata(KeyValue::new(
-                parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(),
-                parquet::arrow::encode_arrow_schema(&with_config),
-            ));
-            let (written, _) = w.close().map_err(|e| out_err(&part.path, format!("cannot finish the file: {e}")))?;
+            let w = part.writer.take().expect("open until finish");
+            let written = w
+                .close_with(&part.schema, CONFIG_KEY, config_json)
+                .map_err(|e| out_err(&part.path, format!("cannot finish the file: {e}")))?;
             files.push(SetFile { name: part.name, rows: part.rows_written, written });
         }
         if let Some((sink, _)) = self.localized.take() {

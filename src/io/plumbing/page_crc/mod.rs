@@ -11,8 +11,13 @@
 //! in the page instead of decoding garbage or failing inside a decompressor.
 //!
 //! The `parquet` crate verifies these checksums on read but never writes them
-//! (`crc: None` in its page writer), and its Thrift types are private. So
-//! [`add_page_checksums`] rewrites a finished file: it walks each column
+//! (`crc: None` in its page writer), and its Thrift types are private. Two
+//! ways in, one mechanism ([`checksum_chunk`]): the result writer
+//! (`column_writer::ParallelWriter`) hands each column chunk's encoded pages,
+//! as its column writer produced them, to [`checksum_encoded_chunk`] before it
+//! splices the chunk into the file (no second file, no rewrite); files
+//! written by the parquet crate's own writer (`import`, `synth`, `transfer`)
+//! go through [`add_page_checksums`], which rewrites a finished file: it walks each column
 //! chunk's pages with the small Thrift compact-protocol reader below, re-emits
 //! each page header with field 4 set (every other field is copied verbatim),
 //! copies the page bytes unchanged and splices the chunk into a new file with
@@ -24,8 +29,9 @@
 //! carried over. Bloom filters are not (the project writes none), and
 //! encrypted files are not supported (their page headers are encrypted).
 //!
-//! Memory is bounded by one column chunk: chunks are read, rewritten and
-//! written one at a time.
+//! The rewrite's memory is bounded by one column chunk: chunks are read,
+//! rewritten and written one at a time (the result writer holds a row
+//! group's encoded pages, which it holds anyway).
 //!
 //! [`SerializedRowGroupWriter::append_column`]: parquet::file::writer::SerializedRowGroupWriter::append_column
 
@@ -540,6 +546,7 @@ mod tests {
     use arrow_schema::{DataType, Field as ArrowField, Schema};
     use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReaderBuilder, RowSelection, RowSelector};
     use parquet::arrow::ArrowWriter;
+    use parquet::basic::Encoding;
     use parquet::basic::{Compression, ZstdLevel};
     use parquet::file::metadata::{KeyValue, SortingColumn};
     use parquet::file::properties::WriterPropertiesBuilder;
@@ -598,7 +605,7 @@ mod tests {
         for start in (0..ROWS).step_by(1_000) {
             w.write(&batch(start, 1_000)).expect("write");
         }
-        w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), r#"{"format_version":1,"dx_m":0.25}"#.to_string()));
+        w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), CONFIG.to_string()));
         w.close().expect("close");
     }
 
@@ -800,12 +807,11 @@ mod tests {
         for start in (0..ROWS).step_by(1_000) {
             w.write(&batch(start, 1_000)).expect("write");
         }
-        w.append_key_value_metadata(KeyValue::new("trri.config".to_string(), r#"{"format_version":1,"dx_m":0.25}"#.to_string()));
-        // As the job's writers do (the Arrow writer embeds its schema itself).
-        let schema = parquet::arrow::encode_arrow_schema(&batch(0, 1).schema());
-        w.append_key_value_metadata(KeyValue::new(parquet::arrow::ARROW_SCHEMA_META_KEY.to_string(), schema));
-        w.close().expect("close").0
+        // As the job's writers do: the configuration in the footer and in the embedded schema's metadata.
+        w.close_with(&batch(0, 1).schema(), "trri.config", CONFIG).expect("close")
     }
+
+    const CONFIG: &str = r#"{"format_version":1,"dx_m":0.25}"#;
 
     /// The checksums written while encoding give the file the rewrite gives
     /// the same rows from the Arrow writer: every page where the rewrite puts
@@ -813,16 +819,26 @@ mod tests {
     #[test]
     fn page_crc_written_while_splicing_matches_the_rewrite_of_the_arrow_writers_file() {
         let dir = Scratch::new("parallel");
-        for (name, v2) in [("v1", false), ("v2", true)] {
+        // "fallback": dictionaries of 64 bytes, so that chunks give theirs up
+        // part-way (dictionary-encoded pages, then plain ones, in one chunk).
+        for (name, v2, small_dictionaries) in [("v1", false, false), ("v2", true, false), ("fallback", false, true)] {
             let version = if v2 { WriterVersion::PARQUET_2_0 } else { WriterVersion::PARQUET_1_0 };
+            let props = |p: WriterPropertiesBuilder| {
+                let p = p.set_writer_version(version);
+                if small_dictionaries {
+                    p.set_dictionary_page_size_limit(64)
+                } else {
+                    p
+                }
+            };
             let (plain, rewritten, direct) = (
                 dir.path(&format!("{name}-plain.parquet")),
                 dir.path(&format!("{name}-rewritten.parquet")),
                 dir.path(&format!("{name}-direct.parquet")),
             );
-            write_source(&plain, |p| p.set_writer_version(version));
+            write_source(&plain, props);
             add_page_checksums(&plain, &rewritten).expect("add checksums");
-            let written = write_parallel(&direct, |p| p.set_writer_version(version));
+            let written = write_parallel(&direct, props);
             let bytes = std::fs::read(&direct).expect("read");
             assert_eq!(written, WrittenFile { crc32: crc32fast::hash(&bytes), bytes: bytes.len() as u64 }, "{name}");
             assert_eq!(read_all(&direct).expect("read direct"), read_all(&plain).expect("read plain"), "{name}");
@@ -839,6 +855,11 @@ mod tests {
             let (a, b) = (footer(&rewritten), footer(&direct));
             assert_eq!(b.num_row_groups(), a.num_row_groups());
             assert!(b.num_row_groups() >= 3);
+            let gave_up = b.row_groups().iter().flat_map(|rg| rg.columns()).any(|c| {
+                c.dictionary_page_offset().is_some()
+                    && c.page_encoding_stats_mask().is_some_and(|m| m.is_set(Encoding::PLAIN) && m.is_set(Encoding::RLE_DICTIONARY))
+            });
+            assert_eq!(gave_up, small_dictionaries, "{name}: a chunk with dictionary-encoded and plain data pages");
             for (rg, (ra, rb)) in a.row_groups().iter().zip(b.row_groups()).enumerate() {
                 for (c, (ca, cb)) in ra.columns().iter().zip(rb.columns()).enumerate() {
                     let at = |m: &ColumnChunkMetaData| {
