@@ -12,6 +12,14 @@
 /// GB on the season and the fleet-only jobs). A no-op where the C library
 /// is not glibc.
 ///
+/// Tried and not kept (issue 24, docs/performance.md): one heap for all
+/// threads (`M_ARENA_MAX` 1: the fleet-only job 4 % faster, the season 6–8 %
+/// slower on the one heap's lock), and that heap in transparent huge pages
+/// (the fleet-only job's page faults 37 000 → 1 500 and its median time
+/// −14 %, but on the virtual machine we measure on one run in four or five
+/// zeroed huge pages its host had not backed yet, 0.1–0.4 s of kernel time,
+/// so that its mean time was no better, and the season was 13 % slower).
+///
 /// Call it once, at the start of `main`, before threads allocate.
 pub fn keep_freed_memory() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]

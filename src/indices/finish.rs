@@ -190,6 +190,8 @@ pub(super) fn finish_run(
     // (so that a run's rows for a slice of the fleet are contiguous, and a
     // job that computes a large fleet in slices writes the same order).
     let with_comfort = settings.indices.has(IndexKind::Comfort);
+    // Every row at once: grown row by row, the rows were copied at each doubling.
+    results.responses.reserve(fleet.len() * results.intervals.len() * run.paths.len());
     for (e, entry) in fleet.iter().enumerate() {
         let w = (1.0 + entry.vehicle.mu) * G;
         for (slot, iv) in results.intervals.iter().enumerate() {

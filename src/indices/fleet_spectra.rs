@@ -74,6 +74,7 @@ pub(super) fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings
             }
         }
     }
+    out.power.reserve(per_path.len() * n_slots * grid.len());
     for (i, per_slot) in per_path.into_iter().enumerate() {
         for (slot, bp) in per_slot.into_iter().enumerate() {
             let samples = bp.samples();

@@ -168,9 +168,17 @@ pub fn extend_kernel_slopes(y: &[f64], dx: f64, base_m: f64, grade: f64, out: &m
     let ibase = enveloping_base_samples(dx, base_m);
     let w = ibase as f64 * dx;
     if y.len() > ibase {
-        out.extend(y.windows(ibase + 1).map(|v| ((v[ibase] - v[0]) / w - grade) as f32));
+        append_slopes(&y[ibase..], &y[..y.len() - ibase], w, grade, out);
     }
     ibase
+}
+
+crate::kernel::isa::vectorised_fn! {
+/// `out` += `(ahead − behind)/w − grade` in f32, element by element (the
+/// divisions four at a time in the AVX2 build, the same bits).
+fn append_slopes(ahead: &[f64], behind: &[f64], w: f64, grade: f64, out: &mut Vec<f32>) {
+    out.extend(ahead.iter().zip(behind).map(|(&a, &b)| ((a - b) / w - grade) as f32));
+}
 }
 
 /// The initial slope for z1 = z3, and whether the series was shorter than its lead-in.

@@ -12,6 +12,8 @@
 
 use rustfft::num_complex::Complex;
 
+use super::gains::{Modes, Phasors, MODAL_QUANTITIES};
+pub use super::plans::{transform_len, LADDER};
 use crate::model::{Discrete, FleetEntry};
 
 /// Widest ratio of neighbouring frequency nodes: 10 % steps, narrow enough
@@ -180,53 +182,6 @@ impl FrequencyGrid {
     }
 }
 
-/// The transform length of a piece of `n` samples: `n` itself where its
-/// prime factors are all at most 7 (the whole intervals of a job, such as
-/// 40 000 = 2⁶·5⁴ samples of a km at 25 mm), else the least `c·2^e ≥ n`
-/// with `c` one of the 7-smooth [`LADDER`] (9 lengths an octave, at most
-/// 14 % of zero padding, 6 % on average). A run's last interval and a
-/// sub-run's pieces have any length: padded, their bins sample the same
-/// spectrum more finely (Parseval still holds, see `add_bins`), no
-/// transform needs Bluestein's algorithm, and a job plans a few lengths an
-/// octave for them. Padding to the next 7-smooth length instead planned
-/// one length per odd interval, 119 of a 64-run job's 202 at 25 mm, each
-/// computing its twiddles: 13 % of a fleet-only spectral job, more than
-/// all its transforms.
-///
-/// ```
-/// use trri::spectral::fleet::transform_len;
-/// assert_eq!(transform_len(40_000), 40_000); // 2⁶·5⁴
-/// assert_eq!(transform_len(39_989), 40_960); // a prime: 20·2¹¹
-/// assert_eq!(transform_len(38_131), 40_960);
-/// assert_eq!(transform_len(11), 16);
-/// assert_eq!(transform_len(12), 12);
-/// ```
-pub fn transform_len(n: usize) -> usize {
-    let smooth = |mut m: usize| {
-        for p in [2, 3, 5, 7] {
-            while m.is_multiple_of(p) {
-                m /= p;
-            }
-        }
-        m == 1
-    };
-    let n = n.max(1);
-    if smooth(n) {
-        return n;
-    }
-    let mut octave = 1;
-    loop {
-        if let Some(c) = LADDER.iter().find(|&&c| c * octave >= n) {
-            return c * octave;
-        }
-        octave *= 2;
-    }
-}
-
-/// The 7-smooth numbers of one octave, `[16, 32)`: the lengths odd pieces
-/// are padded to, times a power of two.
-pub const LADDER: [usize; 9] = [16, 18, 20, 21, 24, 25, 27, 28, 30];
-
 /// Node powers of slope pieces, weighted by their length: `add` each
 /// measured piece of one interval and path, then [`NodePower::finish`].
 pub struct NodePower<'a> {
@@ -256,7 +211,11 @@ impl<'a> NodePower<'a> {
         input.resize(m, 0.0);
         let mut spectrum = fft.make_output_vec();
         fft.process(&mut input, &mut spectrum).expect("buffers made by the plan have its lengths");
-        NodePower::add_bins([self], n, m, |k| [spectrum[k].norm_sqr()]);
+        NodePower::add_bins([self], n, m, |buf, half| {
+            for (p, x) in buf[0][1..=half].iter_mut().zip(&spectrum[1..=half]) {
+                *p = x.norm_sqr();
+            }
+        });
     }
 
     /// Adds the pieces of both wheel paths over the same steps, and of their
@@ -289,46 +248,34 @@ impl<'a> NodePower<'a> {
     /// nodes: bin k is at k/(m·dx) cycles/m, with power `|X_k|²/(n·m)` per
     /// sign of frequency (Parseval: `Σ|X_k|² = m·Σx²`).
     #[inline(always)] // into the AVX2 build of its callers
-    fn add_bins<const K: usize>(mut acc: [&mut NodePower<'a>; K], n: usize, m: usize, norm_sqr: impl Fn(usize) -> [f64; K]) {
-        let (nodes, dx) = (&acc[0].grid.nodes, acc[0].dx);
-        let last = nodes.len() - 2;
+    fn add_bins<const K: usize>(acc: [&mut NodePower<'a>; K], n: usize, m: usize, norm_sqr: impl FnOnce(&mut [Vec<f64>; 3], usize)) {
+        const { assert!(K <= 3, "BIN_POWERS holds three accumulators") };
+        // Out of the thread's cell and back: work done in a closure would stay on the baseline build.
+        let mut buf = BIN_POWERS.with_borrow_mut(std::mem::take);
+        let half = m / 2;
+        // Grown, never cleared: `norm_sqr` writes bins 1..=m/2 before they are read.
+        for b in buf.iter_mut().take(K) {
+            if b.len() < half + 1 {
+                b.resize(half + 1, 0.0);
+            }
+        }
+        // |X_k|² of bins 1..=m/2 into buf[q][k].
+        norm_sqr(&mut buf, half);
         // A bin's power weighted by the piece's length: two_sided·|X_k|²/(n·m)·n.
-        let per_bin = 1.0 / m as f64;
-        let df = 1.0 / (m as f64 * dx);
-        // The shares of the current step's two nodes, summed in registers
-        // while the bins stay in the step: a store per bin to the same node
-        // would chain every bin's addition through memory.
-        let (mut j, mut lower, mut upper) = (0, [0.0f64; K], [0.0f64; K]);
-        let flush = |acc: &mut [&mut NodePower<'a>; K], j: usize, lower: &mut [f64; K], upper: &mut [f64; K]| {
-            for (a, (lo, up)) in acc.iter_mut().zip(lower.iter_mut().zip(upper.iter_mut())) {
-                a.power[j] += std::mem::take(lo);
-                a.power[j + 1] += std::mem::take(up);
-            }
-        };
-        let (mut from, mut inv_width) = (nodes[0], 1.0 / (nodes[1] - nodes[0]));
         // One-sided: bins 1..=m/2 carry both signs of frequency, except Nyquist (m even).
-        for k in 1..=m / 2 {
-            let two_sided = if 2 * k == m { 1.0 } else { 2.0 };
-            let freq = k as f64 * df;
-            if j < last && freq > nodes[j + 1] {
-                flush(&mut acc, j, &mut lower, &mut upper);
-                while j < last && freq > nodes[j + 1] {
-                    j += 1;
-                }
-                (from, inv_width) = (nodes[j], 1.0 / (nodes[j + 1] - nodes[j]));
+        let per_bin = 1.0 / m as f64;
+        let both_signs = if m.is_multiple_of(2) { half - 1 } else { half };
+        for b in buf.iter_mut().take(K) {
+            for p in &mut b[1..=both_signs] {
+                *p = 2.0 * *p * per_bin;
             }
-            let t = ((freq - from) * inv_width).clamp(0.0, 1.0);
-            let powers = norm_sqr(k);
-            for q in 0..K {
-                let p = two_sided * powers[q] * per_bin;
-                lower[q] += (1.0 - t) * p;
-                upper[q] += t * p;
+            for p in &mut b[both_signs + 1..=half] {
+                *p = 1.0 * *p * per_bin;
             }
         }
-        flush(&mut acc, j, &mut lower, &mut upper);
-        for a in acc.iter_mut() {
-            a.samples += n;
-        }
+        let powers: [&[f64]; K] = std::array::from_fn(|q| &buf[q][..=half]);
+        share_bins(acc, n, m, powers);
+        BIN_POWERS.with_borrow_mut(|b| *b = buf);
     }
 
     /// Samples added so far.
@@ -340,6 +287,90 @@ impl<'a> NodePower<'a> {
     pub fn finish(self) -> Option<Vec<f64>> {
         let n = self.samples as f64;
         (self.samples > 0).then(|| self.power.into_iter().map(|p| p / n).collect())
+    }
+}
+
+thread_local! {
+    /// A thread's per-bin powers of the piece at hand, one array per accumulator ([`NodePower::add_bins`]).
+    static BIN_POWERS: std::cell::RefCell<[Vec<f64>; 3]> = const { std::cell::RefCell::new([Vec::new(), Vec::new(), Vec::new()]) };
+}
+
+/// Lanes of the partial sums of [`share_bins`]: four f64, one AVX2 vector
+/// (joined as `(l0 + l1) + (l2 + l3)`).
+const BIN_LANES: usize = 4;
+
+/// Adds the weighted bin powers `powers[q][k]` (bins `1..=m/2` of a piece
+/// of `n` samples at length `m`) to the nodes around each bin's frequency,
+/// a step between nodes at a time: within a step, the shares of its two
+/// nodes are summed in [`BIN_LANES`] partial sums side by side (vector
+/// lanes) and joined at the step's end. (Bin by bin, with a branch per bin
+/// to find its step, this was 9 % of a fleet-only spectral job.)
+#[inline(always)]
+fn share_bins<const K: usize>(mut acc: [&mut NodePower<'_>; K], n: usize, m: usize, powers: [&[f64]; K]) {
+    let (nodes, dx) = (&acc[0].grid.nodes, acc[0].dx);
+    let last = nodes.len() - 2;
+    let half = m / 2;
+    let df = 1.0 / (m as f64 * dx);
+    let freq = |k: usize| k as f64 * df;
+    let mut k = 1;
+    for j in 0..=last {
+        if k > half {
+            break;
+        }
+        // The step's bins: up to the last at or below its upper node (every one left, in the last step).
+        let end = if j == last {
+            half
+        } else {
+            let upper = nodes[j + 1];
+            let mut e = ((upper / df).floor() as usize).clamp(k - 1, half);
+            while e < half && freq(e + 1) <= upper {
+                e += 1;
+            }
+            while e >= k && freq(e) > upper {
+                e -= 1;
+            }
+            e
+        };
+        if end < k {
+            continue;
+        }
+        let (from, inv_width) = (nodes[j], 1.0 / (nodes[j + 1] - nodes[j]));
+        let mut lower = [[0.0f64; BIN_LANES]; K];
+        let mut upper = [[0.0f64; BIN_LANES]; K];
+        let mut b = k;
+        // Each lane's bin number as f64 (exact), stepped by the lanes: `k as f64 · df` as bin by bin.
+        let mut lane_k: [f64; BIN_LANES] = std::array::from_fn(|l| (b + l) as f64);
+        // max/min, not clamp: the same values for these finite shares, without clamp's NaN branches.
+        #[allow(clippy::manual_clamp)]
+        let share = |kf: f64| ((kf * df - from) * inv_width).max(0.0).min(1.0);
+        while b + BIN_LANES <= end + 1 {
+            let t: [f64; BIN_LANES] = std::array::from_fn(|l| share(lane_k[l]));
+            for q in 0..K {
+                let p = &powers[q][b..b + BIN_LANES];
+                for l in 0..BIN_LANES {
+                    lower[q][l] += (1.0 - t[l]) * p[l];
+                    upper[q][l] += t[l] * p[l];
+                }
+            }
+            b += BIN_LANES;
+            lane_k = lane_k.map(|x| x + BIN_LANES as f64);
+        }
+        for (l, bin) in (b..=end).enumerate() {
+            let t = share(bin as f64);
+            for q in 0..K {
+                let p = powers[q][bin];
+                lower[q][l] += (1.0 - t) * p;
+                upper[q][l] += t * p;
+            }
+        }
+        for (a, (lo, up)) in acc.iter_mut().zip(lower.iter().zip(&upper)) {
+            a.power[j] += (lo[0] + lo[1]) + (lo[2] + lo[3]);
+            a.power[j + 1] += (up[0] + up[1]) + (up[2] + up[3]);
+        }
+        k = end + 1;
+    }
+    for a in acc.iter_mut() {
+        a.samples += n;
     }
 }
 
@@ -355,55 +386,28 @@ fn fill_pair(buf: &mut Vec<Complex<f64>>, left: &[f32], right: &[f32], ml: f64, 
 crate::kernel::isa::vectorised_fn! {
 /// [`NodePower::add_pair`]'s bins from the transform `z` of `left + i·right`.
 fn add_pair_bins(acc: [&mut NodePower<'_>; 3], n: usize, m: usize, z: &[Complex<f64>]) {
-    NodePower::add_bins(acc, n, m, |k| {
-        // Z = X + iY for real x, y: X_k = (Z_k + Z*_{m−k})/2, Y_k = (Z_k − Z*_{m−k})/2i.
-        let (zk, zn) = (z[k], z[m - k].conj()); // k ≥ 1: m − k < m
-        let x = (zk + zn) * 0.5;
-        let y = (zk - zn) * Complex::new(0.0, -0.5);
-        [x.norm_sqr(), y.norm_sqr(), ((x + y) * 0.5).norm_sqr()]
+    NodePower::add_bins(acc, n, m, |buf, half| {
+        let [xs, ys, means] = buf;
+        pair_norms(z, m, &mut xs[1..=half], &mut ys[1..=half], &mut means[1..=half]);
     });
 }
 }
 
-/// Steady-state response of the discrete recursion to a unit slope
-/// sinusoid `s_n = e^{jθn}`: `Z = (I − ST·e^{−jθ})⁻¹·PR`, given `e = e^{−jθ}`.
-fn discrete_state_gain(d: &Discrete, e: Complex<f64>) -> [Complex<f64>; 4] {
-    let mut m = [[Complex::new(0.0, 0.0); 5]; 4];
-    for i in 0..4 {
-        for j in 0..4 {
-            m[i][j] = Complex::new(if i == j { 1.0 } else { 0.0 }, 0.0) - e * d.st[i][j];
-        }
-        m[i][4] = Complex::new(d.pr[i], 0.0);
+crate::kernel::isa::vectorised_fn! {
+/// `|X_k|²`, `|Y_k|²` and `|(X_k + Y_k)/2|²` of bins `1..=xs.len()` from the
+/// transform `z` (length `m`) of `x + i·y`: Z = X + iY for real x, y, so
+/// X_k = (Z_k + Z*_{m−k})/2 and Y_k = (Z_k − Z*_{m−k})/2i (k ≥ 1: m − k < m).
+fn pair_norms(z: &[Complex<f64>], m: usize, xs: &mut [f64], ys: &mut [f64], means: &mut [f64]) {
+    let half = xs.len();
+    let ahead = z[1..=half].iter().zip(z[m - half..m].iter().rev());
+    let out = xs.iter_mut().zip(ys.iter_mut()).zip(means.iter_mut());
+    for ((&zk, &zn), ((px, py), pm)) in ahead.zip(out) {
+        let zn = zn.conj();
+        let x = (zk + zn) * 0.5;
+        let y = (zk - zn) * Complex::new(0.0, -0.5);
+        (*px, *py, *pm) = (x.norm_sqr(), y.norm_sqr(), ((x + y) * 0.5).norm_sqr());
     }
-    // Gaussian elimination with partial pivoting on the augmented 4×5
-    // matrix, dividing by each pivot once: by its reciprocal, which the
-    // back substitution reuses (10 complex divisions were most of the cost
-    // of a 256-entry fleet's weights).
-    let mut inv = [Complex::new(0.0, 0.0); 4];
-    for col in 0..4 {
-        let p = (col..4).max_by(|&a, &b| m[a][col].norm_sqr().total_cmp(&m[b][col].norm_sqr())).expect("rows left");
-        m.swap(col, p);
-        let pivot = m[col][col];
-        let r = 1.0 / pivot.norm_sqr();
-        inv[col] = Complex::new(pivot.re * r, -pivot.im * r);
-        for row in col + 1..4 {
-            let f = m[row][col] * inv[col];
-            // Column `col` of the rows below is not read again.
-            for k in col + 1..5 {
-                let v = m[col][k];
-                m[row][k] -= f * v;
-            }
-        }
-    }
-    let mut z = [Complex::new(0.0, 0.0); 4];
-    for i in (0..4).rev() {
-        let mut acc = m[i][4];
-        for k in i + 1..4 {
-            acc -= m[i][k] * z[k];
-        }
-        z[i] = acc * inv[i];
-    }
-    z
+}
 }
 
 /// Squared gains |a_s|², |f|², |z3 − z1|², |Wk·a_s|² per unit slope amplitude at `theta` [rad/sample].
@@ -416,14 +420,19 @@ pub fn squared_gains(d: &Discrete, mu: f64, theta: f64) -> [f64; QUANTITIES] {
 /// share, and ISO 2631-1's |Wk|² at its frequency in time (θ/2π samples at
 /// v/dx per second), which the entries at one speed share.
 fn squared_gains_at(d: &Discrete, mu: f64, e: Complex<f64>, wk_power: f64) -> [f64; QUANTITIES] {
-    let z = discrete_state_gain(d, e);
-    let mut g = [0.0; QUANTITIES];
-    g[Q_ACCEL] = (z[1] * d.v).norm_sqr();
-    g[Q_LOAD] = ((z[1] + z[3] * mu) * d.v).norm_sqr();
-    g[Q_SLOPE] = (z[2] - z[0]).norm_sqr();
+    with_wk(super::gains::elimination_gains(d, mu, e), wk_power)
+}
+
+/// The squared gains of [`QUANTITIES`] from those of the acceleration, the
+/// load and the suspension slope, and ISO 2631-1's |Wk|² at the frequency.
+fn with_wk(g: [f64; MODAL_QUANTITIES], wk_power: f64) -> [f64; QUANTITIES] {
+    let mut out = [0.0; QUANTITIES];
+    out[Q_ACCEL] = g[0];
+    out[Q_LOAD] = g[1];
+    out[Q_SLOPE] = g[2];
     // ISO 2631-1: the seated person's weighting of the body's acceleration.
-    g[Q_ACCEL_WK] = g[Q_ACCEL] * wk_power;
-    g
+    out[Q_ACCEL_WK] = g[0] * wk_power;
+    out
 }
 
 /// The weight matrix of one fleet at one sample interval: per frequency
@@ -441,20 +450,29 @@ impl ResponseWeights {
     pub fn new(grid: &FrequencyGrid, dx: f64, fleet: &[FleetEntry]) -> Self {
         use rayon::prelude::*;
         // One phasor per frequency for every entry (a sine and a cosine each).
-        let phasors: Vec<Complex<f64>> =
-            grid.gain_points().map(|n| Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * n * dx)).collect();
+        let phasors = Phasors::new(grid.gain_points().map(|n| 2.0 * std::f64::consts::PI * n * dx));
         // |Wk|² per speed of the fleet (a sweep has a few speeds and many vehicles).
         let mut speeds: Vec<f64> = fleet.iter().map(FleetEntry::speed_m_s).collect();
         speeds.sort_by(f64::total_cmp);
         speeds.dedup();
         let wk: Vec<Vec<f64>> =
             speeds.par_iter().map(|&v| grid.gain_points().map(|n| crate::model::iso2631::WK.power_gain(n * v)).collect()).collect();
+        // The modal sum is checked against the elimination at the lowest
+        // frequencies (where the modes' terms cancel most) and every 23rd.
+        let check = || (0..4).chain((4..phasors.len()).step_by(23)).filter(|&k| k < phasors.len());
         let per_entry: Vec<Vec<[f64; QUANTITIES]>> = fleet
             .par_iter()
             .map(|e| {
                 let d = Discrete::new(&e.vehicle, e.speed_m_s(), dx);
                 let wk = &wk[speeds.partition_point(|&v| v < e.speed_m_s())];
-                grid.node_means(|k, _| squared_gains_at(&d, e.vehicle.mu, phasors[k], wk[k]))
+                match Modes::new(&d, e.vehicle.mu, &phasors, check()) {
+                    Some(modes) => {
+                        let mut g: [Vec<f64>; MODAL_QUANTITIES] = Default::default();
+                        modes.squared_gains(&phasors, &mut g);
+                        grid.node_means(|k, _| with_wk([g[0][k], g[1][k], g[2][k]], wk[k]))
+                    }
+                    None => grid.node_means(|k, _| squared_gains_at(&d, e.vehicle.mu, phasors.e(k), wk[k])),
+                }
             })
             .collect();
         let cols = fleet.len() * QUANTITIES;
@@ -605,6 +623,64 @@ mod tests {
             for ((pair, one), tol) in [a, b, c].into_iter().zip(alone).zip([1e-10, 1e-10, 1e-6]) {
                 for (x, y) in pair.finish().unwrap().iter().zip(one.finish().unwrap()) {
                     assert!((x - y).abs() <= tol * y.abs() + 1e-18, "n = {n}: {x} against {y}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn node_powers_are_each_bins_power_shared_by_its_hat_functions() {
+        // Reference: bin by bin, its step found by the grid's own `locate`.
+        let dx = 0.025;
+        let grid = FrequencyGrid::new(dx, 1.1);
+        let mut rng = crate::synth::Rng::new(21);
+        for n in [40_000, 39_989, 1_001, 17] {
+            let x: Vec<f32> = (0..n).map(|_| rng.normal() as f32).collect();
+            let m = transform_len(n);
+            let mean = x.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
+            let mut buf: Vec<Complex<f64>> = x.iter().map(|&v| Complex::new(v as f64 - mean, 0.0)).collect();
+            buf.resize(m, Complex::default());
+            rustfft::FftPlanner::new().plan_fft_forward(m).process(&mut buf);
+            let mut want = vec![0.0; grid.len()];
+            for k in 1..=m / 2 {
+                let two_sided = if 2 * k == m { 1.0 } else { 2.0 };
+                let p = two_sided * buf[k].norm_sqr() / m as f64;
+                let (j, t) = grid.locate(k as f64 / (m as f64 * dx));
+                want[j] += (1.0 - t) * p;
+                want[j + 1] += t * p;
+            }
+            let mut got = NodePower::new(&grid, dx);
+            got.add(&x);
+            for (j, (g, w)) in got.finish().unwrap().iter().zip(&want).enumerate() {
+                let w = w / n as f64;
+                assert!((g - w).abs() <= 1e-12 * w.abs() + 1e-300, "n {n} node {j}: {g} vs {w}");
+            }
+        }
+    }
+
+    #[test]
+    fn weights_by_modal_sums_are_the_eliminations_within_f32_rounding() {
+        // Reference: every gain point by elimination, as the weights were
+        // computed before the modal sums; dx 5 m at 10 km/h is left to the elimination.
+        for (dx, kmh) in [(0.025, [50.0, 110.0]), (0.25, [30.0, 80.0]), (5.0, [10.0, 90.0])] {
+            let fleet: Vec<FleetEntry> = ["quarter_truck", "golden_car", "todd_truck"]
+                .iter()
+                .flat_map(|p| kmh.map(|speed_kmh| FleetEntry { vehicle: crate::model::Vehicle::preset(p).unwrap(), speed_kmh }))
+                .collect();
+            let grid = FrequencyGrid::new(dx, node_ratio(&fleet));
+            let got = ResponseWeights::new(&grid, dx, &fleet);
+            let points: Vec<f64> = grid.gain_points().collect();
+            for (k, e) in fleet.iter().enumerate() {
+                let d = Discrete::new(&e.vehicle, e.speed_m_s(), dx);
+                let want = grid.node_means(|i, n| {
+                    let wk = crate::model::iso2631::WK.power_gain(n * e.speed_m_s());
+                    squared_gains_at(&d, e.vehicle.mu, Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * points[i] * dx), wk)
+                });
+                for (b, w) in want.iter().enumerate() {
+                    for q in 0..QUANTITIES {
+                        let g = got.w[b * got.cols + k * QUANTITIES + q] as f64;
+                        assert!((g - w[q]).abs() <= 2.5e-7 * w[q].abs(), "dx {dx}, entry {k}, node {b}, quantity {q}: {g} vs {}", w[q]);
+                    }
                 }
             }
         }

@@ -2,6 +2,7 @@
 //! the spectral fleet method in [`fleet`].
 
 pub mod fleet;
+pub mod gains;
 pub mod plans;
 
 use rustfft::{num_complex::Complex, FftPlanner};

@@ -15,6 +15,53 @@ use rustfft::{Fft, FftPlanner};
 
 use super::Welch;
 
+/// The transform length of a piece of `n` samples: `n` itself where its
+/// prime factors are all at most 7 (the whole intervals of a job, such as
+/// 40 000 = 2⁶·5⁴ samples of a km at 25 mm), else the least `c·2^e ≥ n`
+/// with `c` one of the 7-smooth [`LADDER`] (9 lengths an octave, at most
+/// 14 % of zero padding, 6 % on average). A run's last interval and a
+/// sub-run's pieces have any length: padded, their bins sample the same
+/// spectrum more finely (Parseval still holds, see `add_bins`), no
+/// transform needs Bluestein's algorithm, and a job plans a few lengths an
+/// octave for them. Padding to the next 7-smooth length instead planned
+/// one length per odd interval, 119 of a 64-run job's 202 at 25 mm, each
+/// computing its twiddles: 13 % of a fleet-only spectral job, more than
+/// all its transforms.
+///
+/// ```
+/// use trri::spectral::plans::transform_len;
+/// assert_eq!(transform_len(40_000), 40_000); // 2⁶·5⁴
+/// assert_eq!(transform_len(39_989), 40_960); // a prime: 20·2¹¹
+/// assert_eq!(transform_len(38_131), 40_960);
+/// assert_eq!(transform_len(11), 16);
+/// assert_eq!(transform_len(12), 12);
+/// ```
+pub fn transform_len(n: usize) -> usize {
+    let smooth = |mut m: usize| {
+        for p in [2, 3, 5, 7] {
+            while m.is_multiple_of(p) {
+                m /= p;
+            }
+        }
+        m == 1
+    };
+    let n = n.max(1);
+    if smooth(n) {
+        return n;
+    }
+    let mut octave = 1;
+    loop {
+        if let Some(c) = LADDER.iter().find(|&&c| c * octave >= n) {
+            return c * octave;
+        }
+        octave *= 2;
+    }
+}
+
+/// The 7-smooth numbers of one octave, `[16, 32)`: the lengths odd pieces
+/// are padded to, times a power of two.
+pub const LADDER: [usize; 9] = [16, 18, 20, 21, 24, 25, 27, 28, 30];
+
 /// Most samples of FFT lengths kept planned, per kind (a plan holds about 16
 /// bytes per sample: ≤ 32 MB). Fixed-length intervals give a few lengths per
 /// job, the full ones and each run's last one; past the limit the cache
