@@ -24,8 +24,9 @@ type C = Complex<f64>;
 /// Largest relative difference of a squared gain from the elimination's
 /// at which the modal sum is used: below the weights' f32 rounding (6e-8).
 /// Both are f64 evaluations of one rational function; they differ most,
-/// by up to 7e-10 over the presets at road speeds, where a gain is a
-/// difference of nearly equal terms (the suspension slope near Nyquist).
+/// by up to 2e-9 over the presets at 10–200 km/h and dx 1 mm – 5 m, where
+/// a gain is a difference of nearly equal terms (the suspension slope near
+/// Nyquist).
 pub const MODAL_TOLERANCE: f64 = 1e-8;
 
 /// Solves the 4×4 complex system held augmented in `m` (`m[i][4]` the
