@@ -1,8 +1,11 @@
 //! Twin of `shaders/spectral_response.wgsl`: the spectral fleet method's
 //! response variances, `variances[row][col] = Σ_b power[row][b]·weights[b][col]`,
 //! summed in f32 in node order from zero (the shader's arithmetic order per
-//! element). Rows run in parallel; within a row the node loop is outermost,
-//! so the inner loop is a contiguous multiply-add the compiler vectorises.
+//! element). Rows run in parallel, four at a time within a task; the node
+//! loop is outermost, so the inner loop is a contiguous multiply-add over
+//! columns the compiler vectorises, each row of weights loaded once for four
+//! rows. The shader's one invocation per element sums the same terms in the
+//! same order.
 
 use rayon::prelude::*;
 

@@ -269,8 +269,9 @@ impl<'a> NodePower<'a> {
             for p in &mut b[1..=both_signs] {
                 *p = 2.0 * *p * per_bin;
             }
+            // Nyquist's bin, where m is even: one sign (1·p is p exactly).
             for p in &mut b[both_signs + 1..=half] {
-                *p = 1.0 * *p * per_bin;
+                *p *= per_bin;
             }
         }
         let powers: [&[f64]; K] = std::array::from_fn(|q| &buf[q][..=half]);
@@ -363,6 +364,7 @@ fn share_bins<const K: usize>(mut acc: [&mut NodePower<'_>; K], n: usize, m: usi
                 upper[q][l] += t * p;
             }
         }
+        const { assert!(BIN_LANES == 4, "the lanes are joined as (l0 + l1) + (l2 + l3)") };
         for (a, (lo, up)) in acc.iter_mut().zip(lower.iter().zip(&upper)) {
             a.power[j] += (lo[0] + lo[1]) + (lo[2] + lo[3]);
             a.power[j + 1] += (up[0] + up[1]) + (up[2] + up[3]);
