@@ -51,8 +51,11 @@ pub(super) fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings
     match (kinds.as_slice(), run.left.as_ref(), run.right.as_ref(), run.mean.as_ref()) {
         // Both wheel paths and their mean over the same measured steps: one
         // complex transform per piece for all three (NodePower::add_pair).
-        ([PathKind::Left, PathKind::Right, PathKind::Mean], Some(l), Some(r), Some(m))
-            if l.drop.measured == r.drop.measured && l.drop.sub_runs == r.drop.sub_runs && m.drop.sub_runs == l.drop.sub_runs =>
+        // (A mean left unformed is that of two paths with no dropouts: plan_run's `mean_from_pair`.)
+        ([PathKind::Left, PathKind::Right, PathKind::Mean], Some(l), Some(r), m)
+            if l.drop.measured == r.drop.measured
+                && l.drop.sub_runs == r.drop.sub_runs
+                && m.is_none_or(|m| m.drop.sub_runs == l.drop.sub_runs) =>
         {
             let [left, right, mean] = per_path.as_mut_slice() else { unreachable!("three paths") };
             for sub in &l.drop.sub_runs {
@@ -64,7 +67,10 @@ pub(super) fn run_spectra(run: &PlannedRun, node_ratio: f64, settings: &Settings
         }
         _ => {
             for (kind, per_slot) in kinds.iter().zip(per_path.iter_mut()) {
-                let Some(p) = series_of(kind) else { continue };
+                let Some(p) = series_of(kind) else {
+                    debug_assert!(*kind != PathKind::Mean, "an unformed mean path is one whose spectra come from its wheel paths'");
+                    continue;
+                };
                 for sub in &p.drop.sub_runs {
                     let (series, first) = slopes(p, sub);
                     for (slot, range) in loc.index_ranges(series.len(), first, dx).into_iter().enumerate() {

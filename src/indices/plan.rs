@@ -10,6 +10,7 @@ use super::trri::{resample_to_ref, Resampling, DX_REF_M};
 use crate::engine::{LanePlan, Segment, Sums, Variant, NO_SLOT};
 use crate::model::{Discrete, FleetEntry, Vehicle};
 use crate::profile::path::{mean_grade, mean_path, prepare_path, PathSeries};
+use crate::profile::prep::all_measured;
 use crate::profile::{enveloping_base_samples, extend_kernel_slopes, kernel_slopes, lead_in_slope, RunProfile};
 
 /// Per model and slot: the sums; per slot: whether a sub-run in it was
@@ -43,6 +44,11 @@ pub(super) struct PathPlan {
 }
 
 impl PathPlan {
+    /// A path none of whose models is simulated.
+    fn none(n_slots: usize) -> Self {
+        PathPlan { series: Vec::new(), lead_in_short: vec![false; n_slots], iri_apart: Vec::new(), first_model: 1 }
+    }
+
     /// The path's sums, from the executed plan (`results[series][model][slot]`).
     pub(super) fn sums(&self, results: &[Vec<Vec<Sums>>], n_models: usize, n_slots: usize) -> PathSums {
         let mut sums = vec![vec![Sums::default(); n_slots]; n_models];
@@ -250,6 +256,9 @@ pub struct PlannedRun {
     pub(super) model_of: Vec<usize>,
     pub(super) left: Option<PathSeries>,
     pub(super) right: Option<PathSeries>,
+    /// The point-wise mean profile, where an index reads it: absent though
+    /// `paths` lists the mean where its spectra come from the wheel paths'
+    /// (`mean_from_pair`).
     pub(super) mean: Option<PathSeries>,
     /// Per present path (left, right, mean order): its kind and its plan.
     pub(super) paths: Vec<(PathKind, PathPlan)>,
@@ -270,6 +279,23 @@ impl PlannedRun {
     pub(super) fn trri_path(&self) -> Option<&PathSeries> {
         self.mean.as_ref().or(self.left.as_ref()).or(self.right.as_ref())
     }
+}
+
+/// Whether the mean path's elevations go unread: the spectral method takes
+/// its spectra from both wheel paths' at once where they share their
+/// dropouts ([`NodePower::add_pair`]), which paths with none do, and no
+/// index asked for simulates the mean (HRI) or reads it (either TRRI).
+/// Forming and preparing it anyway was 3 % of a fleet-only spectral job.
+///
+/// [`NodePower::add_pair`]: crate::spectral::fleet::NodePower::add_pair
+fn mean_from_pair(left: &[f64], right: &[f64], settings: &Settings) -> bool {
+    let asked = settings.indices;
+    settings.method == FleetMethod::Spectral
+        && !asked.has(IndexKind::Hri)
+        && !asked.trri_series()
+        && left.len() >= 2
+        && all_measured(left)
+        && all_measured(right)
 }
 
 /// Prepares one run over `intervals` (sorted, non-overlapping, absolute
@@ -308,14 +334,16 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     // A path with no usable stretch (all dropouts) counts as absent. The
     // mean path is formed from the raw paths, before their dropouts are bridged.
     let prepared = |y: Option<Vec<f64>>| y.map(|y| prepare_path(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
+    let asked = settings.indices;
     let raw_mean = match (profile.left.as_deref(), profile.right.as_deref()) {
-        (Some(l), Some(r)) => Some(mean_path(l, r)),
+        (Some(l), Some(r)) if asked.mean_path() && !mean_from_pair(l, r, settings) => Some(mean_path(l, r)),
         _ => None,
     };
     let left = prepared(profile.left);
     let right = prepared(profile.right);
-    let asked = settings.indices;
-    let mean = if left.is_some() && right.is_some() && asked.mean_path() { prepared(raw_mean) } else { None };
+    let mean = if left.is_some() && right.is_some() { prepared(raw_mean) } else { None };
+    // The mean path's rows are there whenever both wheel paths are and an index asks for them.
+    let mean_path_rows = left.is_some() && right.is_some() && asked.mean_path();
     let fleet_has_iri_car = model_of.contains(&0);
     let mut plan = LanePlan::new();
     let mut paths = Vec::new();
@@ -328,6 +356,11 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, slots, n, settings.chunk, cells, with_iri, plan)
     };
     for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
+        if kind == PathKind::Mean && mean.is_none() && mean_path_rows {
+            // Its spectra come from the wheel paths' (mean_from_pair): nothing to simulate.
+            paths.push((kind, PathPlan::none(n_slots)));
+            continue;
+        }
         if let Some(p) = p {
             let with_cells = (n_cells > 0 && kind != PathKind::Mean).then_some(&cell_loc);
             // The IRI car where an index asks for it (IRI, MRI or the

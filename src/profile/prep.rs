@@ -83,15 +83,28 @@ pub struct Dropouts {
     pub measured: Vec<bool>,
 }
 
+/// Whether every sample is a plausible measurement (none NaN, none beyond
+/// [`PLAUSIBLE_ELEVATION_M`]): a series [`bridge_dropouts`] leaves whole.
+/// Tested a block at a time without an early exit inside it, which the
+/// compiler vectorises (a test per sample that could stop the loop did not).
+///
+/// ```
+/// use trri::profile::prep::all_measured;
+/// assert!(all_measured(&[0.0, 1.5, -2.0]));
+/// assert!(!all_measured(&[0.0, f64::NAN]));
+/// assert!(!all_measured(&[0.0, 7000.0]));
+/// ```
+pub fn all_measured(elev: &[f64]) -> bool {
+    let plausible = |y: &f64| y.abs() <= PLAUSIBLE_ELEVATION_M; // false for NaN
+    elev.chunks(256).all(|block| block.iter().fold(true, |ok, y| ok & plausible(y)))
+}
+
 /// Bridges gaps (NaN or implausible values) of up to `max_gap_m` linearly,
 /// in place; longer gaps split the series into sub-runs (SPEC §4.3).
 /// Leading and trailing gaps are never bridged: they just shorten the run.
 pub fn bridge_dropouts(elev: &mut [f64], dx: f64, max_gap_m: f64) -> Dropouts {
-    // Fast path: a clean series (the common case) is one sub-run. Tested a
-    // block at a time without an early exit inside it, which the compiler
-    // vectorises (a test per sample that could stop the loop did not).
-    let plausible = |y: &f64| y.abs() <= PLAUSIBLE_ELEVATION_M; // false for NaN
-    if elev.chunks(256).all(|block| block.iter().fold(true, |ok, y| ok & plausible(y))) {
+    // Fast path: a clean series (the common case) is one sub-run.
+    if all_measured(elev) {
         return Dropouts { sub_runs: vec![SubRun { start: 0, end: elev.len() }], measured: vec![true; elev.len()] };
     }
     let measured: Vec<bool> = elev.iter().map(|y| y.is_finite() && y.abs() <= PLAUSIBLE_ELEVATION_M).collect();

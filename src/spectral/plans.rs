@@ -102,7 +102,7 @@ impl<P, T: ?Sized> Planned<P, T> {
 }
 
 type RealPlans = Planned<RealFftPlanner<f64>, dyn RealToComplex<f64>>;
-type ComplexPlans = Planned<FftPlanner<f64>, dyn Fft<f64>>;
+type ComplexPlans = Planned<FftPlanner<f32>, dyn Fft<f32>>;
 
 fn real_plans() -> &'static Mutex<RealPlans> {
     static PLANS: OnceLock<Mutex<RealPlans>> = OnceLock::new();
@@ -117,8 +117,8 @@ fn complex_plans() -> &'static Mutex<ComplexPlans> {
 /// A thread's input and scratch buffers for complex transforms.
 #[derive(Default)]
 struct Buffers {
-    buf: Vec<Complex<f64>>,
-    scratch: Vec<Complex<f64>>,
+    buf: Vec<Complex<f32>>,
+    scratch: Vec<Complex<f32>>,
 }
 
 thread_local! {
@@ -132,10 +132,11 @@ pub fn real_fft(n: usize) -> Arc<dyn RealToComplex<f64>> {
     real_plans().lock().unwrap_or_else(|p| p.into_inner()).get(n, |planner, n| planner.plan_fft_forward(n))
 }
 
-/// Runs `f` with the forward complex FFT of length `n` (planned once per
+/// Runs `f` with the forward complex FFT of length `n` in f32 (the fleet's
+/// pair transforms, [`crate::spectral::fleet::NodePower::add_pair`]; planned once per
 /// process, within the same bound as the real ones), a buffer to fill with
 /// its input and its scratch, both this thread's and kept for its next call.
-pub fn with_complex_fft<R>(n: usize, f: impl FnOnce(&dyn Fft<f64>, &mut Vec<Complex<f64>>, &mut [Complex<f64>]) -> R) -> R {
+pub fn with_complex_fft<R>(n: usize, f: impl FnOnce(&dyn Fft<f32>, &mut Vec<Complex<f32>>, &mut [Complex<f32>]) -> R) -> R {
     let plan = complex_plans().lock().unwrap_or_else(|p| p.into_inner()).get(n, |planner, n| planner.plan_fft_forward(n));
     BUFFERS.with_borrow_mut(|b| {
         let need = plan.get_inplace_scratch_len();

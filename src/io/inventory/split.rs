@@ -66,6 +66,12 @@ impl BatchReader {
 
     /// The next batch of the projected columns, with the row's elevations.
     pub(super) fn next_batch(&mut self) -> Decoded {
+        // The side thread first: its first row (a dictionary page and a data
+        // page to decode) then overlaps the left path's and the batch's
+        // instead of following them (10–20 ms of a job's start, one core idle).
+        if let Some(Right::Side(side)) = self.right.as_mut() {
+            side.start()?;
+        }
         let main = guard::decode(|| self.main.next())?;
         if self.left.is_none() && self.right.is_none() {
             return Ok(main.map(|b| b.map(|batch| Step { batch, elevations: [None, None] })));
@@ -105,6 +111,15 @@ impl BatchReader {
 }
 
 impl SideState {
+    /// Starts the thread if it has not started yet.
+    fn start(&mut self) -> Result<(), String> {
+        if let SideState::Idle(_) = self {
+            let SideState::Idle(column) = std::mem::replace(self, SideState::Done) else { unreachable!("matched above") };
+            *self = SideState::Running(start(*column)?);
+        }
+        Ok(())
+    }
+
     fn next(&mut self) -> SideDecoded {
         let rx = match std::mem::replace(self, SideState::Done) {
             SideState::Idle(column) => start(*column)?,

@@ -118,6 +118,20 @@ impl Write for HashingFile {
     }
 }
 
+/// Asks the kernel to start writing `file`'s dirty pages to disk, without
+/// waiting for them. Only a head start for the fsync that makes a result set
+/// durable (`publish`), so a failure here is of no consequence.
+fn start_writeback(file: &File) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: the descriptor is open for the call's duration (borrowed from `file`); the call reads no memory of ours.
+        let _ = unsafe { libc::sync_file_range(file.as_raw_fd(), 0, 0, libc::SYNC_FILE_RANGE_WRITE) };
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = file;
+}
+
 /// What a closed [`ParallelWriter`] wrote.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WrittenFile {
@@ -209,6 +223,10 @@ impl ParallelWriter {
         group.close()?;
         self.rows_in_group = 0;
         self.row_groups += 1;
+        // The group's bytes on their way to disk now, not at publication's
+        // fsync: that then waits for the last group alone.
+        self.file.flush()?;
+        start_writeback(&self.file.inner().file);
         Ok(())
     }
 

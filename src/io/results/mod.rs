@@ -1,6 +1,7 @@
 //! Result sets (SPEC §8): the one column table ([`schema`]), the writer of
 //! a job's files ([`writer`]), their atomic publication as a set in an
-//! output directory ([`publish`]), reading a set back ([`set`]), the
+//! output directory ([`publish`], its files flushed to disk by
+//! [`durable`]), reading a set back ([`set`]), the
 //! configuration record ([`config`]), the check of a published set
 //! ([`verify`]), `trri info` of a result file
 //! ([`describe`]) and the join of shard sets ([`merge`]).
@@ -9,6 +10,7 @@ use std::path::{Path, PathBuf};
 
 pub mod config;
 pub mod describe;
+mod durable;
 pub mod encoding;
 pub mod job_columns;
 pub mod localized_files;

@@ -44,6 +44,7 @@ use std::time::{Duration, SystemTime};
 use serde::{Deserialize, Serialize};
 
 pub use crate::io::plumbing::column_writer::WrittenFile;
+use crate::io::results::durable::{sync_dir, sync_files};
 pub use crate::io::results::OPTIONAL_SET_FILES;
 use crate::io::results::{OutputError, FORMAT_VERSION, INTERVALS_FILE, RESPONSES_FILE};
 
@@ -451,13 +452,16 @@ impl Staging {
             std::fs::write(&p, text).map_err(|e| out_err(&p, format!("cannot write: {e}")))?;
             all.push(SetFile { name, rows, written: WrittenFile { crc32: crc32fast::hash(text), bytes: text.len() as u64 } });
         }
-        let mut listed = Vec::new();
-        for f in &all {
-            let p = self.path(f.name);
-            File::open(&p).and_then(|f| f.sync_all()).map_err(|e| out_err(&p, format!("cannot flush to disk: {e}")))?;
-            let WrittenFile { crc32, bytes } = f.written;
-            listed.push(ManifestFile { name: f.name.to_string(), rows: f.rows, bytes, crc32: format!("{crc32:08x}") });
-        }
+        // Every file durable before the manifest names it.
+        let paths: Vec<PathBuf> = all.iter().map(|f| self.path(f.name)).collect();
+        sync_files(&paths)?;
+        let listed: Vec<ManifestFile> = all
+            .iter()
+            .map(|f| {
+                let WrittenFile { crc32, bytes } = f.written;
+                ManifestFile { name: f.name.to_string(), rows: f.rows, bytes, crc32: format!("{crc32:08x}") }
+            })
+            .collect();
         let manifest = Manifest {
             format_version: FORMAT_VERSION,
             engine: "trri".into(),
@@ -548,10 +552,6 @@ impl Drop for Staging {
             }
         }
     }
-}
-
-fn sync_dir(dir: &Path) -> Result<(), OutputError> {
-    File::open(dir).and_then(|d| d.sync_all()).map_err(|e| out_err(dir, format!("cannot flush the directory to disk: {e}")))
 }
 
 /// Points `link` at `target` by renaming a new link over it (atomic); the
