@@ -270,6 +270,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
     crate::io::plumbing::guard::install_panic_hook();
     crate::interrupt::install_handlers();
     let cli = Cli::parse();
+    // A kernel build forced for benchmarks must be one this CPU runs, for every command.
+    crate::kernel::isa::requested().map_err(anyhow::Error::msg)?;
     // `run` and `merge` poll the stop flag and clean up on their way out; every other command stops at the first signal.
     if !matches!(cli.command, Command::Run(_) | Command::Merge { .. }) {
         crate::interrupt::stop_at_once();

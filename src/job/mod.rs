@@ -117,6 +117,7 @@ pub fn run_job(cfg: &JobConfig) -> Result<JobSummary, JobError> {
 
 fn run_job_on_pool(cfg: &JobConfig) -> Result<JobSummary, JobError> {
     let start = Instant::now();
+    crate::kernel::isa::requested().map_err(JobError::Invalid)?;
     let (cpu_start, encode_cpu_start) = (crate::usage::process_cpu_seconds(), crate::io::plumbing::column_writer::encode_cpu_seconds());
     // Every inventory is opened and checked, and the backend chosen, before anything is staged.
     let inputs = inputs::open(cfg)?;

@@ -42,18 +42,70 @@ impl Isa {
     }
 }
 
-/// The instruction set the kernel dispatches to (override with
-/// `TRRI_ISA=portable|avx2|avx512` for benchmarks and tests).
+/// The environment variable that forces a kernel build, for benchmarks and
+/// tests: `portable`, `avx2` or `avx512`.
+pub const ISA_ENV: &str = "TRRI_ISA";
+
+impl Isa {
+    /// The name [`ISA_ENV`] gives this build.
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Avx512 => "avx512",
+            Isa::Avx2 => "avx2",
+            Isa::Portable => "portable",
+        }
+    }
+}
+
+/// The build that [`ISA_ENV`]'s `value` asks for on a CPU whose best is
+/// `cpu`: an error names what is wrong and what to set instead (a value
+/// that names no build, or a build this CPU cannot run), never a silent
+/// fallback to another build.
+///
+/// ```
+/// use trri::kernel::isa::{parse_request, Isa};
+/// assert_eq!(parse_request("avx2", Isa::Avx512), Ok(Isa::Avx2));
+/// assert_eq!(parse_request("Portable", Isa::Avx2), Ok(Isa::Portable));
+/// assert!(parse_request("avx512", Isa::Avx2).unwrap_err().contains("cannot run"));
+/// assert!(parse_request("avx-2", Isa::Avx2).unwrap_err().contains("portable, avx2 or avx512"));
+/// ```
+pub fn parse_request(value: &str, cpu: Isa) -> Result<Isa, String> {
+    let wanted =
+        [Isa::Portable, Isa::Avx2, Isa::Avx512].into_iter().find(|i| i.name().eq_ignore_ascii_case(value.trim())).ok_or_else(|| {
+            format!(
+                "{ISA_ENV}={value:?} names no kernel build: set portable, avx2 or avx512, or unset it for this CPU's best ({})",
+                cpu.name()
+            )
+        })?;
+    if wanted.rank() > cpu.rank() {
+        return Err(format!(
+            "{ISA_ENV}={value} asks for a kernel build this CPU cannot run (its best is {}): set {} or lower, or unset it",
+            cpu.name(),
+            cpu.name()
+        ));
+    }
+    Ok(wanted)
+}
+
+/// The build [`ISA_ENV`] asks for on this CPU: `Ok(None)` where it is unset or empty.
+pub fn requested() -> Result<Option<Isa>, String> {
+    match std::env::var_os(ISA_ENV) {
+        None => Ok(None),
+        Some(v) if v.is_empty() => Ok(None),
+        Some(v) => match v.to_str() {
+            Some(v) => parse_request(v, detect()).map(Some),
+            None => Err(format!("{ISA_ENV} is not UTF-8: set portable, avx2 or avx512, or unset it")),
+        },
+    }
+}
+
+/// The instruction set the kernel dispatches to: this CPU's best, or the
+/// build [`ISA_ENV`] asks for. The CLI and [`crate::job::run_job`] refuse a
+/// request [`requested`] finds wrong before anything runs, so the fallback
+/// to the CPU's best here serves only code that never asked.
 pub fn isa() -> Isa {
     static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
-    *ISA.get_or_init(|| {
-        let detected = detect();
-        match std::env::var("TRRI_ISA").as_deref() {
-            Ok("portable") => Isa::Portable,
-            Ok("avx2") if detected != Isa::Portable => Isa::Avx2,
-            _ => detected,
-        }
-    })
+    *ISA.get_or_init(|| requested().ok().flatten().unwrap_or_else(detect))
 }
 
 /// Lanes per batch of the build chosen for this CPU.

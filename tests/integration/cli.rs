@@ -1128,3 +1128,27 @@ fn fleet_variants_tables_in_csv_and_parquet_give_the_results_of_the_same_toml_fl
     assert!(stderr(&o).contains("bad.csv: line 3 ('t'): gives other parameters than line 2"), "{}", stderr(&o));
     assert!(!out.exists());
 }
+
+/// A kernel build forced by TRRI_ISA that names no build, or one the CPU
+/// cannot run, stops the job before anything is written (it once fell back
+/// to the CPU's best build without a word; `parse_request`'s doc test has the
+/// build a CPU cannot run).
+#[test]
+fn an_unknown_or_unrunnable_kernel_build_is_refused_by_name() {
+    let out = outdir("isa-override");
+    let run = |value: &str| {
+        Command::new(env!("CARGO_BIN_EXE_trri"))
+            .args(["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50"])
+            .env("TRRI_ISA", value)
+            .output()
+            .unwrap()
+    };
+    let o = run("avx-2");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("TRRI_ISA") && stderr(&o).contains("portable, avx2 or avx512"), "{}", stderr(&o));
+    assert!(!out.exists(), "nothing written");
+    // The portable build runs on every CPU.
+    let o = run("portable");
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("Portable"), "the backend line names the build: {}", stderr(&o));
+}

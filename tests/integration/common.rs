@@ -9,18 +9,24 @@ pub fn repo_path(rel: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
 }
 
-/// This test process's scratch directory, `<target>/tmp/trri-tests/<pid>`,
-/// under which every integration test writes its files. It is removed when
-/// the process exits, and its first use removes those of test processes
-/// that are gone (killed, or aborted by a panic), so that repeated runs
-/// never fill the machine's temporary directory.
+/// This test process's scratch directory, `<target>/tmp/trri-tests/<pid>-<time>`,
+/// under which every integration test writes its files. Its `.owner` file
+/// is locked (`flock`) for the process's life; the directory is removed when
+/// the process exits, and the first use of one removes those of test
+/// processes that are gone (killed, or aborted by a panic), so that repeated
+/// runs never fill the machine's temporary directory.
 pub fn scratch() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
+    static OWNER: OnceLock<std::fs::File> = OnceLock::new();
     DIR.get_or_init(|| {
         let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("trri-tests");
         remove_dead_scratch(&root);
-        let dir = root.join(std::process::id().to_string());
+        // The time too: a pid names one process only within its pid namespace.
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+        let dir = root.join(format!("{}-{nanos:x}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
+        let owner = lock_owner(&dir).unwrap_or_else(|| panic!("cannot lock {}/.owner", dir.display()));
+        let _ = OWNER.set(owner);
         extern "C" fn remove_at_exit() {
             if let Some(dir) = DIR.get() {
                 let _ = std::fs::remove_dir_all(dir);
@@ -32,15 +38,35 @@ pub fn scratch() -> &'static Path {
     })
 }
 
-/// Removes the scratch directories of test processes that no longer run.
+/// `dir/.owner`, created if need be and locked (exclusive, without
+/// waiting): `None` where another open file holds its lock.
+fn lock_owner(dir: &Path) -> Option<std::fs::File> {
+    use std::os::fd::AsRawFd;
+    let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(dir.join(".owner")).ok()?;
+    // SAFETY: flock on a descriptor this function owns; no memory is passed.
+    (unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0).then_some(f)
+}
+
+/// Removes the scratch directories of test processes that no longer run:
+/// those whose `.owner` lock nobody holds (the kernel releases a dead
+/// process's locks, whatever its pid namespace: a pid told no such thing
+/// across containers sharing the target directory), and those a minute old
+/// without one (of older test builds; a live process locks its own at once).
 pub fn remove_dead_scratch(root: &Path) {
     let Ok(entries) = std::fs::read_dir(root) else { return };
     for e in entries.flatten() {
-        let Some(pid) = e.file_name().to_str().and_then(|n| n.parse::<i32>().ok()) else { continue };
-        // SAFETY: signal 0 only asks whether the process exists.
-        let gone = unsafe { libc::kill(pid, 0) } != 0 && std::io::Error::last_os_error().raw_os_error() == Some(libc::ESRCH);
-        if pid as u32 != std::process::id() && gone {
-            let _ = std::fs::remove_dir_all(e.path());
+        let dir = e.path();
+        // A live owner's lock, this process's own included, keeps its directory.
+        if !dir.is_dir() {
+            continue;
+        }
+        let dead = if dir.join(".owner").exists() {
+            lock_owner(&dir).is_some()
+        } else {
+            e.metadata().and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok()).is_some_and(|age| age.as_secs() >= 60)
+        };
+        if dead {
+            let _ = std::fs::remove_dir_all(&dir);
         }
     }
 }
@@ -207,26 +233,29 @@ pub fn independent_continuous(steps: &[(f64, f64)], station: f64, b: f64) -> f64
 }
 
 /// Regression (test processes left 11 GB of directories in /tmp): a scratch
-/// directory whose process is gone is removed, a running one's is kept.
+/// directory whose owner is gone is removed, a running one's is kept; and
+/// (a review of the pid check) an owner in another pid namespace, whose pid
+/// means nothing here, is told by its lock.
 #[test]
 fn scratch_of_a_test_process_that_is_gone_is_removed_and_a_running_ones_kept() {
     let mine = scratch();
     assert!(mine.starts_with(env!("CARGO_TARGET_TMPDIR")), "{} is not under the target directory", mine.display());
     let root = mine.parent().unwrap();
-    let mut child = std::process::Command::new("true").spawn().unwrap();
-    let gone = child.id();
-    child.wait().unwrap();
-    let mut running = std::process::Command::new("sleep").arg("5").spawn().unwrap();
-    for pid in [gone, running.id()] {
-        std::fs::create_dir_all(root.join(pid.to_string()).join("out")).unwrap();
+    let tag = format!("{}-test", std::process::id());
+    let (gone_dir, running_dir) = (root.join(format!("{tag}-gone")), root.join(format!("{tag}-running")));
+    for d in [&gone_dir, &running_dir] {
+        std::fs::create_dir_all(d.join("out")).unwrap();
     }
+    // An owner that died left its file unlocked; a running one holds its lock
+    // (another open file, as another process's would be).
+    drop(lock_owner(&gone_dir).unwrap());
+    let running = lock_owner(&running_dir).unwrap();
     remove_dead_scratch(root);
-    let (gone_dir, running_dir) = (root.join(gone.to_string()), root.join(running.id().to_string()));
     let kept = running_dir.exists();
-    running.kill().ok();
-    running.wait().ok();
-    std::fs::remove_dir_all(&running_dir).ok();
-    assert!(!gone_dir.exists(), "{} outlived its process", gone_dir.display());
-    assert!(kept, "{} was removed while its process ran", running_dir.display());
+    drop(running);
+    remove_dead_scratch(root);
+    assert!(!gone_dir.exists(), "{} outlived its owner", gone_dir.display());
+    assert!(kept, "{} was removed while its owner ran", running_dir.display());
+    assert!(!running_dir.exists(), "{} outlived its owner", running_dir.display());
     assert!(mine.exists(), "this process's own scratch was removed");
 }
