@@ -18,6 +18,11 @@ use trri::kernel::layout::{blocks_in, AccumulateLane, BlockSums, LaneCoeffs, Lan
 use trri::model::{Discrete, Vehicle};
 
 fn main() {
+    // A forced build that names none, or one this CPU cannot run, stops the benchmark.
+    if let Err(e) = trri::kernel::isa::requested() {
+        eprintln!("{e}");
+        std::process::exit(2);
+    }
     eprintln!("kernel ISA: {:?}, {} lanes per batch, {} rayon threads", isa(), lanes_per_batch(), rayon::current_num_threads());
     divan::main();
 }

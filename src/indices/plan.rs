@@ -335,15 +335,16 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     // mean path is formed from the raw paths, before their dropouts are bridged.
     let prepared = |y: Option<Vec<f64>>| y.map(|y| prepare_path(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
     let asked = settings.indices;
-    let raw_mean = match (profile.left.as_deref(), profile.right.as_deref()) {
-        (Some(l), Some(r)) if asked.mean_path() && !mean_from_pair(l, r, settings) => Some(mean_path(l, r)),
-        _ => None,
+    let (raw_mean, from_pair) = match (profile.left.as_deref(), profile.right.as_deref()) {
+        (Some(l), Some(r)) if asked.mean_path() => match mean_from_pair(l, r, settings) {
+            true => (None, true),
+            false => (Some(mean_path(l, r)), false),
+        },
+        _ => (None, false),
     };
     let left = prepared(profile.left);
     let right = prepared(profile.right);
     let mean = if left.is_some() && right.is_some() { prepared(raw_mean) } else { None };
-    // The mean path's rows are there whenever both wheel paths are and an index asks for them.
-    let mean_path_rows = left.is_some() && right.is_some() && asked.mean_path();
     let fleet_has_iri_car = model_of.contains(&0);
     let mut plan = LanePlan::new();
     let mut paths = Vec::new();
@@ -356,8 +357,9 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
         plan_path(p, dx, x0, settings.enveloping_base_m, &models, settings.lead_in_s, slots, n, settings.chunk, cells, with_iri, plan)
     };
     for (kind, p) in [(PathKind::Left, &left), (PathKind::Right, &right), (PathKind::Mean, &mean)] {
-        if kind == PathKind::Mean && mean.is_none() && mean_path_rows {
+        if kind == PathKind::Mean && from_pair {
             // Its spectra come from the wheel paths' (mean_from_pair): nothing to simulate.
+            // (A formed mean with no usable stretch, where the paths' dropouts never overlap, has no rows, as before.)
             paths.push((kind, PathPlan::none(n_slots)));
             continue;
         }

@@ -87,24 +87,37 @@ pub fn parse_request(value: &str, cpu: Isa) -> Result<Isa, String> {
     Ok(wanted)
 }
 
-/// The build [`ISA_ENV`] asks for on this CPU: `Ok(None)` where it is unset or empty.
+/// The build [`ISA_ENV`] asks for on this CPU: `Ok(None)` where it is unset
+/// or empty. The build is fixed at the kernel's first use in a process: a
+/// request made after that for another build (a later job of the Python
+/// binding) is refused, not ignored.
 pub fn requested() -> Result<Option<Isa>, String> {
-    match std::env::var_os(ISA_ENV) {
-        None => Ok(None),
-        Some(v) if v.is_empty() => Ok(None),
+    let wanted = match std::env::var_os(ISA_ENV) {
+        None => None,
+        Some(v) if v.is_empty() => None,
         Some(v) => match v.to_str() {
-            Some(v) => parse_request(v, detect()).map(Some),
-            None => Err(format!("{ISA_ENV} is not UTF-8: set portable, avx2 or avx512, or unset it")),
+            Some(v) => Some(parse_request(v, detect())?),
+            None => return Err(format!("{ISA_ENV} is not UTF-8: set portable, avx2 or avx512, or unset it")),
         },
+    };
+    match (ISA.get(), wanted) {
+        (Some(&running), Some(w)) if w != running => Err(format!(
+            "{ISA_ENV}={} asks for another kernel build than this process already runs ({}); a process keeps the build it started with",
+            w.name(),
+            running.name()
+        )),
+        _ => Ok(wanted),
     }
 }
+
+/// The build the kernel dispatches to, fixed at its first use.
+static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
 
 /// The instruction set the kernel dispatches to: this CPU's best, or the
 /// build [`ISA_ENV`] asks for. The CLI and [`crate::job::run_job`] refuse a
 /// request [`requested`] finds wrong before anything runs, so the fallback
 /// to the CPU's best here serves only code that never asked.
 pub fn isa() -> Isa {
-    static ISA: std::sync::OnceLock<Isa> = std::sync::OnceLock::new();
     *ISA.get_or_init(|| requested().ok().flatten().unwrap_or_else(detect))
 }
 

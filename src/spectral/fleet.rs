@@ -225,11 +225,14 @@ impl<'a> NodePower<'a> {
     /// Equal to three [`Self::add`]s but for rounding, for a third of the
     /// transforms, and none of them the odd-length real transforms a run's
     /// last interval often needs. The transform is in f32, as the slopes
-    /// are and the node powers are kept (`RunSpectra`): a node's power is
-    /// within 1e-6 of the f64 transform's, the files' responses within
-    /// 2.3e-7 (two f32 roundings) at 256 variants over 200 lane-km, and the
-    /// transforms take half the time (they were 9.5 % of that job's CPU time,
-    /// 5.8 % after).
+    /// are and the node powers are kept (`RunSpectra`): in the test, a
+    /// node's power is within 1e-6 of the f64 transform's or 1e-7 of the
+    /// mean node's (white noise, up to 1 000 samples); the files' responses
+    /// moved by at most 2.3e-7 (two f32 roundings) at 256 variants over 200
+    /// lane-km; and the transforms take half the time (9.5 % of that job's
+    /// CPU time before, 5.8 % after). Paths whose dropouts differ take
+    /// [`Self::add`]'s f64 transforms instead, so a run's results carry this
+    /// rounding or not by whether its paths share their dropouts.
     pub fn add_pair(acc: [&mut NodePower<'a>; 3], left: &[f32], right: &[f32]) {
         let n = left.len();
         debug_assert_eq!(n, right.len());

@@ -1138,7 +1138,7 @@ fn an_unknown_or_unrunnable_kernel_build_is_refused_by_name() {
     let out = outdir("isa-override");
     let run = |value: &str| {
         Command::new(env!("CARGO_BIN_EXE_trri"))
-            .args(["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50"])
+            .args(["run", &fx("long.parquet"), "-o", out.to_str().unwrap(), "--interval", "50", "--backend", "cpu"])
             .env("TRRI_ISA", value)
             .output()
             .unwrap()

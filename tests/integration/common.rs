@@ -23,9 +23,13 @@ pub fn scratch() -> &'static Path {
         remove_dead_scratch(&root);
         // The time too: a pid names one process only within its pid namespace.
         let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
-        let dir = root.join(format!("{}-{nanos:x}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("cannot create {}: {e}", dir.display()));
-        let owner = lock_owner(&dir).unwrap_or_else(|| panic!("cannot lock {}/.owner", dir.display()));
+        let name = format!("{}-{nanos:x}", std::process::id());
+        // Locked under a name the sweep passes by while young, then renamed
+        // into place: a directory under its final name always has its lock held.
+        let (claim, dir) = (root.join(format!(".new-{name}")), root.join(&name));
+        std::fs::create_dir_all(&claim).unwrap_or_else(|e| panic!("cannot create {}: {e}", claim.display()));
+        let owner = lock_owner(&claim).unwrap_or_else(|| panic!("cannot lock {}/.owner", claim.display()));
+        std::fs::rename(&claim, &dir).unwrap_or_else(|e| panic!("cannot rename {} into place: {e}", claim.display()));
         let _ = OWNER.set(owner);
         extern "C" fn remove_at_exit() {
             if let Some(dir) = DIR.get() {
@@ -50,8 +54,11 @@ fn lock_owner(dir: &Path) -> Option<std::fs::File> {
 /// Removes the scratch directories of test processes that no longer run:
 /// those whose `.owner` lock nobody holds (the kernel releases a dead
 /// process's locks, whatever its pid namespace: a pid told no such thing
-/// across containers sharing the target directory), and those a minute old
-/// without one (of older test builds; a live process locks its own at once).
+/// across containers sharing the target directory), and claims (`.new-…`)
+/// or directories without an owner a minute old (a live process renames
+/// its claim at once; directories of older test builds have no owner).
+/// (`flock` on NFS is emulated with POSIX locks, which one process's probe
+/// of its own file would release: keep the target directory local.)
 pub fn remove_dead_scratch(root: &Path) {
     let Ok(entries) = std::fs::read_dir(root) else { return };
     for e in entries.flatten() {
@@ -60,11 +67,9 @@ pub fn remove_dead_scratch(root: &Path) {
         if !dir.is_dir() {
             continue;
         }
-        let dead = if dir.join(".owner").exists() {
-            lock_owner(&dir).is_some()
-        } else {
-            e.metadata().and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok()).is_some_and(|age| age.as_secs() >= 60)
-        };
+        let old = || e.metadata().and_then(|m| m.modified()).ok().and_then(|t| t.elapsed().ok()).is_some_and(|age| age.as_secs() >= 60);
+        let claim = e.file_name().to_string_lossy().starts_with(".new-");
+        let dead = if dir.join(".owner").exists() { (!claim || old()) && lock_owner(&dir).is_some() } else { old() };
         if dead {
             let _ = std::fs::remove_dir_all(&dir);
         }

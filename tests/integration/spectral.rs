@@ -121,3 +121,43 @@ fn on_100_m_intervals_spectral_scatters_around_the_time_method_without_bias() {
         assert!(spread > 0.005, "{}: 100 m intervals should scatter; the README says they do", entry.vehicle.name);
     }
 }
+
+/// Regression (a review of the unformed mean path): the mean path's rows
+/// come from a formed mean wherever the wheel paths have dropouts, and from
+/// the pair transform where they have none. Paths whose measured stretches
+/// never overlap have no usable mean, and neither method writes mean rows
+/// for them (the spectral one, for a moment, wrote `no_data` rows, and
+/// stopped on a debug assertion); clean paths in a fleet-only spectral job
+/// get the same mean rows as in a job that forms the mean (HRI asked).
+#[test]
+fn mean_rows_only_where_a_mean_is_formed_or_taken_from_the_pair() {
+    use trri::indices::selection::IndexSet;
+    use trri::indices::PathKind;
+    let (dx, n) = (0.25, 4_000);
+    let (l, r) = (iso_profile(n, dx, 256e-6, 3), iso_profile(n, dx, 256e-6, 4));
+    let (mut l_half, mut r_half) = (l.clone(), r.clone());
+    l_half[n / 2..].fill(f64::NAN);
+    r_half[..n / 2].fill(f64::NAN);
+    let disjoint = RunProfile { dx, start_station_m: 0.0, left: Some(l_half), right: Some(r_half) };
+    let clean = RunProfile { dx, start_station_m: 0.0, left: Some(l), right: Some(r) };
+    let iv = fixed(0.0, clean.end_station_m(), 100.0, 1 << 20).unwrap();
+    let fleet = fleet();
+    let fleet_only = IndexSet::parse("fleet").unwrap();
+    for method in [FleetMethod::Time, FleetMethod::Spectral] {
+        for indices in [Settings::default().indices, fleet_only] {
+            let settings = Settings { method, indices, ..Settings::default() };
+            let rows = analyze_run(&disjoint, &iv, &fleet, &settings).responses;
+            assert!(rows.iter().any(|row| row.path == PathKind::Left), "{method:?} {indices}: the wheel paths have rows");
+            assert!(rows.iter().all(|row| row.path != PathKind::Mean), "{method:?} {indices}: no mean rows without a mean");
+        }
+    }
+    let mean_rows = |indices: IndexSet| -> Vec<[Option<f64>; 3]> {
+        let settings = Settings { method: FleetMethod::Spectral, indices, ..Settings::default() };
+        let rows = analyze_run(&clean, &iv, &fleet, &settings).responses;
+        rows.iter().filter(|row| row.path == PathKind::Mean).map(|row| [row.ars_m_per_km, row.accel_rms, row.dlc]).collect()
+    };
+    let (unformed, formed) = (mean_rows(fleet_only), mean_rows(Settings::default().indices));
+    assert_eq!(unformed.len(), fleet.len() * iv.len(), "a mean row per entry and interval");
+    assert!(unformed.iter().all(|v| v.iter().all(Option::is_some)), "every mean row has values");
+    assert_eq!(unformed, formed, "the pair transform gives the mean's spectra either way");
+}

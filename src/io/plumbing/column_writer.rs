@@ -119,8 +119,10 @@ impl Write for HashingFile {
 }
 
 /// Asks the kernel to start writing `file`'s dirty pages to disk, without
-/// waiting for them. Only a head start for the fsync that makes a result set
-/// durable (`publish`), so a failure here is of no consequence.
+/// waiting for the writes to finish (it may wait for room in a congested
+/// device queue; on NFS it sends the writes at once). Only a head start for
+/// the fsync that makes a result set durable (`publish`), so a failure here
+/// is of no consequence.
 fn start_writeback(file: &File) {
     #[cfg(target_os = "linux")]
     {

@@ -19,6 +19,7 @@ pub mod psd_file;
 pub mod publish;
 pub mod schema;
 pub mod set;
+pub mod set_id;
 pub mod verify;
 pub mod writer;
 

@@ -23,7 +23,8 @@
 //!
 //! A job writes into `staging/<id>` (its `.owner` file locked with `flock`,
 //! which the kernel or the NFS lock manager releases when the process dies,
-//! in whatever pid namespace), fsyncs, writes `manifest.json` last (rows,
+//! in whatever pid namespace; locked under `.<id>.new`, then renamed, so that
+//! no other job's clean-up finds it unlocked), fsyncs, writes `manifest.json` last (rows,
 //! bytes and CRC32 of each file, CRC32 of the configuration), then takes
 //! `.trri/lock`, renames the directory to `sets/<id>` and points `current` at
 //! it. Without `--overwrite`, `current` is created only where none exists, so
@@ -35,16 +36,17 @@
 //! the exact names this module makes, never through a link.
 
 use std::fs::{File, OpenOptions};
-use std::io::Read;
 use std::os::unix::fs::OpenOptionsExt;
 use std::os::unix::io::AsRawFd;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, SystemTime};
+use std::time::Duration;
 
 use serde::{Deserialize, Serialize};
 
 pub use crate::io::plumbing::column_writer::WrittenFile;
 use crate::io::results::durable::{sync_dir, sync_files};
+pub use crate::io::results::set_id::is_set_id;
+use crate::io::results::set_id::{claim_name, claimed_set_id, new_set_id};
 pub use crate::io::results::OPTIONAL_SET_FILES;
 use crate::io::results::{OutputError, FORMAT_VERSION, INTERVALS_FILE, RESPONSES_FILE};
 
@@ -184,69 +186,6 @@ impl PublishLock {
     }
 }
 
-/// This machine's name, as set ids carry it (letters, digits, `.` and `-` only).
-fn host_name() -> String {
-    let mut buf = [0u8; 256];
-    // SAFETY: the buffer is writable for its length.
-    let ok = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } == 0;
-    let raw = if ok {
-        String::from_utf8_lossy(&buf[..buf.iter().position(|&b| b == 0).unwrap_or(buf.len())]).into_owned()
-    } else {
-        String::new()
-    };
-    let clean: String = raw.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '.' || *c == '-').take(64).collect();
-    if clean.is_empty() {
-        "host".into()
-    } else {
-        clean
-    }
-}
-
-/// 32 random bits (the kernel's, or a hash of time and process where that fails).
-fn random_u32() -> u32 {
-    let mut b = [0u8; 4];
-    if File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut b)).is_ok() {
-        return u32::from_le_bytes(b);
-    }
-    use std::hash::{BuildHasher, Hasher};
-    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
-    h.write_u128(SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_nanos()));
-    h.write_u32(std::process::id());
-    h.finish() as u32
-}
-
-/// A set id: UTC time, host and a random part, `20261218T102227Z-node7-3f9a01c2`
-/// (unique across hosts and pid namespaces, where every job may be pid 1).
-fn new_set_id() -> String {
-    let secs = SystemTime::now().duration_since(SystemTime::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    let (days, rem) = (secs / 86_400, secs % 86_400);
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z-{}-{:08x}", rem / 3600, rem % 3600 / 60, rem % 60, host_name(), random_u32())
-}
-
-/// Whether `name` is a set id this module makes (and so may be cleaned up).
-pub fn is_set_id(name: &str) -> bool {
-    let b = name.as_bytes();
-    let digits = |r: std::ops::Range<usize>| b.get(r).is_some_and(|s| s.iter().all(u8::is_ascii_digit));
-    if !(digits(0..8) && b.get(8) == Some(&b'T') && digits(9..15) && b.get(15..17) == Some(b"Z-")) {
-        return false;
-    }
-    let Some((host, random)) = name[17..].rsplit_once('-') else { return false };
-    !host.is_empty()
-        && host.bytes().all(|c| c.is_ascii_alphanumeric() || c == b'.' || c == b'-')
-        && random.len() == 8
-        && random.bytes().all(|c| c.is_ascii_digit() || (b'a'..=b'f').contains(&c))
-}
-
 /// A finished file of a set: its name, rows (for the manifest) and what was written.
 #[derive(Debug, Clone, Copy)]
 pub struct SetFile {
@@ -331,11 +270,13 @@ fn remove_dead_staging(store: &Path, own: Option<&str>) -> usize {
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         let path = e.path();
-        if !is_set_id(&name) || Some(name.as_str()) == own || !is_real_dir(&path) {
+        // A claim not yet renamed into place may not hold its lock yet: only its age tells.
+        let claim = claimed_set_id(&name).is_some();
+        if !(is_set_id(&name) || claim) || Some(name.as_str()) == own || !is_real_dir(&path) {
             continue;
         }
         let dead = match open_lock_file(&path.join(OWNER), false) {
-            Ok(f) => try_lock(&f).unwrap_or(false),
+            Ok(f) => (!claim || older_than(&path, OWNERLESS_AGE)) && try_lock(&f).unwrap_or(false),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => older_than(&path, OWNERLESS_AGE),
             Err(_) => false,
         };
@@ -423,12 +364,18 @@ impl Staging {
         let stale_removed = remove_dead_staging(&store, None);
         let set_id = new_set_id();
         let dir = store.join(STAGING).join(&set_id);
-        std::fs::create_dir(&dir).map_err(|e| out_err(root, format!("cannot write in the output directory: {e}")))?;
-        let owner_path = dir.join(OWNER);
-        let owner = open_lock_file(&owner_path, true)
+        // Made under a name clean-up passes by, its owner locked, then renamed
+        // into place: under a set id, a staging directory's lock is always
+        // held. (Made in place, another job's clean-up could lock the new
+        // owner file before this job did, and remove the directory: two jobs
+        // racing into one output directory then both failed.)
+        let claim = store.join(STAGING).join(claim_name(&set_id));
+        std::fs::create_dir(&claim).map_err(|e| out_err(root, format!("cannot write in the output directory: {e}")))?;
+        let owner = open_lock_file(&claim.join(OWNER), true)
             .and_then(|f| if try_lock(&f)? { Ok(f) } else { Err(std::io::Error::other("locked by another process")) })
+            .and_then(|f| std::fs::rename(&claim, &dir).map(|_| f))
             .map_err(|e| {
-                let _ = std::fs::remove_dir_all(&dir);
+                let _ = std::fs::remove_dir_all(&claim);
                 out_err(root, format!("cannot lock this job's staging directory: {e} (does this file system support locks?)"))
             })?;
         Ok(Staging { root: root.to_path_buf(), dir, set_id, created, _owner: owner, published: false, stale_removed })
@@ -590,6 +537,29 @@ fn columns_csv(files: &[(&str, PathBuf)]) -> Result<String, OutputError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression (two jobs racing into one new directory both failed, in CI
+    /// under load): a staging directory is claimed under a name clean-up
+    /// passes by while it is young, and appears under its set id with its
+    /// owner already locked.
+    #[test]
+    fn a_young_claim_is_left_alone_and_an_unlocked_staging_directory_removed() {
+        let store = std::env::temp_dir().join(format!("trri-claim-{}", std::process::id())).join(STORE);
+        let _ = std::fs::remove_dir_all(&store);
+        let (claim, dead) = (store.join(STAGING).join(claim_name(&new_set_id())), store.join(STAGING).join(new_set_id()));
+        for d in [&claim, &dead] {
+            std::fs::create_dir_all(d).unwrap();
+            std::fs::write(d.join(OWNER), b"").unwrap();
+        }
+        assert_eq!(remove_dead_staging(&store, None), 1);
+        assert!(claim.exists() && !dead.exists(), "the young claim kept, the unlocked set-id directory removed");
+        let root = store.parent().unwrap();
+        let live = Staging::open(root, false).unwrap();
+        assert!(live.dir.join(OWNER).exists() && is_set_id(&live.set_id), "claimed, then renamed into place");
+        assert_eq!(remove_dead_staging(&store, None), 0, "a live job's staging is kept");
+        drop(live);
+        std::fs::remove_dir_all(root).unwrap();
+    }
 
     #[test]
     fn set_ids_are_recognised_exactly() {
