@@ -121,11 +121,9 @@ impl SideState {
     }
 
     fn next(&mut self) -> SideDecoded {
-        let rx = match std::mem::replace(self, SideState::Done) {
-            SideState::Idle(column) => start(*column)?,
-            SideState::Running(rx) => rx,
-            SideState::Done => return Ok(None),
-        };
+        self.start()?;
+        // Started above: running, or done.
+        let SideState::Running(rx) = std::mem::replace(self, SideState::Done) else { return Ok(None) };
         let Ok(decoded) = rx.recv() else { return Err("the decoder thread stopped".into()) };
         // After the end or an error the thread has stopped: the state stays `Done`.
         if matches!(decoded, Ok(Some(Ok(_)))) {
