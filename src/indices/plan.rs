@@ -336,10 +336,8 @@ pub fn plan_run(profile: RunProfile, intervals: Vec<Interval>, fleet: &[FleetEnt
     let prepared = |y: Option<Vec<f64>>| y.map(|y| prepare_path(y, dx, settings.max_gap_m)).filter(|p| !p.drop.sub_runs.is_empty());
     let asked = settings.indices;
     let (raw_mean, from_pair) = match (profile.left.as_deref(), profile.right.as_deref()) {
-        (Some(l), Some(r)) if asked.mean_path() => match mean_from_pair(l, r, settings) {
-            true => (None, true),
-            false => (Some(mean_path(l, r)), false),
-        },
+        (Some(l), Some(r)) if asked.mean_path() && mean_from_pair(l, r, settings) => (None, true),
+        (Some(l), Some(r)) if asked.mean_path() => (Some(mean_path(l, r)), false),
         _ => (None, false),
     };
     let left = prepared(profile.left);
