@@ -74,6 +74,10 @@ const LOCK_WAIT: Duration = Duration::from_secs(120);
 /// A staging directory without an owner file this old is debris (a job killed between two system calls).
 const OWNERLESS_AGE: Duration = Duration::from_secs(3600);
 
+/// Claims a job makes before it gives up its staging directory to other
+/// jobs' clean-up (each takes one only in a window of microseconds).
+const CLAIM_ATTEMPTS: u32 = 4;
+
 /// One file of a result set, as the manifest lists it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ManifestFile {
@@ -270,13 +274,15 @@ fn remove_dead_staging(store: &Path, own: Option<&str>) -> usize {
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
         let path = e.path();
-        // A claim not yet renamed into place may not hold its lock yet: only its age tells.
-        let claim = claimed_set_id(&name).is_some();
-        if !(is_set_id(&name) || claim) || Some(name.as_str()) == own || !is_real_dir(&path) {
+        // A claim (`Staging::open`) is judged as a staging directory is: by
+        // its owner's lock, by its age where it has no owner file yet. A live
+        // job whose claim this takes, between creating its owner file and
+        // locking it, claims again under a new id.
+        if !(is_set_id(&name) || claimed_set_id(&name).is_some()) || Some(name.as_str()) == own || !is_real_dir(&path) {
             continue;
         }
         let dead = match open_lock_file(&path.join(OWNER), false) {
-            Ok(f) => (!claim || older_than(&path, OWNERLESS_AGE)) && try_lock(&f).unwrap_or(false),
+            Ok(f) => try_lock(&f).unwrap_or(false),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => older_than(&path, OWNERLESS_AGE),
             Err(_) => false,
         };
@@ -362,23 +368,44 @@ impl Staging {
             }
         }
         let stale_removed = remove_dead_staging(&store, None);
-        let set_id = new_set_id();
-        let dir = store.join(STAGING).join(&set_id);
-        // Made under a name clean-up passes by, its owner locked, then renamed
-        // into place: under a set id, a staging directory's lock is always
-        // held. (Made in place, another job's clean-up could lock the new
-        // owner file before this job did, and remove the directory: two jobs
-        // racing into one output directory then both failed.)
-        let claim = store.join(STAGING).join(claim_name(&set_id));
-        std::fs::create_dir(&claim).map_err(|e| out_err(root, format!("cannot write in the output directory: {e}")))?;
-        let owner = open_lock_file(&claim.join(OWNER), true)
-            .and_then(|f| if try_lock(&f)? { Ok(f) } else { Err(std::io::Error::other("locked by another process")) })
-            .and_then(|f| std::fs::rename(&claim, &dir).map(|_| f))
-            .map_err(|e| {
-                let _ = std::fs::remove_dir_all(&claim);
-                out_err(root, format!("cannot lock this job's staging directory: {e} (does this file system support locks?)"))
-            })?;
-        Ok(Staging { root: root.to_path_buf(), dir, set_id, created, _owner: owner, published: false, stale_removed })
+        // Claimed under `.<id>.new`, its owner locked, then renamed into
+        // place: under a set id, a staging directory's lock is always held.
+        // Another job's clean-up may take a claim between its owner file's
+        // creation and its lock (two jobs racing into one new directory);
+        // this job then claims again under a new id.
+        let mut attempt = 1;
+        loop {
+            let set_id = new_set_id();
+            let dir = store.join(STAGING).join(&set_id);
+            let claim = store.join(STAGING).join(claim_name(&set_id));
+            std::fs::create_dir(&claim).map_err(|e| out_err(root, format!("cannot write in the output directory: {e}")))?;
+            let owner = open_lock_file(&claim.join(OWNER), true)
+                .and_then(|f| {
+                    if try_lock(&f)? {
+                        Ok(f)
+                    } else {
+                        Err(std::io::Error::new(std::io::ErrorKind::WouldBlock, "locked by another process"))
+                    }
+                })
+                .and_then(|f| std::fs::rename(&claim, &dir).map(|_| f));
+            match owner {
+                Ok(owner) => {
+                    return Ok(Staging { root: root.to_path_buf(), dir, set_id, created, _owner: owner, published: false, stale_removed })
+                }
+                // Taken by another job's clean-up: its lock held, or the claim already gone.
+                Err(e) if attempt < CLAIM_ATTEMPTS && matches!(e.kind(), std::io::ErrorKind::NotFound | std::io::ErrorKind::WouldBlock) => {
+                    let _ = std::fs::remove_dir_all(&claim);
+                    attempt += 1;
+                }
+                Err(e) => {
+                    let _ = std::fs::remove_dir_all(&claim);
+                    return Err(out_err(
+                        root,
+                        format!("cannot lock this job's staging directory: {e} (does this file system support locks?)"),
+                    ));
+                }
+            }
+        }
     }
 
     /// Where a file of the set is written while the job runs (its stored name).
@@ -538,21 +565,28 @@ fn columns_csv(files: &[(&str, PathBuf)]) -> Result<String, OutputError> {
 mod tests {
     use super::*;
 
-    /// Regression (two jobs racing into one new directory both failed, in CI
-    /// under load): a staging directory is claimed under a name clean-up
-    /// passes by while it is young, and appears under its set id with its
-    /// owner already locked.
+    /// Regressions: two jobs racing into one new directory both failed (in
+    /// CI under load: one's clean-up removed the other's directory); and a
+    /// job killed while it claimed its directory left the claim for an hour
+    /// (the kill -9 test, once). A claim with an unlocked owner file is
+    /// removed, one without an owner file left alone while young, and a
+    /// job's directory appears under its set id with its owner locked.
     #[test]
-    fn a_young_claim_is_left_alone_and_an_unlocked_staging_directory_removed() {
+    fn a_claim_is_judged_by_its_owners_lock_and_an_ownerless_young_one_left_alone() {
         let store = std::env::temp_dir().join(format!("trri-claim-{}", std::process::id())).join(STORE);
         let _ = std::fs::remove_dir_all(&store);
-        let (claim, dead) = (store.join(STAGING).join(claim_name(&new_set_id())), store.join(STAGING).join(new_set_id()));
-        for d in [&claim, &dead] {
+        let staging = store.join(STAGING);
+        let (dead_claim, young_claim, dead) =
+            (staging.join(claim_name(&new_set_id())), staging.join(claim_name(&new_set_id())), staging.join(new_set_id()));
+        for d in [&dead_claim, &young_claim, &dead] {
             std::fs::create_dir_all(d).unwrap();
+        }
+        for d in [&dead_claim, &dead] {
             std::fs::write(d.join(OWNER), b"").unwrap();
         }
-        assert_eq!(remove_dead_staging(&store, None), 1);
-        assert!(claim.exists() && !dead.exists(), "the young claim kept, the unlocked set-id directory removed");
+        assert_eq!(remove_dead_staging(&store, None), 2);
+        assert!(!dead_claim.exists() && !dead.exists(), "unlocked owners: removed");
+        assert!(young_claim.exists(), "a young claim with no owner file yet is kept");
         let root = store.parent().unwrap();
         let live = Staging::open(root, false).unwrap();
         assert!(live.dir.join(OWNER).exists() && is_set_id(&live.set_id), "claimed, then renamed into place");
